@@ -1,0 +1,423 @@
+"""The on-disk format for annotated pedestrians, and its validating loader and writer.
+
+One schema serves single pedestrians and video sequences (``data/README.md`` is the
+user-facing description).  A dataset is a folder::
+
+    <root>/manifest.json    {"format": "pedphone/1", "kind": "singles" | "sequences", ...}
+    <root>/records.jsonl    one pedestrian (or one frame of one pedestrian) per line
+    <root>/images/...       the image files the records name, relative to <root>
+
+Every record carries the fields of :data:`FIELDS`; a sequence frame also carries
+``sequence`` (its id) and ``frame`` (its index).  Coordinates are image pixels, x to the
+right and y down; boxes are ``[x, y, w, h]`` with ``(x, y)`` the top-left corner.
+Joints are in the paper's order (:data:`pedphone_lib.constants.JOINTS`), each
+``[x, y, v]`` with ``v`` = 0 not labelled (x, y may be null), 1 labelled but occluded,
+2 visible.  Hands are ``[right, left]``, each ``[x, y, v]`` likewise.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from ..constants import ACTIVITIES, HANDS, JOINTS, N_JOINTS, OBJECT_ID, OBJECTS
+from ..io import write_json, write_text
+
+FORMAT = "pedphone/1"
+KINDS = ("singles", "sequences")
+SPLITS = ("train", "val", "test")
+REQUIRED = ("id", "image", "image_size", "box", "joints", "hands", "objects", "activity",
+            "gaze_target", "viewpoint", "split")
+# A labelled joint may lie this fraction of the box size outside the box (a raised
+# arm, a head cut by a tight box) before the record is rejected.
+BOX_MARGIN = 0.25
+
+
+class DatasetError(ValueError):
+    """A dataset file or record is malformed; the message names the file, record and field."""
+
+
+@dataclass
+class PedestrianSet:
+    """Annotated pedestrians as plain arrays (N pedestrians or frames).
+
+    Attributes (all numpy arrays of length N along axis 0):
+        ids (N,) str; image_paths (N,) str, absolute; image_size (N, 2) int, (width, height);
+        boxes (N, 4) float, ``[x, y, w, h]`` px; joints (N, 8, 2) float px, NaN where not
+        labelled; joint_vis (N, 8) int in {0, 1, 2}; hands (N, 2, 2) float px, [right, left],
+        NaN where not labelled; hand_vis (N, 2) int; objects (N, 2) int, indices into
+        :data:`OBJECTS`, [right, left]; activity (N,) int in {0, 1, 2}; gaze_target (N, 2)
+        float px, NaN when unknown; viewpoint (N,) float, degrees of body yaw relative to
+        the camera (0 = facing it, 180 = walking away); split (N,) str; sequence (N,) str,
+        "" for singles; frame (N,) int, -1 for singles; meta: list of dicts (free-form).
+    """
+
+    root: Path
+    kind: str
+    manifest: dict
+    ids: np.ndarray
+    image_paths: np.ndarray
+    image_size: np.ndarray
+    boxes: np.ndarray
+    joints: np.ndarray
+    joint_vis: np.ndarray
+    hands: np.ndarray
+    hand_vis: np.ndarray
+    objects: np.ndarray
+    activity: np.ndarray
+    gaze_target: np.ndarray
+    viewpoint: np.ndarray
+    split: np.ndarray
+    sequence: np.ndarray
+    frame: np.ndarray
+    meta: list = field(default_factory=list)
+
+    _ARRAYS = ("ids", "image_paths", "image_size", "boxes", "joints", "joint_vis", "hands",
+               "hand_vis", "objects", "activity", "gaze_target", "viewpoint", "split",
+               "sequence", "frame")
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def subset(self, index) -> "PedestrianSet":
+        """A new set holding the rows selected by a boolean mask or an index array."""
+        index = np.asarray(index)
+        if index.dtype == bool:
+            index = np.flatnonzero(index)
+        kw = {k: getattr(self, k)[index] for k in self._ARRAYS}
+        return PedestrianSet(root=self.root, kind=self.kind, manifest=self.manifest,
+                             meta=[self.meta[i] for i in index], **kw)
+
+    def where(self, split: str) -> "PedestrianSet":
+        """The pedestrians of one split ("train", "val" or "test")."""
+        return self.subset(self.split == split)
+
+    @property
+    def heights(self) -> np.ndarray:
+        """Box heights in pixels, (N,)."""
+        return self.boxes[:, 3]
+
+    def image(self, i: int) -> np.ndarray:
+        """The image of row ``i`` as an RGB uint8 array (H, W, 3)."""
+        return read_image(self.image_paths[i])
+
+    def sequences(self) -> dict[str, np.ndarray]:
+        """For a sequence dataset: sequence id -> row indices in frame order."""
+        out: dict[str, np.ndarray] = {}
+        for sid in dict.fromkeys(self.sequence.tolist()):
+            if sid == "":
+                continue
+            rows = np.flatnonzero(self.sequence == sid)
+            out[sid] = rows[np.argsort(self.frame[rows], kind="stable")]
+        return out
+
+    def fps(self, sequence_id: str) -> float:
+        for s in self.manifest.get("sequences", []):
+            if s["id"] == sequence_id:
+                return float(s["fps"])
+        raise KeyError(f"{self.root}: no sequence {sequence_id!r} in manifest.json")
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Read an image file as RGB uint8 (H, W, 3), with a clear error if it is unreadable."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"image {path} does not exist")
+    buf = np.fromfile(str(path), dtype=np.uint8)
+    img = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+    if img is None:
+        raise DatasetError(f"image {path} is corrupt or not an image cv2 can decode")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def encode_image(rgb: np.ndarray, ext: str = ".jpg", quality: int = 92) -> bytes:
+    """Encode an RGB uint8 image deterministically (same array, same bytes)."""
+    import cv2
+
+    bgr = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+    params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if ext.lower() in (".jpg", ".jpeg") else []
+    ok, enc = cv2.imencode(ext, bgr, params)
+    if not ok:
+        raise ValueError(f"could not encode image as {ext}")
+    return enc.tobytes()
+
+
+# ---------------------------------------------------------------------------- validation
+class _Where:
+    def __init__(self, file: Path, line: int, rid: Any):
+        self.file, self.line, self.rid = file, line, rid
+
+    def fail(self, fld: str, msg: str):
+        rid = f" (id {self.rid!r})" if self.rid is not None else ""
+        raise DatasetError(f"{self.file}: record {self.line}{rid}: field '{fld}': {msg}")
+
+
+def _num(w: _Where, fld: str, v, allow_none=False) -> float:
+    if v is None and allow_none:
+        return math.nan
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        w.fail(fld, f"expected a number, got {v!r}")
+    if not math.isfinite(v):
+        w.fail(fld, f"must be finite, got {v!r}")
+    return float(v)
+
+
+def _points(w: _Where, fld: str, v, n: int, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    if not isinstance(v, list) or len(v) != n:
+        w.fail(fld, f"expected a list of {n} [x, y, v] triples, got {v!r:.80}")
+    xy = np.full((n, 2), np.nan)
+    vis = np.zeros(n, dtype=np.int64)
+    for i, p in enumerate(v):
+        f = f"{fld}[{i}] ({names[i]})"
+        if not isinstance(p, list) or len(p) != 3:
+            w.fail(f, f"expected [x, y, v], got {p!r}")
+        if p[2] not in (0, 1, 2):
+            w.fail(f, f"visibility must be 0, 1 or 2, got {p[2]!r}")
+        vis[i] = p[2]
+        if vis[i] == 0 and (p[0] is None or p[1] is None):
+            continue
+        xy[i] = (_num(w, f, p[0]), _num(w, f, p[1]))
+    return xy, vis
+
+
+def validate_record(rec: Any, w: _Where, kind: str) -> dict:
+    """Check one record and return its parsed fields (raises :class:`DatasetError`)."""
+    if not isinstance(rec, dict):
+        w.fail("<record>", f"expected a JSON object, got {type(rec).__name__}")
+    need = REQUIRED + (("sequence", "frame") if kind == "sequences" else ())
+    for k in need:
+        if k not in rec:
+            w.fail(k, "missing")
+    out: dict[str, Any] = {"id": str(rec["id"]), "image": rec["image"]}
+    if not isinstance(rec["image"], str) or not rec["image"]:
+        w.fail("image", f"expected a relative file path, got {rec['image']!r}")
+    size = rec["image_size"]
+    if not isinstance(size, list) or len(size) != 2:
+        w.fail("image_size", f"expected [width, height], got {size!r}")
+    iw, ih = (_num(w, "image_size", s) for s in size)
+    if iw < 1 or ih < 1:
+        w.fail("image_size", f"must be positive, got {size!r}")
+    out["image_size"] = (int(iw), int(ih))
+    box = rec["box"]
+    if not isinstance(box, list) or len(box) != 4:
+        w.fail("box", f"expected [x, y, w, h], got {box!r}")
+    x, y, bw, bh = (_num(w, "box", b) for b in box)
+    if bw <= 0 or bh <= 0:
+        w.fail("box", f"width and height must be positive, got {box!r}")
+    if x < -0.5 or y < -0.5 or x + bw > iw + 0.5 or y + bh > ih + 0.5:
+        w.fail("box", f"{box!r} lies outside the {int(iw)}x{int(ih)} image")
+    out["box"] = (x, y, bw, bh)
+    joints, jv = _points(w, "joints", rec["joints"], N_JOINTS, JOINTS)
+    mx, my = BOX_MARGIN * bw, BOX_MARGIN * bh
+    for i in np.flatnonzero(jv > 0):
+        jx, jy = joints[i]
+        if not (x - mx <= jx <= x + bw + mx and y - my <= jy <= y + bh + my):
+            w.fail(f"joints[{i}] ({JOINTS[i]})", f"({jx:.1f}, {jy:.1f}) lies outside the box {list(box)}")
+    out["joints"], out["joint_vis"] = joints, jv
+    hands, hv = _points(w, "hands", rec["hands"], 2, HANDS)
+    out["hands"], out["hand_vis"] = hands, hv
+    objs = rec["objects"]
+    if not isinstance(objs, list) or len(objs) != 2:
+        w.fail("objects", f"expected [right, left] object names, got {objs!r}")
+    for i, o in enumerate(objs):
+        if o not in OBJECT_ID:
+            w.fail(f"objects[{i}]", f"{o!r} is not one of {OBJECTS}")
+    out["objects"] = tuple(OBJECT_ID[o] for o in objs)
+    act = rec["activity"]
+    if isinstance(act, bool) or act not in range(len(ACTIVITIES)):
+        w.fail("activity", f"expected 0 (none), 1 (texting) or 2 (phone call), got {act!r}")
+    out["activity"] = int(act)
+    g = rec["gaze_target"]
+    if g is None:
+        out["gaze_target"] = (math.nan, math.nan)
+    elif isinstance(g, list) and len(g) == 2:
+        out["gaze_target"] = (_num(w, "gaze_target", g[0]), _num(w, "gaze_target", g[1]))
+    else:
+        w.fail("gaze_target", f"expected [x, y] or null, got {g!r}")
+    out["viewpoint"] = _num(w, "viewpoint", rec["viewpoint"]) % 360.0
+    if rec["split"] not in SPLITS:
+        w.fail("split", f"expected one of {SPLITS}, got {rec['split']!r}")
+    out["split"] = rec["split"]
+    if kind == "sequences":
+        out["sequence"] = str(rec["sequence"])
+        fr = rec["frame"]
+        if isinstance(fr, bool) or not isinstance(fr, int) or fr < 0:
+            w.fail("frame", f"expected a non-negative integer, got {fr!r}")
+        out["frame"] = fr
+    else:
+        out["sequence"], out["frame"] = "", -1
+    meta = rec.get("meta", {})
+    if not isinstance(meta, dict):
+        w.fail("meta", f"expected an object, got {meta!r}")
+    out["meta"] = meta
+    return out
+
+
+def load_dataset(root: str | Path, check_images: bool = True) -> PedestrianSet:
+    """Load and validate a dataset folder.
+
+    Raises :class:`DatasetError` naming the file, the record (1-based line) and the field
+    of the first problem found; with ``check_images`` every named image must exist.
+    """
+    root = Path(root)
+    mpath = root / "manifest.json"
+    if not mpath.is_file():
+        raise DatasetError(f"{root}: no manifest.json: not a pedphone dataset folder (see data/README.md)")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{mpath}: not valid JSON ({e})") from None
+    if manifest.get("format") != FORMAT:
+        raise DatasetError(f"{mpath}: field 'format' must be {FORMAT!r}, got {manifest.get('format')!r}")
+    kind = manifest.get("kind")
+    if kind not in KINDS:
+        raise DatasetError(f"{mpath}: field 'kind' must be one of {KINDS}, got {kind!r}")
+    rpath = root / "records.jsonl"
+    if not rpath.is_file():
+        raise DatasetError(f"{root}: records.jsonl is missing")
+    parsed, seen = [], {}
+    with open(rpath) as f:
+        for line_no, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError as e:
+                raise DatasetError(f"{rpath}: record {line_no}: not valid JSON ({e})") from None
+            w = _Where(rpath, line_no, rec.get("id") if isinstance(rec, dict) else None)
+            p = validate_record(rec, w, kind)
+            if p["id"] in seen:
+                w.fail("id", f"duplicate of record {seen[p['id']]}")
+            seen[p["id"]] = line_no
+            img = root / p["image"]
+            if check_images and not img.is_file():
+                w.fail("image", f"{img} does not exist")
+            p["image_path"] = str(img)
+            parsed.append(p)
+    if not parsed:
+        raise DatasetError(f"{rpath}: holds no records")
+    if kind == "sequences":
+        known = {s.get("id") for s in manifest.get("sequences", [])}
+        for p in parsed:
+            if p["sequence"] not in known:
+                raise DatasetError(f"{rpath}: record id {p['id']!r}: field 'sequence': "
+                                   f"{p['sequence']!r} is not listed (with its fps) in manifest.json")
+
+    def arr(key, dtype=None):
+        return np.array([p[key] for p in parsed], dtype=dtype)
+
+    return PedestrianSet(
+        root=root, kind=kind, manifest=manifest,
+        ids=arr("id", object).astype(str), image_paths=arr("image_path", object).astype(str),
+        image_size=arr("image_size", np.int64), boxes=arr("box", np.float64),
+        joints=np.stack([p["joints"] for p in parsed]), joint_vis=np.stack([p["joint_vis"] for p in parsed]),
+        hands=np.stack([p["hands"] for p in parsed]), hand_vis=np.stack([p["hand_vis"] for p in parsed]),
+        objects=arr("objects", np.int64), activity=arr("activity", np.int64),
+        gaze_target=arr("gaze_target", np.float64), viewpoint=arr("viewpoint", np.float64),
+        split=arr("split", object).astype(str), sequence=arr("sequence", object).astype(str),
+        frame=arr("frame", np.int64), meta=[p["meta"] for p in parsed],
+    )
+
+
+# ------------------------------------------------------------------------------- writing
+def _r(v: float, nd: int = 2):
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else round(float(v), nd)
+
+
+def make_record(*, id: str, image: str, image_size, box, joints, joint_vis, hands, hand_vis,
+                objects, activity: int, gaze_target, viewpoint: float, split: str,
+                sequence: str | None = None, frame: int | None = None, meta: dict | None = None) -> dict:
+    """Build a record dict from arrays (joints (8, 2), hands (2, 2), objects as ints or names)."""
+    rec = {
+        "id": id, "image": image, "image_size": [int(image_size[0]), int(image_size[1])],
+        "box": [_r(b) for b in box],
+        "joints": [[_r(x), _r(y), int(v)] for (x, y), v in zip(np.asarray(joints, float), joint_vis)],
+        "hands": [[_r(x), _r(y), int(v)] for (x, y), v in zip(np.asarray(hands, float), hand_vis)],
+        "objects": [o if isinstance(o, str) else OBJECTS[int(o)] for o in objects],
+        "activity": int(activity),
+        "gaze_target": None if gaze_target is None or np.any(np.isnan(np.asarray(gaze_target, float)))
+        else [_r(gaze_target[0]), _r(gaze_target[1])],
+        "viewpoint": _r(viewpoint, 1), "split": split,
+    }
+    if sequence is not None:
+        rec["sequence"], rec["frame"] = sequence, int(frame)
+    if meta:
+        rec["meta"] = meta
+    return rec
+
+
+class DatasetWriter:
+    """Write a dataset folder atomically.
+
+    Records and images go to a hidden staging folder beside ``root``; on a clean exit the
+    staging folder replaces ``root`` in one rename, so an interrupted write never damages
+    an existing dataset.  Each record is validated as it is added::
+
+        with DatasetWriter(root, kind="singles", manifest={"seed": 0}) as w:
+            w.add(record, rgb_image)            # or w.add(record, encoded_bytes)
+    """
+
+    def __init__(self, root: str | Path, kind: str = "singles", manifest: dict | None = None):
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+        self.root = Path(root)
+        self.kind = kind
+        self.manifest = {"format": FORMAT, "kind": kind, **(manifest or {})}
+        self.stage = self.root.parent / f".{self.root.name}.partial"
+        self.lines: list[str] = []
+        self._ids: set[str] = set()
+
+    def __enter__(self) -> "DatasetWriter":
+        if self.stage.exists():
+            shutil.rmtree(self.stage)
+        (self.stage / "images").mkdir(parents=True)
+        return self
+
+    def add(self, record: dict, image: np.ndarray | bytes | None = None, quality: int = 92) -> None:
+        w = _Where(Path("<new record>"), len(self.lines) + 1, record.get("id"))
+        validate_record(record, w, self.kind)
+        if record["id"] in self._ids:
+            w.fail("id", "duplicate id")
+        self._ids.add(record["id"])
+        if image is not None:
+            ext = os.path.splitext(record["image"])[1] or ".jpg"
+            data = image if isinstance(image, bytes) else encode_image(image, ext, quality)
+            dst = self.stage / record["image"]
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            dst.write_bytes(data)
+        self.lines.append(json.dumps(record, sort_keys=True, separators=(",", ":")))
+
+    def add_sequence(self, sequence_id: str, fps: float, split: str, **extra) -> None:
+        self.manifest.setdefault("sequences", []).append(
+            {"id": sequence_id, "fps": float(fps), "split": split, **extra})
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            shutil.rmtree(self.stage, ignore_errors=True)
+            return
+        self.manifest["n_records"] = len(self.lines)
+        write_text(self.stage / "records.jsonl", "\n".join(self.lines) + "\n")
+        write_json(self.stage / "manifest.json", self.manifest)
+        old = self.root.parent / f".{self.root.name}.old"
+        if old.exists():
+            shutil.rmtree(old)
+        if self.root.exists():
+            os.replace(self.root, old)
+        os.replace(self.stage, self.root)
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def iter_records(root: str | Path) -> Iterable[dict]:
+    """Raw record dicts of a dataset, in file order (no validation)."""
+    with open(Path(root) / "records.jsonl") as f:
+        for line in f:
+            if line.strip():
+                yield json.loads(line)

@@ -1,0 +1,151 @@
+"""Atomic writers for every file the workbook produces.
+
+A result is first written to a temporary file in the destination folder and then
+renamed over the target, so an interrupted run never leaves a half-written file where
+a good one used to be.
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import io as _io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path | str) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_bytes(path: Path | str, data: bytes) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text(path: Path | str, text: str) -> Path:
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: Path | str, obj) -> Path:
+    return write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"cannot write {type(o).__name__} as JSON")
+
+
+def save_npz(path: Path | str, **arrays) -> Path:
+    """Save arrays as a compressed .npz, byte-for-byte deterministic.
+
+    ``numpy.savez_compressed`` stamps each member with the current time; here members
+    carry a fixed date and are written in sorted order, so equal arrays give equal files.
+    """
+    import zipfile
+
+    buf = _io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            member = _io.BytesIO()
+            np.lib.format.write_array(member, np.asarray(arrays[name]), allow_pickle=False)
+            zf.writestr(info, member.getvalue())
+    return write_bytes(path, buf.getvalue())
+
+
+def load_npz(path: Path | str) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def save_torch(path: Path | str, obj) -> Path:
+    import torch
+
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
+    return Path(path)
+
+
+def _fmt(v, digits: int) -> str:
+    if isinstance(v, (float, np.floating)):
+        if np.isnan(v):
+            return ""
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def write_table(
+    name: str,
+    rows: Sequence[Sequence],
+    columns: Sequence[str],
+    tables_dir: Path | str,
+    digits: int = 3,
+    title: str | None = None,
+    note: str | None = None,
+) -> tuple[Path, Path]:
+    """Write ``<tables_dir>/<name>.csv`` and ``<name>.md`` from a list of rows.
+
+    The CSV holds full precision; the Markdown rounds to ``digits`` and may carry a
+    title line and a note under the table.
+    """
+    tables_dir = Path(tables_dir)
+    rows = [list(r) for r in rows]
+    for i, r in enumerate(rows):
+        if len(r) != len(columns):
+            raise ValueError(f"table {name}: row {i} has {len(r)} values for {len(columns)} columns")
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else v for v in r])
+    csv_path = write_text(tables_dir / f"{name}.csv", buf.getvalue())
+    md = []
+    if title:
+        md += [f"**{title}**", ""]
+    md.append("| " + " | ".join(columns) + " |")
+    md.append("|" + "|".join("---" for _ in columns) + "|")
+    for r in rows:
+        md.append("| " + " | ".join(_fmt(v, digits) for v in r) + " |")
+    if note:
+        md += ["", note]
+    md_path = write_text(tables_dir / f"{name}.md", "\n".join(md) + "\n")
+    return csv_path, md_path
+
+
+def read_table(path: Path | str) -> tuple[list[str], list[list[str]]]:
+    """Read a CSV written by :func:`write_table`: (columns, rows of strings)."""
+    with open(path, newline="") as f:
+        r = list(csv.reader(f))
+    return r[0], r[1:]
+
+
+def save_figure(fig, path: Path | str, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG, atomically, with no timestamp metadata."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png", metadata={"Software": None})
+    return path

@@ -1,0 +1,94 @@
+"""Where things live on disk.
+
+Every location can be moved with an environment variable, so tests and users can point
+the workbook elsewhere without editing code:
+
+- ``PEDPHONE_DATA``     generated datasets and stage artefacts (default ``<repo>/data``)
+- ``PEDPHONE_REPORTS``  tables, figures, report (default ``<repo>/reports`` for the full
+  profile and ``<repo>/reports/<profile>`` for any other, so a smoke run never
+  overwrites the committed paper-scale results)
+- ``PEDPHONE_SHARED``   read-only real data (default ``<repo>/../shared/data``)
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+PROFILES = ("smoke", "full")
+
+
+class MissingStageOutput(FileNotFoundError):
+    """An earlier stage's file is missing; the message names the notebook to run."""
+
+
+def check_profile(profile: str) -> str:
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}: expected one of {PROFILES}")
+    return profile
+
+
+def data_root() -> Path:
+    return Path(os.environ.get("PEDPHONE_DATA", REPO_ROOT / "data"))
+
+
+def shared_data_root() -> Path:
+    return Path(os.environ.get("PEDPHONE_SHARED", REPO_ROOT.parent / "shared" / "data"))
+
+
+def cmu_walks_dir() -> Path:
+    return shared_data_root() / "cmu_walks"
+
+
+def stanford40_dir() -> Path:
+    return shared_data_root() / "stanford40"
+
+
+def run_name(profile: str, seed: int) -> str:
+    return f"{check_profile(profile)}-s{int(seed)}"
+
+
+def dataset_dir(profile: str, seed: int) -> Path:
+    """Root of the synthetic corpora of one profile and seed.
+
+    Holds ``singles/``, ``sequences/``, ``pose_pretrain/`` and ``gaze_pretrain/``,
+    each in the format of ``data/README.md``.
+    """
+    return data_root() / "synthetic" / run_name(profile, seed)
+
+
+def work_dir(profile: str, seed: int, stage: str | None = None) -> Path:
+    """Artefacts that one stage writes and later stages read (models, estimates, scores).
+
+    ``stage`` is a notebook-numbered folder such as ``"01_pose"``.
+    """
+    root = data_root() / "work" / run_name(profile, seed)
+    return root / stage if stage else root
+
+
+def reports_dir(profile: str = "full") -> Path:
+    env = os.environ.get("PEDPHONE_REPORTS")
+    if env:
+        return Path(env)
+    root = REPO_ROOT / "reports"
+    return root if check_profile(profile) == "full" else root / profile
+
+
+def tables_dir(profile: str = "full") -> Path:
+    return reports_dir(profile) / "tables"
+
+
+def figures_dir(profile: str = "full") -> Path:
+    return reports_dir(profile) / "figures"
+
+
+def require(path: Path | str, notebook: str, what: str = "") -> Path:
+    """Return ``path`` if it exists, else raise naming the notebook that makes it."""
+    path = Path(path)
+    if not path.exists():
+        thing = f"{what} " if what else ""
+        raise MissingStageOutput(
+            f"{thing}{path} is missing: run notebooks/{notebook} first "
+            f"(with the same profile and seed)"
+        )
+    return path

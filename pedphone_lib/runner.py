@@ -1,0 +1,108 @@
+"""Regenerate every report: run the numbered notebooks in order with papermill.
+
+Executed copies go to ``<reports>/executed/`` and per-notebook wall times to
+``<reports>/run.json`` (with the commit, profile and seed).  The first failing notebook
+stops the run with a message naming it and the failing cell.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+from . import paths
+from .io import write_json
+
+NOTEBOOK_DIR = paths.REPO_ROOT / "notebooks"
+KERNEL = "pedphone"
+REPORT_PREFIX = "09_"
+
+
+class NotebookFailed(RuntimeError):
+    pass
+
+
+def notebooks(only: list[str] | None = None) -> list[Path]:
+    """Numbered notebooks in order; ``only`` keeps those whose name starts with a prefix."""
+    found = sorted(p for p in NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
+    # The report notebook assembles what every other notebook wrote, so it runs last
+    # (after optional stages numbered above it, such as the real-photo notebook).
+    found.sort(key=lambda p: (p.name.startswith(REPORT_PREFIX), p.name))
+    if only:
+        found = [p for p in found if any(p.name.startswith(o) for o in only)]
+    return found
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=paths.REPO_ROOT,
+                             capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=paths.REPO_ROOT, capture_output=True, text=True, timeout=10)
+        return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "") if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _source_cell(notebook: Path, source: str) -> str:
+    """Describe the failing cell as "N ('first line')", N counted from 1 in the source notebook."""
+    import nbformat
+
+    first = source.strip().splitlines()[0][:60] if source.strip() else ""
+    try:
+        cells = nbformat.read(str(notebook), as_version=4).cells
+        n = next(i + 1 for i, c in enumerate(cells) if c.source.strip() == source.strip())
+    except (StopIteration, OSError, ValueError):
+        return repr(first)
+    return f"{n} ({first!r})"
+
+
+def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str = KERNEL,
+                 extra: dict | None = None, progress: bool = False) -> float:
+    """Execute one notebook; return its wall time in seconds (raises :class:`NotebookFailed`)."""
+    import papermill as pm
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    params = {"profile": profile, "seed": int(seed), **(extra or {})}
+    t0 = time.perf_counter()
+    try:
+        pm.execute_notebook(str(nb), str(out_dir / nb.name), parameters=params, kernel_name=kernel,
+                            cwd=str(nb.parent), progress_bar=progress, log_output=False)
+    except pm.PapermillExecutionError as e:
+        where = _source_cell(nb, e.source)
+        name = nb.relative_to(paths.REPO_ROOT) if nb.is_relative_to(paths.REPO_ROOT) else nb
+        raise NotebookFailed(
+            f"{name} failed in cell {where}: {e.ename}: {e.evalue}\n"
+            f"the executed copy with the traceback is {out_dir / nb.name}") from None
+    return time.perf_counter() - t0
+
+
+def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = None,
+              kernel: str = KERNEL) -> dict:
+    paths.check_profile(profile)
+    rdir = paths.reports_dir(profile)
+    out_dir = rdir / "executed"
+    nbs = notebooks(only)
+    if not nbs:
+        raise FileNotFoundError(f"no numbered notebooks found in {NOTEBOOK_DIR}")
+    record = {"commit": _commit(), "profile": profile, "seed": int(seed),
+              "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "notebooks": {}}
+    run_json = rdir / ("run.json" if not only else "run_partial.json")
+    total = time.perf_counter()
+    try:
+        for nb in nbs:
+            print(f"[{profile}] {nb.name} ...", flush=True)
+            try:
+                dt = run_notebook(nb, profile, seed, out_dir, kernel=kernel)
+            except NotebookFailed as e:
+                record["notebooks"][nb.stem] = {"status": "failed"}
+                record["failed"] = str(e)
+                raise
+            record["notebooks"][nb.stem] = {"status": "ok", "seconds": round(dt, 1)}
+            print(f"[{profile}] {nb.name} done in {dt:.1f} s", flush=True)
+    finally:
+        record["total_seconds"] = round(time.perf_counter() - total, 1)
+        write_json(run_json, record)
+    return record

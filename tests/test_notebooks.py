@@ -1,0 +1,37 @@
+"""Notebooks: committed without outputs, a tagged parameters cell, and a smoke run of all."""
+import json
+
+import pytest
+
+from pedphone_lib import runner
+
+NOTEBOOKS = runner.notebooks()
+
+
+def test_there_are_notebooks_and_the_report_runs_last():
+    names = [p.name for p in NOTEBOOKS]
+    assert names and names[-1].startswith(runner.REPORT_PREFIX)
+    assert names[0].startswith("00_")
+
+
+@pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_is_clean_and_parametrised(nb):
+    data = json.loads(nb.read_text())
+    code = [c for c in data["cells"] if c["cell_type"] == "code"]
+    assert all(not c.get("outputs") and not c.get("execution_count") for c in code), f"{nb.name} carries outputs"
+    tagged = [c for c in code if "parameters" in c.get("metadata", {}).get("tags", [])]
+    assert len(tagged) == 1, f"{nb.name} needs exactly one cell tagged 'parameters'"
+    src = "".join(tagged[0]["source"])
+    assert 'profile = "full"' in src and "seed = 0" in src
+    assert data["cells"][0]["cell_type"] == "markdown", f"{nb.name} should open with what it teaches"
+    assert "Things to try" in "".join("".join(c["source"]) for c in data["cells"][-2:])
+
+
+@pytest.mark.slow
+def test_smoke_run_of_every_notebook(isolated_dirs):
+    """The whole workbook, smoke profile, top to bottom in fresh kernels under papermill."""
+    data, reports = isolated_dirs
+    record = runner.reproduce(profile="smoke", seed=0)
+    assert all(v["status"] == "ok" for v in record["notebooks"].values())
+    assert (reports / "report.md").is_file() and (reports / "run.json").is_file()
+    assert len(list((reports / "figures").glob("*.png"))) >= 1 if len(NOTEBOOKS) > 1 else True
