@@ -27,3 +27,77 @@ def per_class_accuracy(y_true, y_pred, n_classes: int = N_CLASSES) -> np.ndarray
 def overall_accuracy(y_true, y_pred) -> float:
     y_true, y_pred = np.asarray(y_true), np.asarray(y_pred)
     return float(np.mean(y_true == y_pred)) if y_true.size else float("nan")
+
+
+# ------------------------------------------------------------------------- pose (IV-A)
+PCK_THRESHOLDS = tuple(np.round(np.arange(0.05, 0.5001, 0.025), 3))
+
+
+def pck_sizes(boxes, norm: str = "box") -> np.ndarray:
+    """The per-person length PCK thresholds are a fraction of, (N,).
+
+    ``norm="box"`` (the default, as in Yang & Ramanan's PCK that the paper cites):
+    ``max(w, h)`` of the person box ``[x, y, w, h]``; ``"height"``: the box height ``h``;
+    ``"width"``: the box width ``w``.
+    """
+    b = np.asarray(boxes, float)
+    if b.ndim != 2 or b.shape[1] != 4:
+        raise ValueError(f"boxes must be (N, 4) [x, y, w, h], got {b.shape}")
+    if norm == "box":
+        s = np.maximum(b[:, 2], b[:, 3])
+    elif norm == "height":
+        s = b[:, 3].copy()
+    elif norm == "width":
+        s = b[:, 2].copy()
+    else:
+        raise ValueError(f"unknown PCK normalisation {norm!r}: expected 'box', 'height' or 'width'")
+    if np.any(~np.isfinite(s)) or np.any(s <= 0):
+        bad = int(np.flatnonzero(~(np.isfinite(s) & (s > 0)))[0])
+        raise ValueError(f"box {bad} {b[bad].tolist()} has no positive size for PCK")
+    return s
+
+
+def _pck_inputs(pred, true, vis, boxes, norm):
+    pred, true = np.asarray(pred, float), np.asarray(true, float)
+    if pred.shape != true.shape or pred.ndim != 3 or pred.shape[-1] != 2:
+        raise ValueError(f"pred {pred.shape} and true {true.shape} must both be (N, J, 2)")
+    vis = np.asarray(vis)
+    if vis.shape != pred.shape[:2]:
+        raise ValueError(f"vis must be (N, J) = {pred.shape[:2]}, got {vis.shape}")
+    sizes = pck_sizes(boxes, norm)
+    if len(sizes) != len(pred):
+        raise ValueError(f"{len(sizes)} boxes for {len(pred)} poses")
+    counted = (vis > 0) & np.all(np.isfinite(true), axis=-1)
+    with np.errstate(invalid="ignore"):
+        d = np.linalg.norm(pred - true, axis=-1) / sizes[:, None]
+    d = np.where(np.isfinite(d), d, np.inf)  # a missing prediction is never correct
+    return d, counted
+
+
+def pck(pred, true, vis, boxes, thr: float = 0.2, norm: str = "box") -> np.ndarray:
+    """Percentage of Correct Keypoints per joint, (J,) in [0, 1].
+
+    A labelled joint counts as correct when the predicted point lies within
+    ``thr * size`` pixels of the truth (distance <= the threshold, so a point exactly on
+    the boundary is correct), where ``size`` is ``max(w, h)`` of the person box by
+    default (see :func:`pck_sizes`).  Joints with ``vis == 0`` or NaN truth are left out
+    of the count; a NaN prediction for a labelled joint counts as wrong.  A joint that is
+    never labelled gets NaN.
+
+    Args:
+        pred, true: (N, J, 2) image px; vis: (N, J), > 0 where labelled (0/1/2 or bool);
+        boxes: (N, 4) [x, y, w, h] person boxes; thr: fraction of the size.
+    """
+    d, counted = _pck_inputs(pred, true, vis, boxes, norm)
+    ok = (d <= float(thr)) & counted
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ok.sum(axis=0) / counted.sum(axis=0)
+
+
+def pck_curve(pred, true, vis, boxes, thresholds=PCK_THRESHOLDS, norm: str = "box") -> np.ndarray:
+    """PCK per joint at each threshold, (T, J) for ``thresholds`` (T,) (default 0.05..0.5)."""
+    d, counted = _pck_inputs(pred, true, vis, boxes, norm)
+    thr = np.asarray(thresholds, float).reshape(-1, 1, 1)
+    ok = (d[None] <= thr) & counted[None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ok.sum(axis=1) / counted.sum(axis=0)[None]

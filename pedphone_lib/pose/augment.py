@@ -1,0 +1,171 @@
+"""Person crops and training augmentation for the pose network.
+
+Two steps turn an image and a person box into a network input:
+
+1. :func:`context_crop` cuts an axis-aligned region around the box and resizes it (area
+   averaging when shrinking, so a 500 px pedestrian does not alias) into a *context crop*
+   slightly larger than the network input: the input's field of view plus a margin.
+   Training keeps these small crops in memory instead of whole images.
+2. :func:`augment_batch` warps each context crop into the input with a random scale,
+   rotation, shift and horizontal flip (the person's right and left joints are swapped
+   with :data:`~pedphone_lib.constants.FLIP_PAIRS`), then jitters the colours.  With no
+   augmentation the warp is an exact copy of the crop's centre.
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..constants import FLIP_PAIRS
+from .heatmaps import BORDER_VALUE, apply_affine, compose, flip_affine
+
+DEFAULT_AUG = dict(scale=(0.8, 1.2), rotation=20.0, shift=0.06, flip=0.5,
+                   brightness=0.3, contrast=0.3, saturation=0.4, hue_gain=0.1, gray=0.05,
+                   blur=0.2, noise=0.03)
+
+
+def context_crop(image: np.ndarray, box, input_size: tuple[int, int], pad: float,
+                 margin: tuple[int, int] = (0, 0)) -> tuple[np.ndarray, np.ndarray]:
+    """Crop a person box to ``input_size`` plus ``margin`` pixels on every side.
+
+    Args:
+        image: RGB uint8 (H, W, 3).
+        box: [x, y, w, h] image px.
+        input_size: (H_in, W_in) of the network input.
+        pad: the box enlarged by ``pad`` fits the input, aspect kept.
+        margin: (my, mx) extra crop pixels above/below and left/right.
+    Returns:
+        crop uint8 (H_in + 2 my, W_in + 2 mx, 3); affine (2, 3) image px -> crop px.
+    """
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"image must be RGB uint8 (H, W, 3), got {img.dtype} {img.shape}")
+    x, y, w, h = (float(v) for v in box)
+    if not (w > 0 and h > 0) or not all(math.isfinite(v) for v in (x, y, w, h)):
+        raise ValueError(f"box {list(box)} must be finite with positive width and height")
+    hin, win = input_size
+    my, mx = margin
+    hc, wc = hin + 2 * my, win + 2 * mx
+    k = min(win / (w * pad), hin / (h * pad))
+    cx, cy = x + w / 2.0, y + h / 2.0
+    # the crop's centre pixel (wc-1)/2 sits on the box centre; region [x0, x1) in image px
+    rw, rh = max(1, int(round(wc / k))), max(1, int(round(hc / k)))
+    x0 = int(round(cx - rw / 2.0))
+    y0 = int(round(cy - rh / 2.0))
+    ih, iw = img.shape[:2]
+    region = np.empty((rh, rw, 3), np.uint8)
+    region[:] = BORDER_VALUE
+    sx0, sy0 = max(x0, 0), max(y0, 0)
+    sx1, sy1 = min(x0 + rw, iw), min(y0 + rh, ih)
+    if sx1 > sx0 and sy1 > sy0:
+        region[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = img[sy0:sy1, sx0:sx1]
+    interp = cv2.INTER_AREA if k < 1.0 else cv2.INTER_LINEAR
+    crop = cv2.resize(region, (wc, hc), interpolation=interp)
+    sx, sy = wc / rw, hc / rh
+    a = np.array([[sx, 0.0, (0.5 - x0) * sx - 0.5], [0.0, sy, (0.5 - y0) * sy - 0.5]])
+    return crop, a
+
+
+def flip_joints(joints: np.ndarray, width: int) -> np.ndarray:
+    """Mirror joints (..., J, 2) in an image ``width`` px wide and swap right/left joints."""
+    out = np.array(joints, float, copy=True)
+    out[..., 0] = width - 1.0 - out[..., 0]
+    for r, l in FLIP_PAIRS:
+        out[..., [r, l], :] = out[..., [l, r], :]
+    return out
+
+
+def flip_heatmaps(maps: np.ndarray) -> np.ndarray:
+    """Mirror belief maps (..., J(+1), Hh, Wh) and swap right/left joint channels."""
+    out = np.array(maps[..., ::-1], copy=True)
+    for r, l in FLIP_PAIRS:
+        out[..., [r, l], :, :] = out[..., [l, r], :, :]
+    return out
+
+
+def sample_warp(rng: np.random.Generator, input_size: tuple[int, int], margin: tuple[int, int],
+                aug: dict | None) -> tuple[np.ndarray, bool]:
+    """A random affine from a context crop to the network input, and whether it flips.
+
+    ``aug`` None gives the exact centre crop (a translation by the margin)."""
+    hin, win = input_size
+    my, mx = margin
+    base = np.array([[1.0, 0.0, -mx], [0.0, 1.0, -my]])
+    if not aug:
+        return base, False
+    s = float(rng.uniform(*aug["scale"]))
+    r = float(rng.uniform(-aug["rotation"], aug["rotation"]))
+    dx, dy = rng.uniform(-aug["shift"], aug["shift"], size=2)
+    t = np.deg2rad(r)
+    c, si = np.cos(t), np.sin(t)
+    m = s * np.array([[c, si], [-si, c]])
+    centre = np.array([(win - 1) / 2.0, (hin - 1) / 2.0])
+    src_centre = centre + np.array([mx, my]) + np.array([dx * win, dy * hin])
+    a = np.hstack([m, (centre - m @ src_centre)[:, None]])
+    flip = bool(rng.random() < aug["flip"])
+    if flip:
+        a = compose(flip_affine(win), a)
+    return a, flip
+
+
+def colour_jitter(batch: np.ndarray, rng: np.random.Generator, aug: dict) -> np.ndarray:
+    """Random brightness, contrast, saturation, channel gains, grey-scale, blur and noise.
+
+    ``batch`` uint8 (B, H, W, 3) -> uint8 (B, H, W, 3)."""
+    b = batch.astype(np.float32)
+    n = len(b)
+    gray = b.mean(axis=3, keepdims=True)
+    sat = 1.0 + rng.uniform(-aug["saturation"], aug["saturation"], (n, 1, 1, 1))
+    to_gray = rng.random((n, 1, 1, 1)) < aug["gray"]
+    sat = np.where(to_gray, 0.0, sat)
+    b = gray + (b - gray) * sat
+    gains = 1.0 + rng.uniform(-aug["hue_gain"], aug["hue_gain"], (n, 1, 1, 3))
+    b = b * gains
+    mean = b.mean(axis=(1, 2, 3), keepdims=True)
+    con = 1.0 + rng.uniform(-aug["contrast"], aug["contrast"], (n, 1, 1, 1))
+    bri = 1.0 + rng.uniform(-aug["brightness"], aug["brightness"], (n, 1, 1, 1))
+    b = ((b - mean) * con + mean) * bri
+    blur = rng.random(n) < aug["blur"]
+    for i in np.flatnonzero(blur):
+        b[i] = cv2.GaussianBlur(b[i], (0, 0), float(rng.uniform(0.5, 1.2)))
+    if aug["noise"] > 0:
+        sd = rng.uniform(0, aug["noise"] * 255.0, (n, 1, 1, 1)).astype(np.float32)
+        b = b + rng.standard_normal(b.shape, dtype=np.float32) * sd
+    return np.clip(b, 0, 255).astype(np.uint8)
+
+
+def augment_batch(crops: np.ndarray, joints: np.ndarray, input_size: tuple[int, int],
+                  margin: tuple[int, int], rng: np.random.Generator,
+                  aug: dict | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Warp context crops into network inputs.
+
+    Args:
+        crops: uint8 (B, Hc, Wc, 3) context crops; joints (B, J, 2) in context-crop px.
+        aug: augmentation strengths (see :data:`DEFAULT_AUG`), or None for none.
+    Returns:
+        inputs uint8 (B, H_in, W_in, 3); joints (B, J, 2) input px (right/left swapped
+        where flipped); warps (B, 2, 3) context px -> input px.
+    """
+    hin, win = input_size
+    out = np.empty((len(crops), hin, win, 3), np.uint8)
+    pts = np.empty(np.shape(joints), float)
+    warps = np.empty((len(crops), 2, 3))
+    for i in range(len(crops)):
+        a, flip = sample_warp(rng, input_size, margin, aug)
+        out[i] = cv2.warpAffine(crops[i], a, (win, hin), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=BORDER_VALUE)
+        p = apply_affine(a, joints[i])
+        if flip:  # the warp already mirrored the pixels; relabel right <-> left
+            for r, l in FLIP_PAIRS:
+                p[[r, l]] = p[[l, r]]
+        pts[i] = p
+        warps[i] = a
+    if aug:
+        out = colour_jitter(out, rng, aug)
+    return out, pts, warps
+
+
+__all__ = ["DEFAULT_AUG", "augment_batch", "colour_jitter", "context_crop",
+           "flip_heatmaps", "flip_joints", "sample_warp"]

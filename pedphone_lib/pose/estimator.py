@@ -1,0 +1,135 @@
+"""``PoseEstimator``: a trained CPM with its settings, for loading, fitting and predicting."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ..io import save_torch
+from .augment import flip_heatmaps
+from .cpm import CPM, STRIDE, build, normalise
+from .heatmaps import compose, crop_to_heatmap, decode_peaks, heatmap_to_image
+from .train import crop_inputs, default_device, model_config, resolve_settings, train_cpm
+
+CHECKPOINT_FORMAT = "pedphone-cpm/1"
+
+
+class PoseEstimator:
+    """Upper-body pose of person boxes, sklearn-style.
+
+    Args:
+        model: a :class:`CPM` (None builds an untrained one from ``settings``).
+        settings: profile name or settings dict (input size, pad, flip test, training blocks).
+        device: torch device; default CUDA when available, else CPU.
+    """
+
+    def __init__(self, model: CPM | None = None, settings: str | dict = "full", device=None,
+                 history: dict | None = None, key: str | None = None):
+        self.settings = resolve_settings(settings)
+        self.device = default_device(device)
+        self.model = (model or build(model_config(self.settings))).to(self.device).eval()
+        self.history = history or {}
+        self.key = key
+
+    # ------------------------------------------------------------------ persistence
+    @classmethod
+    def load(cls, path: str | Path, device=None) -> "PoseEstimator":
+        """Read a checkpoint written by :meth:`save`."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"pose checkpoint {path} does not exist")
+        try:
+            ck = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as e:  # noqa: BLE001 - torch raises many kinds here
+            raise ValueError(f"pose checkpoint {path} is unreadable: {e}") from None
+        if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{path} is not a pedphone CPM checkpoint (format {CHECKPOINT_FORMAT})")
+        model = build(ck["config"])
+        model.load_state_dict(ck["state_dict"])
+        return cls(model, ck["settings"], device=device, history=ck.get("history"), key=ck.get("key"))
+
+    def save(self, path: str | Path, **meta) -> Path:
+        """Write the model, settings, history and ``key`` (the data+settings hash) atomically."""
+        ck = {"format": CHECKPOINT_FORMAT, "config": dict(self.model.config),
+              "state_dict": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
+              "settings": self.settings, "history": self.history, "key": self.key, **meta}
+        return save_torch(path, ck)
+
+    # ------------------------------------------------------------------ training
+    def fit(self, data, phase: str = "finetune", from_scratch: bool = False, **kw) -> "PoseEstimator":
+        """Train on ``data`` (see :func:`train_cpm`), starting from the current weights
+        unless ``from_scratch``; keyword arguments go to :func:`train_cpm`."""
+        model, hist = train_cpm(data, self.settings, init=None if from_scratch else self.model,
+                                phase=phase, device=self.device, **kw)
+        self.model, self.history = model.to(self.device).eval(), hist
+        return self
+
+    # ------------------------------------------------------------------ inference
+    @property
+    def heatmap_size(self) -> tuple[int, int]:
+        return self.model.heatmap_size
+
+    def _forward(self, crops: np.ndarray, batch_size: int, all_stages: bool) -> np.ndarray:
+        """Belief maps of uint8 crops (N, H, W, 3): (N, C, Hh, Wh) last stage, or (N, T, C, Hh, Wh)."""
+        outs = []
+        flip = bool(self.settings.get("flip_test", False))
+        with torch.inference_mode():
+            for s in range(0, len(crops), batch_size):
+                x = normalise(torch.from_numpy(np.ascontiguousarray(crops[s:s + batch_size]))).to(self.device)
+                ys = self.model(x)
+                y = torch.stack(ys, 1) if all_stages else ys[-1]
+                y = y.float().cpu().numpy()
+                if flip:
+                    yf = self.model(torch.flip(x, dims=[3]))
+                    yf = torch.stack(yf, 1) if all_stages else yf[-1]
+                    y = 0.5 * (y + flip_heatmaps(yf.float().cpu().numpy()))
+                outs.append(y)
+        hh, wh = self.heatmap_size
+        c = self.model.n_joints + 1
+        shape = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
+        return np.concatenate(outs) if outs else np.zeros(shape, np.float32)
+
+    def predict(self, images: Sequence, boxes, batch_size: int = 64, all_stages: bool = False) -> dict:
+        """Joints of the person in each box.
+
+        Args:
+            images: N RGB uint8 arrays (H, W, 3) (or image paths), one per box; a single image
+                is shared by all boxes.
+            boxes: (N, 4) [x, y, w, h] image px.
+            all_stages: also return every stage's maps (for showing the refinement).
+        Returns dict:
+            joints (N, 8, 2) image px (sub-pixel peak of the last stage's maps);
+            scores (N, 8) peak values; heatmaps (N, 8, Hh, Wh) float32 clipped to [0, 1];
+            crop_affine (N, 2, 3) image px -> heatmap px;
+            with ``all_stages``: stage_heatmaps (N, T, 9, Hh, Wh) raw maps incl. background.
+        """
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        crops, affines = crop_inputs(list(images), boxes, self.settings)
+        return self._predict_crops(crops, affines, batch_size, all_stages)
+
+    def _predict_crops(self, crops, affines, batch_size=64, all_stages=False) -> dict:
+        maps = self._forward(crops, batch_size, all_stages)
+        last = maps[:, -1] if all_stages else maps
+        nj = self.model.n_joints
+        hm = np.clip(last[:, :nj], 0.0, 1.0).astype(np.float32)
+        pts, scores = decode_peaks(hm)
+        to_hm = crop_to_heatmap(STRIDE)
+        crop_affine = np.stack([compose(to_hm, a) for a in affines]) if len(affines) else np.zeros((0, 2, 3))
+        joints = heatmap_to_image(pts, crop_affine) if len(affines) else np.zeros((0, nj, 2))
+        out = {"joints": joints, "scores": scores.astype(np.float32), "heatmaps": hm, "crop_affine": crop_affine}
+        if all_stages:
+            out["stage_heatmaps"] = maps.astype(np.float32)
+        return out
+
+    def predict_set(self, ps, batch_size: int = 64, all_stages: bool = False) -> dict:
+        """:meth:`predict` on every row of a ``PedestrianSet`` (images read from disk); adds ``ids``."""
+        out = self.predict(list(ps.image_paths), ps.boxes, batch_size=batch_size, all_stages=all_stages)
+        out["ids"] = np.asarray(ps.ids).astype(str)
+        return out
+
+    def __repr__(self) -> str:
+        c = self.model.config
+        return (f"PoseEstimator(input={c['input_size']}, stages={c['stages']}, heatmaps={self.heatmap_size}, "
+                f"device={self.device})")

@@ -1,0 +1,160 @@
+"""The pose stage of the workbook (notebook 01): pre-train, fine-tune, estimate, save.
+
+Artefacts under ``paths.work_dir(profile, seed, "01_pose")``:
+
+- ``cpm_pretrained.pt``  trained on the MPII stand-in corpus (``pose_pretrain``);
+- ``cpm_finetuned.pt``   the pre-trained model fine-tuned on the ``train`` split of ``singles``;
+- ``estimates_singles.npz``   every single pedestrian (train and test): ``ids``, ``split``,
+  ``joints`` (N, 8, 2) image px, ``scores`` (N, 8), ``heatmaps`` (N, 8, Hh, Wh) float16,
+  ``crop_affine`` (N, 2, 3) image px -> heatmap px, and ``joints_pretrained`` /
+  ``scores_pretrained`` from the pre-trained-only model;
+- ``estimates_sequences.npz`` every sequence frame: the same keys (without the pre-trained
+  ones) plus ``sequence`` and ``frame``.
+
+Each checkpoint stores a ``key``: a hash of the training data (ids, boxes, joints and image
+bytes), the settings that shape training, the seed and :data:`~.train.TRAIN_VERSION`.  A
+stored checkpoint is reused only when its key matches; any change retrains.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from .. import paths
+from ..data import load_dataset
+from ..io import load_npz, save_npz
+from .estimator import PoseEstimator
+from .train import TRAIN_VERSION, model_config, resolve_settings, settings_key
+
+STAGE = "01_pose"
+NOTEBOOK = "01_pose_finetuning.ipynb"
+TRAINING_KEYS = ("sigma", "pad", "upper", "context", "batch_size", "aug")
+
+
+def stage_dir(profile: str, seed: int) -> Path:
+    return paths.work_dir(profile, seed, STAGE)
+
+
+def fingerprint(ps) -> str:
+    """Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes."""
+    h = hashlib.sha256()
+    h.update("\n".join(np.asarray(ps.ids).astype(str)).encode())
+    for a in (ps.boxes, np.nan_to_num(ps.joints, nan=-1e9), ps.joint_vis):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    for p in dict.fromkeys(np.asarray(ps.image_paths).astype(str)):
+        with open(p, "rb") as f:
+            h.update(hashlib.sha256(f.read()).digest())
+    return h.hexdigest()[:16]
+
+
+def _key(st: dict, phase: str, data_fp: str, seed: int, init_key: str | None = None) -> str:
+    return settings_key({"version": TRAIN_VERSION, "phase": phase, "model": model_config(st),
+                         "training": {k: st[k] for k in TRAINING_KEYS}, "schedule": st[phase],
+                         "data": data_fp, "seed": int(seed), "init": init_key})
+
+
+def train_or_load(path: Path, key: str, train, device=None, force: bool = False, log=print) -> PoseEstimator:
+    """Load the checkpoint at ``path`` if its key equals ``key``; otherwise call ``train()``
+    (which returns a fitted PoseEstimator), store the key and save atomically."""
+    path = Path(path)
+    if path.is_file() and not force:
+        try:
+            est = PoseEstimator.load(path, device=device)
+        except ValueError as e:
+            log(f"{path.name}: {e}; retraining")
+        else:
+            if est.key == key:
+                log(f"{path.name}: inputs and settings unchanged, reusing it "
+                    f"(trained in {est.history.get('seconds', float('nan')):.1f} s)")
+                return est
+            log(f"{path.name}: data or settings changed since it was trained; retraining")
+    est = train()
+    est.key = key
+    est.save(path)
+    return est
+
+
+def _pretrain_rows(ds):
+    """The MPII stand-in's rows used for pre-training: every row not marked ``test``."""
+    keep = ds.split != "test"
+    return ds.subset(keep) if keep.any() else ds
+
+
+def pretrain(profile: str, seed: int = 0, settings=None, force: bool = False, progress: bool = True,
+             device=None, log=print) -> PoseEstimator:
+    """Pre-train the CPM on ``pose_pretrain`` (or reuse ``cpm_pretrained.pt``)."""
+    st = resolve_settings(settings if settings is not None else profile)
+    ds = _pretrain_rows(load_dataset(paths.dataset_dir(profile, seed) / "pose_pretrain"))
+    key = _key(st, "pretrain", fingerprint(ds), seed)
+
+    def train():
+        log(f"pre-training on {len(ds)} pose_pretrain people")
+        return PoseEstimator(settings=st, device=device).fit(
+            ds, phase="pretrain", from_scratch=True, seed=seed, progress=progress, desc="pre-train")
+
+    return train_or_load(stage_dir(profile, seed) / "cpm_pretrained.pt", key, train, device, force, log)
+
+
+def finetune(profile: str, seed: int = 0, pre: PoseEstimator | None = None, settings=None,
+             force: bool = False, progress: bool = True, device=None, log=print) -> PoseEstimator:
+    """Fine-tune the pre-trained CPM on the ``train`` split of ``singles`` (or reuse ``cpm_finetuned.pt``)."""
+    st = resolve_settings(settings if settings is not None else profile)
+    if pre is None:
+        pre = PoseEstimator.load(paths.require(stage_dir(profile, seed) / "cpm_pretrained.pt", NOTEBOOK),
+                                 device=device)
+    ds = load_dataset(paths.dataset_dir(profile, seed) / "singles").where("train")
+    if len(ds) == 0:
+        raise ValueError(f"{paths.dataset_dir(profile, seed) / 'singles'} has no train split to fine-tune on")
+    key = _key(st, "finetune", fingerprint(ds), seed, init_key=pre.key)
+
+    def train():
+        log(f"fine-tuning on {len(ds)} train pedestrians")
+        est = PoseEstimator(pre.model, settings=st, device=device)
+        return est.fit(ds, phase="finetune", seed=seed, progress=progress, desc="fine-tune")
+
+    return train_or_load(stage_dir(profile, seed) / "cpm_finetuned.pt", key, train, device, force, log)
+
+
+def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstimator,
+                    force: bool = False, log=print) -> dict[str, Path]:
+    """Run the fine-tuned model on every single pedestrian and every sequence frame (and the
+    pre-trained model on the singles) and write the two estimates files.  Files whose key
+    (models + data) is unchanged are kept."""
+    root = paths.dataset_dir(profile, seed)
+    out = {}
+    for which in ("singles", "sequences"):
+        ds = load_dataset(root / which)
+        key = settings_key({"fin": fin.key, "pre": pre.key if which == "singles" else None,
+                            "data": fingerprint(ds), "settings": fin.settings})
+        path = stage_dir(profile, seed) / f"estimates_{which}.npz"
+        out[which] = path
+        if path.is_file() and not force:
+            try:
+                old = load_npz(path)
+                if str(old.get("key", "")) == key:
+                    log(f"{path.name}: models and data unchanged, keeping it")
+                    continue
+            except (OSError, ValueError):
+                pass
+        r = fin.predict_set(ds)
+        arrays = dict(ids=r["ids"], split=np.asarray(ds.split).astype(str), joints=r["joints"],
+                      scores=r["scores"], heatmaps=r["heatmaps"].astype(np.float16),
+                      crop_affine=r["crop_affine"], key=np.array(key))
+        if which == "singles":
+            rp = pre.predict_set(ds)
+            arrays.update(joints_pretrained=rp["joints"], scores_pretrained=rp["scores"])
+        else:
+            arrays.update(sequence=np.asarray(ds.sequence).astype(str), frame=np.asarray(ds.frame))
+        save_npz(path, **arrays)
+        log(f"wrote {path} ({len(ds)} {which})")
+    return out
+
+
+def load_estimates(profile: str, seed: int, which: str = "singles") -> dict[str, np.ndarray]:
+    """Read ``estimates_<which>.npz`` written by notebook 01 (clear error when missing)."""
+    if which not in ("singles", "sequences"):
+        raise ValueError(f"which must be 'singles' or 'sequences', got {which!r}")
+    p = paths.require(stage_dir(profile, seed) / f"estimates_{which}.npz", NOTEBOOK, "pose estimates")
+    return load_npz(p)

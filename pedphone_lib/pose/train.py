@@ -1,0 +1,421 @@
+"""Training the Convolutional Pose Machine: samples, targets, the per-stage loss, the loop.
+
+:func:`train_cpm` is the one training entry point; pre-training on the MPII stand-in and
+fine-tuning on the pedestrians are the same loop with the ``"pretrain"`` or
+``"finetune"`` block of the settings (and, for fine-tuning, an initial model).
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from ..constants import N_JOINTS
+from .augment import DEFAULT_AUG, augment_batch, context_crop
+from .cpm import CPM, STRIDE, build, normalise
+from .heatmaps import apply_affine, crop_to_heatmap, render_targets
+
+# Bumped whenever a change in this package changes what a training run produces, so that
+# stored checkpoints made by older code are retrained instead of reused.
+TRAIN_VERSION = 1
+
+# Per-profile settings.  input_size (H, W) is the network input (the person box enlarged by
+# `pad` fits inside, aspect kept); `context` is the extra fraction of the input kept around
+# each training crop so that scale/rotation augmentation sees real image content; sigma is
+# the std of the target Gaussians in heatmap pixels (heatmaps are input_size / 4); `upper`
+# is the fraction of the box height, from its top, that is cropped: the upper-body joints
+# of a standing person lie in its top ~55%, so cropping that part alone gives the arms
+# more pixels at the same cost (use 1.0 for boxes that hold only an upper body).
+SETTINGS: dict[str, dict[str, Any]] = {
+    "smoke": dict(
+        input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
+        sigma=2.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        aug=dict(DEFAULT_AUG),
+        pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
+        finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="mse", trim=0.0, view_weight=0.1,
+                      aug=dict(flip=0.0)),
+    ),
+    "full": dict(
+        input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
+        sigma=2.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        aug=dict(DEFAULT_AUG),
+        pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
+        finetune=dict(epochs=8, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1,
+                      aug=dict(flip=0.0)),
+    ),
+}
+PHASES = ("pretrain", "finetune")
+MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim")
+
+
+def resolve_settings(settings: str | dict | None = "full", **overrides) -> dict:
+    """A complete settings dict: a profile name, or a dict laid over the profile named by its
+    ``"profile"`` key (default ``"full"``); keyword overrides are applied last (a phase
+    block, e.g. ``finetune=dict(epochs=3)``, is merged key by key)."""
+    if settings is None:
+        settings = "full"
+    if isinstance(settings, str):
+        if settings not in SETTINGS:
+            raise ValueError(f"unknown pose settings {settings!r}: expected one of {tuple(SETTINGS)}")
+        base, extra = copy.deepcopy(SETTINGS[settings]), {}
+    elif isinstance(settings, dict):
+        name = settings.get("profile", "full")
+        if name not in SETTINGS:
+            raise ValueError(f"settings['profile'] = {name!r}: expected one of {tuple(SETTINGS)}")
+        base, extra = copy.deepcopy(SETTINGS[name]), copy.deepcopy(settings)
+    else:
+        raise TypeError(f"settings must be a profile name or a dict, got {type(settings).__name__}")
+    for src in (extra, overrides):
+        for k, v in src.items():
+            if k == "profile":
+                continue
+            if k in PHASES + ("aug",) and isinstance(v, dict) and isinstance(base.get(k), dict):
+                base[k] = {**base[k], **v}
+            else:
+                base[k] = v
+    base["input_size"] = tuple(int(v) for v in base["input_size"])
+    return base
+
+
+def margin_of(st: dict) -> tuple[int, int]:
+    """Context margin (my, mx) in input pixels."""
+    h, w = st["input_size"]
+    return int(round(st["context"] * h)), int(round(st["context"] * w))
+
+
+def model_config(st: dict) -> dict:
+    cfg = {k: st.get(k, 0) for k in MODEL_KEYS if k != "context_dim"}
+    return cfg | {"n_joints": N_JOINTS, "context": int(st.get("context_dim", 0))}
+
+
+def default_device(device=None) -> torch.device:
+    if device is None:
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(device)
+
+
+def settings_key(obj) -> str:
+    """Stable short hash of a JSON-able object (settings, fingerprints)."""
+    txt = json.dumps(obj, sort_keys=True, default=lambda o: list(o) if isinstance(o, tuple) else str(o))
+    return hashlib.sha256(txt.encode()).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------------------ samples
+@dataclass
+class PoseSamples:
+    """Training crops held in memory.
+
+    crops uint8 (N, Hc, Wc, 3) context crops; joints float (N, J, 2) in context-crop px
+    (NaN = not labelled); affines (N, 2, 3) image px -> context-crop px; ids (N,) str;
+    views (N,) body yaw in degrees (NaN or None when unknown), for the optional facing head.
+    """
+
+    crops: np.ndarray
+    joints: np.ndarray
+    affines: np.ndarray
+    ids: np.ndarray
+    views: np.ndarray | None = None  # (N,) body yaw in degrees (0 = facing the camera), NaN unknown
+
+    def __len__(self) -> int:
+        return len(self.crops)
+
+
+def _as_arrays(data):
+    """(images or paths, boxes (N,4), joints (N,J,2), ids, views (N,)) from a PedestrianSet or a dict."""
+    if hasattr(data, "image_paths") and hasattr(data, "boxes"):
+        joints = np.array(data.joints, float)
+        vis = np.asarray(getattr(data, "joint_vis", np.full(joints.shape[:2], 2)))
+        joints[vis == 0] = np.nan
+        views = np.asarray(getattr(data, "viewpoint", np.full(len(joints), np.nan)), float)
+        return list(data.image_paths), np.asarray(data.boxes, float), joints, np.asarray(data.ids).astype(str), views
+    if isinstance(data, dict):
+        imgs = data.get("images", data.get("image_paths"))
+        if imgs is None:
+            raise ValueError("training data dict needs 'images' (RGB arrays) or 'image_paths'")
+        boxes = np.asarray(data["boxes"], float)
+        joints = np.asarray(data["joints"], float)
+        ids = np.asarray(data.get("ids", np.arange(len(boxes)))).astype(str)
+        views = np.asarray(data.get("viewpoint", np.full(len(boxes), np.nan)), float)
+        return list(imgs), boxes, joints, ids, views
+    raise TypeError(f"cannot train on {type(data).__name__}: pass a PedestrianSet, a dict or PoseSamples")
+
+
+def load_image(src) -> np.ndarray:
+    if isinstance(src, np.ndarray):
+        return src
+    from ..data.schema import read_image
+
+    return read_image(src)
+
+
+def crop_all(images: Sequence, boxes: np.ndarray, input_size, pad: float, margin=(0, 0),
+             workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Context crops of every box: images[i] (array or path) with boxes[i].
+
+    Returns crops uint8 (N, Hc, Wc, 3) and affines (N, 2, 3) image px -> crop px."""
+    boxes = np.asarray(boxes, float)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise ValueError(f"boxes must be (N, 4) [x, y, w, h], got {boxes.shape}")
+    if len(images) == 1 and len(boxes) > 1:
+        images = list(images) * len(boxes)
+    if len(images) != len(boxes):
+        raise ValueError(f"{len(images)} images for {len(boxes)} boxes")
+
+    def one(i):
+        try:
+            return context_crop(load_image(images[i]), boxes[i], input_size, pad, margin)
+        except ValueError as e:
+            raise ValueError(f"pedestrian {i} (box {boxes[i].tolist()}): {e}") from None
+
+    hin, win = input_size
+    crops = np.empty((len(boxes), hin + 2 * margin[0], win + 2 * margin[1], 3), np.uint8)
+    affines = np.empty((len(boxes), 2, 3))
+    if workers > 1 and len(boxes) > 8:
+        with ThreadPoolExecutor(workers) as ex:
+            res = ex.map(one, range(len(boxes)))
+            for i, (c, a) in enumerate(res):
+                crops[i], affines[i] = c, a
+    else:
+        for i in range(len(boxes)):
+            crops[i], affines[i] = one(i)
+    return crops, affines
+
+
+def crop_boxes(boxes, st: dict) -> np.ndarray:
+    """The region of each person box the network looks at: the top ``st["upper"]`` fraction
+    of its height (the upper body, whose joints are the ones estimated), (N, 4)."""
+    b = np.array(boxes, float).reshape(-1, 4)
+    b[:, 3] *= float(st.get("upper", 1.0))
+    return b
+
+
+def crop_inputs(images: Sequence, boxes, st: dict, margin=(0, 0)) -> tuple[np.ndarray, np.ndarray]:
+    """Network-input crops (or context crops with ``margin``) of person boxes, with the
+    settings' ``upper`` and ``pad``: crops uint8 (N, H, W, 3), affines (N, 2, 3) image -> crop px."""
+    return crop_all(images, crop_boxes(boxes, st), st["input_size"], st["pad"], margin)
+
+
+def prepare_samples(data, settings: str | dict = "full") -> PoseSamples:
+    """Context crops and crop-frame joints for training (data: PedestrianSet, dict or PoseSamples)."""
+    if isinstance(data, PoseSamples):
+        return data
+    st = resolve_settings(settings)
+    images, boxes, joints, ids, views = _as_arrays(data)
+    if joints.ndim != 3 or joints.shape[1:] != (N_JOINTS, 2) or len(joints) != len(boxes):
+        raise ValueError(f"joints must be (N, {N_JOINTS}, 2) for {len(boxes)} boxes, got {joints.shape}")
+    if len(boxes) == 0:
+        raise ValueError("no pedestrians to train on")
+    crops, affines = crop_inputs(images, boxes, st, margin_of(st))
+    return PoseSamples(crops=crops, joints=apply_affine(affines, joints), affines=affines, ids=ids, views=views)
+
+
+def make_batch(samples: PoseSamples, idx: np.ndarray, st: dict, rng: np.random.Generator,
+               augment: bool = True, with_points: bool = False):
+    """(inputs uint8 (B, H, W, 3), targets (B, J+1, Hh, Wh), weights (B, J+1)) for rows idx,
+    plus the joints in heatmap px (B, J, 2), NaN where unsupervised, with ``with_points``."""
+    inputs, pts, warps = augment_batch(samples.crops[idx], samples.joints[idx], st["input_size"],
+                                       margin_of(st), rng, st["aug"] if augment else None)
+    h, w = st["input_size"]
+    hh, wh = h // STRIDE, w // STRIDE
+    hm = apply_affine(crop_to_heatmap(STRIDE), pts)
+    # a joint that augmentation (or a crouching pose) put outside the crop is not supervised
+    outside = (hm[..., 0] < -0.5) | (hm[..., 0] > wh - 0.5) | (hm[..., 1] < -0.5) | (hm[..., 1] > hh - 0.5)
+    hm[outside] = np.nan
+    targets, weights = render_targets(hm, (hh, wh), st["sigma"])
+    if with_points:
+        # facing target (cos, sin) of the body yaw; a mirror image turns yaw t into -t
+        v = np.full(len(idx), np.nan) if samples.views is None else np.deg2rad(samples.views[idx])
+        flipped = np.linalg.det(warps[:, :, :2]) < 0
+        view = np.stack([np.cos(v), np.where(flipped, -1.0, 1.0) * np.sin(v)], axis=1)
+        return inputs, targets, weights, hm.astype(np.float32), view.astype(np.float32)
+    return inputs, targets, weights
+
+
+# --------------------------------------------------------------------------------- loss
+def soft_argmax(maps: torch.Tensor, beta: float) -> torch.Tensor:
+    """Expected (x, y) of ``softmax(beta * map)`` over each map: (B, C, H, W) -> (B, C, 2) cells."""
+    b, c, h, w = maps.shape
+    p = torch.softmax(beta * maps.reshape(b, c, h * w), dim=-1).reshape(b, c, h, w)
+    xs = torch.arange(w, dtype=maps.dtype, device=maps.device)
+    ys = torch.arange(h, dtype=maps.dtype, device=maps.device)
+    return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=-1)
+
+
+def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.Tensor,
+             mode: str = "mse", trim: float = 0.0, points: torch.Tensor | None = None,
+             coord_weight: float = 0.0, beta: float = 10.0) -> tuple[torch.Tensor, list[float]]:
+    """Sum over stages of the weighted mean squared belief-map error (intermediate supervision).
+
+    Args:
+        outputs: T tensors (B, J+1, Hh, Wh); targets (B, J+1, Hh, Wh); weights (B, J+1),
+            0 for unlabelled joints.
+        mode: ``"mse"``, or ``"trimmed"``: in every batch the fraction ``trim`` of labelled
+            joints with the largest error (summed over stages) is left out, so a few wrong
+            keypoints (noisy automatic labels) cannot dominate the gradient.
+    Returns:
+        the loss to minimise, and the per-stage losses as floats.
+    """
+    if mode not in ("mse", "trimmed"):
+        raise ValueError(f"loss mode must be 'mse' or 'trimmed', got {mode!r}")
+    per = torch.stack([((o - targets) ** 2).mean(dim=(2, 3)) for o in outputs])  # (T, B, C)
+    w = weights
+    if mode == "trimmed" and trim > 0:
+        joint = per.sum(0)[:, :-1].detach()
+        lab = w[:, :-1] > 0
+        if int(lab.sum()) > 1:
+            thr = torch.quantile(joint[lab], 1.0 - float(trim))
+            keep = (joint <= thr).to(w.dtype)
+            w = torch.cat([w[:, :-1] * keep, w[:, -1:]], dim=1)
+    den = w.sum().clamp_min(1.0)
+    stage = (per * w).sum(dim=(1, 2)) / den
+    total = stage.sum()
+    if coord_weight > 0 and points is not None:
+        # optional auxiliary term: L1 distance (in heatmap heights) between the soft-argmax
+        # of every stage's joint maps and the true joint, a dense signal that moves the mass
+        wj = w[:, :-1]
+        tgt = torch.nan_to_num(points)
+        hh = outputs[0].shape[2]
+        for o in outputs:
+            d = (soft_argmax(o[:, :-1], beta) - tgt).abs().sum(-1) / hh
+            total = total + coord_weight * (d * wj).sum() / wj.sum().clamp_min(1.0)
+    return total, [float(s) for s in stage.detach()]
+
+
+# --------------------------------------------------------------------------------- loop
+def _init_model(init, st: dict, device) -> CPM:
+    cfg = model_config(st)
+    if init is None:
+        return build(cfg).to(device)
+    if isinstance(init, (str, Path)):
+        from .estimator import PoseEstimator
+
+        init = PoseEstimator.load(init, device=device)
+    if hasattr(init, "model") and isinstance(init.model, CPM):
+        init = init.model
+    if isinstance(init, CPM):
+        if dict(init.config, input_size=tuple(init.config["input_size"])) != cfg:
+            raise ValueError(f"initial model config {init.config} differs from the settings' {cfg}")
+        m = build(init.config)
+        m.load_state_dict(init.state_dict())
+        return m.to(device)
+    if isinstance(init, dict):
+        m = build(cfg)
+        m.load_state_dict(init)
+        return m.to(device)
+    raise TypeError(f"init must be None, a path, a PoseEstimator, a CPM or a state dict, got {type(init).__name__}")
+
+
+def train_cpm(data, settings: str | dict = "full", init=None, *, phase: str = "finetune",
+              epochs: int | None = None, lr: float | None = None, batch_size: int | None = None,
+              loss: str | None = None, trim: float | None = None, seed: int = 0, device=None,
+              progress: bool = True, desc: str | None = None, callback=None) -> tuple[CPM, dict]:
+    """Train (or fine-tune) a CPM on person crops.
+
+    Args:
+        data: a ``PedestrianSet`` (every row is used: pass ``ps.where("train")``), a dict with
+            ``images`` (RGB arrays) or ``image_paths``, ``boxes`` (N, 4) and ``joints`` (N, 8, 2)
+            image px with NaN for missing joints, or prepared :class:`PoseSamples`.
+        settings: profile name or dict (see :data:`SETTINGS`).
+        init: starting weights (path to a checkpoint, ``PoseEstimator``, ``CPM``, state dict) or
+            None for a fresh network.
+        phase: which block of the settings gives epochs / lr / loss (``"pretrain"`` or
+            ``"finetune"``); keyword arguments override it.
+        loss, trim: ``"mse"`` or ``"trimmed"`` with the trimmed fraction (see :func:`cpm_loss`).
+        callback: called as ``callback(epoch, model)`` after every epoch (the model is put
+            back in training mode afterwards), e.g. to track a validation score.
+    Returns:
+        the trained model (eval mode) and a history dict: ``loss`` per iteration (sum over
+        stages), ``stage_loss`` (iterations, T), ``epoch_loss``, ``seconds``, ``n_samples``,
+        ``iterations``, ``phase``.
+    """
+    if phase not in PHASES:
+        raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
+    st = resolve_settings(settings)
+    ph = dict(st[phase])
+    for k, v in dict(epochs=epochs, lr=lr, loss=loss, trim=trim).items():
+        if v is not None:
+            ph[k] = v
+    if st["aug"] and isinstance(ph.get("aug"), dict):  # a phase may change some augmentation strengths
+        st = dict(st, aug={**st["aug"], **ph["aug"]})
+    bs = int(batch_size or st["batch_size"])
+    dev = default_device(device)
+    t0 = time.perf_counter()
+    samples = prepare_samples(data, st)
+    t_prep = time.perf_counter() - t0
+    n = len(samples)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    model = _init_model(init, st, dev)
+    model.train()
+    bs = min(bs, n)
+    per_epoch = max(1, n // bs)
+    n_iter = max(int(ph["epochs"]) * per_epoch, int(ph.get("min_iters", 0)))
+    opt = torch.optim.AdamW(model.parameters(), lr=float(ph["lr"]), weight_decay=1e-4)
+    warm = max(1, n_iter // 20)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda i: min(1.0, (i + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(i, n_iter) / n_iter)))
+    hist = {"loss": [], "stage_loss": [], "epoch_loss": [], "phase": phase, "n_samples": n,
+            "iterations": n_iter, "batch_size": bs, "prep_seconds": t_prep}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_iter, desc=desc or phase, leave=True, mininterval=1.0)
+    it, epoch_losses = 0, []
+    perm, pos = rng.permutation(n), 0
+    while it < n_iter:
+        if pos + bs > n:
+            hist["epoch_loss"].append(float(np.mean(epoch_losses)) if epoch_losses else float("nan"))
+            epoch_losses = []
+            perm, pos = rng.permutation(n), 0
+            if callback is not None:
+                callback(len(hist["epoch_loss"]), model)
+                model.train()
+        idx = np.sort(perm[pos:pos + bs])
+        pos += bs
+        inputs, targets, weights, pts, view_t = make_batch(samples, idx, st, rng, augment=True, with_points=True)
+        x = normalise(torch.from_numpy(inputs)).to(dev)
+        out, view = model.forward_all(x)
+        total, stage = cpm_loss(out, torch.from_numpy(targets).to(dev), torch.from_numpy(weights).to(dev),
+                                mode=ph["loss"], trim=float(ph.get("trim", 0.0)),
+                                points=torch.from_numpy(pts).to(dev),
+                                coord_weight=float(ph.get("coord_weight", 0.0)))
+        vw = float(ph.get("view_weight", 0.0))
+        if view is not None and vw > 0:
+            vt = torch.from_numpy(view_t).to(dev)
+            known = torch.isfinite(vt[:, 0])
+            if bool(known.any()):
+                total = total + vw * ((view[known] - vt[known]) ** 2).sum(1).mean()
+        opt.zero_grad(set_to_none=True)
+        total.backward()
+        opt.step()
+        sched.step()
+        it += 1
+        hist["loss"].append(float(total.detach()))
+        hist["stage_loss"].append(stage)
+        epoch_losses.append(hist["loss"][-1])
+        if bar is not None:
+            bar.update(1)
+            if it % 5 == 0 or it == n_iter:
+                bar.set_postfix(loss=f"{np.mean(hist['loss'][-20:]):.4f}")
+    if epoch_losses:
+        hist["epoch_loss"].append(float(np.mean(epoch_losses)))
+    if bar is not None:
+        bar.close()
+    model.eval()
+    hist["seconds"] = time.perf_counter() - t0
+    return model, hist
+
+
+__all__ = ["PHASES", "PoseSamples", "SETTINGS", "TRAIN_VERSION", "cpm_loss", "crop_all", "default_device",
+           "crop_boxes", "crop_inputs", "make_batch", "margin_of", "model_config", "prepare_samples", "resolve_settings", "settings_key",
+           "train_cpm"]
