@@ -28,7 +28,7 @@ class Section:
 
 
 SECTIONS = (
-    Section("00_dataset.ipynb", "Dataset (paper III, Fig. 2)", figures=("fig2_",), tables=("dataset_",)),
+    Section("00_dataset.ipynb", "Dataset (paper III, Fig. 2)", figures=("fig2_", "dataset_"), tables=("fig2_", "dataset_")),
     Section("01_pose_finetuning.ipynb", "Pose: CPM before and after fine-tuning (IV-A, Table II)",
             paper_tables={"table2_pose_pck": (C.PAPER_TABLE2, "PCK@0.2 per joint")},
             figures=("fig_pose_",), tables=("pose_",)),
@@ -37,7 +37,7 @@ SECTIONS = (
                                                   "fraction of hands inside the window")},
             figures=("fig4_", "fig_hand_"), tables=("hand_",)),
     Section("03_exemplar_svms.ipynb", "Exemplar SVMs on hand patches (IV-B, Fig. 5)",
-            figures=("fig5_matches", "fig_esvm_"), tables=("esvm_",)),
+            figures=("fig5_matches", "fig_esvm_"), tables=("esvm_", "table_esvm")),
     Section("04_gaze_pathway.ipynb", "Gaze pathway (IV-C, Fig. 5)", figures=("fig5_gaze", "fig_gaze_"),
             tables=("gaze_",)),
     Section("05_pose_neighbours_fusion.ipynb", "Pose neighbours, MAP and late fusion (IV-D, IV-E, Fig. 7)",
@@ -47,7 +47,7 @@ SECTIONS = (
             figures=("fig8_", "fig_errors", "fig_ablation"), tables=("timing", "errors_", "ablation_")),
     Section("07_gpdm_tracking.ipynb", "GPDM particle-filter tracking (V-A, Fig. 6, Table V)",
             paper_tables={"table5_tracking_pck": (C.PAPER_TABLE5, "PCK@0.2 per joint on the test sequences")},
-            figures=("fig6_", "fig_tracking"), tables=("tracking_", "cmu_")),
+            figures=("fig6_", "fig_tracking"), tables=("table5b_", "tracking_", "cmu_")),
     Section("08_sequential_activity.ipynb", "Per-frame activity in sequences (V-B, VI-C, Fig. 9)",
             figures=("fig9_", "fig_sequence"), tables=("sequence_",)),
     Section("10_real_photos.ipynb", "Real photos: Stanford 40 Actions", figures=("fig_real",), tables=("real_",)),
@@ -82,6 +82,11 @@ def compare_with_paper(csv_path: Path, paper: dict) -> str:
     numeric columns in order.
     """
     columns, rows = read_table(csv_path)
+    has_paper = any("paper" in c.lower() for c in columns) or any(
+        str(v).strip().lower().startswith("paper") for r in rows for v in r[:2])
+    if has_paper:  # the stage already set the paper's numbers beside its own
+        md = csv_path.with_suffix(".md")
+        return md.read_text().strip() if md.is_file() else _md_table(columns, rows)
     n = len(next(iter(paper.values())))
     out_rows = []
     for r in rows:
@@ -94,10 +99,14 @@ def compare_with_paper(csv_path: Path, paper: dict) -> str:
     return _md_table(columns, out_rows)
 
 
+def _norm(key) -> str:
+    return "".join(ch for ch in str(key).lower() if ch.isalnum() or ch == ".")
+
+
 def _match_key(key: str, paper: dict):
-    k = key.strip().lower()
+    k = _norm(key)
     for p in paper:
-        if str(p).lower() == k:
+        if _norm(p) == k or _norm(p).replace("_", "") == k.replace("ours", ""):
             return p
         fk, fp = _float(k), _float(str(p))
         if fk is not None and fp is not None and abs(fk - fp) < 1e-9:
@@ -135,6 +144,9 @@ def build_report(profile: str = "full") -> Path:
             else:
                 missing.append(f"table `{name}`")
         for name in all_tables:
+            if name.endswith("_vs_paper"):
+                used_tables.add(name)  # the report puts the paper's numbers beside ours itself
+                continue
             if name in used_tables or not any(name.startswith(p) for p in sec.tables):
                 continue
             md = tdir / f"{name}.md"

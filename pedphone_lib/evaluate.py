@@ -1,0 +1,804 @@
+"""Train the whole single-frame pipeline on one dataset and evaluate it on another.
+
+``python -m pedphone_lib evaluate --train SPEC --test SPEC [--classes ...] [--out DIR]
+[--seed N]`` where SPEC is ``stanford40:ROOT`` (the official Stanford 40 layout, see
+:mod:`pedphone_lib.stanford40`) or ``pedphone:DIR`` (a dataset folder in the project's
+format).  A Stanford 40 training root is read from its ``*_train.txt`` lists, a test root
+from its ``*_test.txt`` lists (each falling back to the other list when a class has only
+one).  Both the multi-cue method and the no-pose baseline (:mod:`pedphone_lib.baseline`)
+are trained on the training set and scored on the test set; per-class and overall
+accuracy and the confusion matrices are printed and written to ``--out`` as JSON and CSV.
+
+:class:`RealPhotoPipeline` is the whole method as one estimator:
+
+1. pose: the synthetic-trained CPM (``01_pose/cpm_finetuned.pt``) fine-tuned on the
+   training photos' keypoints (automatic keypoints for Stanford 40: implausible skeletons
+   dropped, then a trimmed loss that ignores the worst-fitting fraction of joints in every
+   batch, since the keypoints carry no confidence); the joints of every photo, train and
+   test, are then *estimated* by a network that did not see that photo's keypoints
+   (training photos: two-fold cross-fitting), so that train and test poses are equally noisy;
+2. hands: the exemplar-SVM ensemble on hand windows from those estimated joints, with
+   object labels derived from the class where the data has none (:func:`stanford40.derive_objects`);
+3. gaze: the frozen gaze network (``04_gaze/gaze_net.pt``) on head crops at the estimated head;
+4. classification: the pose kNN, evidence terms and late-fusion SVM of
+   :class:`~pedphone_lib.classify.ActivityClassifier`, with the fusion SVM trained on
+   class-balanced score vectors (each class's rows repeated to the size of the largest).
+"""
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from . import paths
+from .constants import ACTIVITIES, N_CLASSES
+from .data.schema import DatasetError, PedestrianSet, load_dataset
+from .io import write_json, write_table
+from .metrics import confusion_matrix, overall_accuracy, per_class_accuracy
+
+SPEC_KINDS = ("stanford40", "pedphone")
+
+# Per-profile settings of the real-photo pipeline.
+SETTINGS = {
+    "smoke": {"K": 25, "finetune_epochs": 2, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
+    "full": {"K": 100, "finetune_epochs": 4, "trim": 0.2, "crossfit": 2, "max_finetune": None},
+}
+
+
+class EvaluateError(ValueError):
+    """A bad dataset spec or an unusable train/test pair; the message says which."""
+
+
+# ------------------------------------------------------------------------------ datasets
+def parse_spec(spec: str) -> tuple[str, Path]:
+    """``"stanford40:ROOT"`` or ``"pedphone:DIR"`` -> (kind, path)."""
+    kind, sep, rest = str(spec).partition(":")
+    if not sep or kind not in SPEC_KINDS or not rest:
+        raise EvaluateError(f"dataset spec {spec!r}: expected 'stanford40:ROOT' or 'pedphone:DIR'")
+    return kind, Path(rest).expanduser()
+
+
+def load_spec(spec: str, role: str = "train", classes: Sequence[str] | None = None,
+              max_per_class: int | None = None, seed: int = 0, check_images: bool = True) -> PedestrianSet:
+    """Load the pedestrians a spec names for ``role`` ("train" or "test").
+
+    stanford40: the ``<class>_<role>.txt`` lists (the other list where a class lacks it).
+    pedphone: the rows of split ``role`` if the dataset has any, else every row;
+    ``classes`` there selects activity names (``none``, ``texting``, ``phone_call``).
+    """
+    if role not in ("train", "test"):
+        raise ValueError(f"role must be 'train' or 'test', got {role!r}")
+    kind, path = parse_spec(spec)
+    if kind == "stanford40":
+        from .stanford40 import load_stanford40
+
+        other = "test" if role == "train" else "train"
+        return load_stanford40(path, classes=classes, split=role, fallback_split=other,
+                               max_per_class=max_per_class, seed=seed, check_images=check_images)
+    ds = load_dataset(path)
+    if ds.kind != "singles":
+        raise EvaluateError(f"{path}: a {ds.kind!r} dataset; evaluate needs single pedestrians")
+    if (ds.split == role).any():
+        ds = ds.where(role)
+    if classes:
+        want = []
+        for c in classes:
+            if c not in ACTIVITIES:
+                raise EvaluateError(f"--classes {c!r}: for a pedphone dataset use activity names {ACTIVITIES}")
+            want.append(ACTIVITIES.index(c))
+        ds = ds.subset(np.isin(ds.activity, want))
+        if len(ds) == 0:
+            raise EvaluateError(f"{path}: no pedestrians of the activities {list(classes)}")
+    return ds
+
+
+def read_images(ds: PedestrianSet) -> list[np.ndarray]:
+    """Every row's RGB image, read once (rows sharing a file share the array)."""
+    from .data.schema import read_image
+
+    cache: dict[str, np.ndarray] = {}
+    out = []
+    for p in ds.image_paths:
+        if p not in cache:
+            cache[p] = read_image(p)
+        out.append(cache[p])
+    return out
+
+
+# ------------------------------------------------------------------------------ results
+def summarise(y_true, y_pred) -> dict:
+    """Per-class accuracy (recall), overall accuracy, balanced accuracy and confusion matrix."""
+    y_true, y_pred = np.asarray(y_true, int), np.asarray(y_pred, int)
+    pc = per_class_accuracy(y_true, y_pred, N_CLASSES)
+    return {"n": int(len(y_true)),
+            "per_class_accuracy": {a: (None if np.isnan(v) else float(v)) for a, v in zip(ACTIVITIES, pc)},
+            "overall_accuracy": overall_accuracy(y_true, y_pred),
+            "balanced_accuracy": float(np.nanmean(pc)) if np.isfinite(pc).any() else float("nan"),
+            "confusion": confusion_matrix(y_true, y_pred, N_CLASSES).tolist()}
+
+
+def accuracy_row(name: str, s: dict) -> list:
+    pc = s["per_class_accuracy"]
+    return [name] + [float("nan") if pc[a] is None else pc[a] for a in ACTIVITIES] + \
+        [s["overall_accuracy"], s["balanced_accuracy"]]
+
+
+ACCURACY_COLUMNS = ["method"] + list(ACTIVITIES) + ["overall", "balanced"]
+
+
+def write_results(out: Path, result: dict, predictions: dict[str, np.ndarray], ids, y_true,
+                  extra_columns: dict[str, Sequence] | None = None) -> dict[str, Path]:
+    """``evaluate.json``, ``accuracy.csv/.md``, ``confusion_<method>.csv/.md`` and
+    ``predictions.csv/.md`` under ``out`` (atomically)."""
+    out = Path(out)
+    files = {"json": write_json(out / "evaluate.json", result)}
+    rows = [accuracy_row(m, s) for m, s in result["methods"].items()]
+    files["accuracy"] = write_table("accuracy", rows, ACCURACY_COLUMNS, out,
+                                    title=f"train {result['train']} -> test {result['test']}",
+                                    note="Per-class accuracy = recall of that class; balanced = their mean.")[0]
+    for m, s in result["methods"].items():
+        cm = s["confusion"]
+        files[f"confusion_{m}"] = write_table(
+            f"confusion_{m}", [[ACTIVITIES[i]] + list(cm[i]) for i in range(N_CLASSES)],
+            ["true \\ predicted"] + list(ACTIVITIES), out, title=f"{m}: rows true class, columns predicted")[0]
+    cols = ["id", "true"] + [f"pred_{m}" for m in predictions] + list((extra_columns or {}).keys())
+    prow = []
+    for i in range(len(ids)):
+        r = [str(ids[i]), ACTIVITIES[int(y_true[i])]] + [ACTIVITIES[int(predictions[m][i])] for m in predictions]
+        r += [v[i] for v in (extra_columns or {}).values()]
+        prow.append(r)
+    files["predictions"] = write_table("predictions", prow, cols, out)[0]
+    return files
+
+
+def format_results(result: dict) -> str:
+    """A plain-text table of the methods' accuracies and confusion matrices."""
+    lines = [f"train: {result['train']} ({result['n_train']} pedestrians)",
+             f"test:  {result['test']} ({result['n_test']} pedestrians)", ""]
+    w = max(len(m) for m in result["methods"]) + 2
+    lines.append("method".ljust(w) + "".join(c.rjust(12) for c in ACCURACY_COLUMNS[1:]))
+    for m, s in result["methods"].items():
+        r = accuracy_row(m, s)
+        lines.append(m.ljust(w) + "".join(f"{v:12.3f}" for v in r[1:]))
+    for m, s in result["methods"].items():
+        lines += ["", f"confusion ({m}; rows true, columns predicted):",
+                  " " * 12 + "".join(a.rjust(12) for a in ACTIVITIES)]
+        for i, a in enumerate(ACTIVITIES):
+            lines.append(a.rjust(12) + "".join(f"{v:12d}" for v in s["confusion"][i]))
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------- the method
+def upstream_files(profile: str | None = None, seed: int = 0) -> tuple[str, int, Path, Path]:
+    """(profile, seed, pose checkpoint, gaze checkpoint) of the synthetic-trained stages.
+
+    ``profile`` None: the ``full`` artefacts if they exist, else ``smoke``; a missing file
+    raises :class:`~pedphone_lib.paths.MissingStageOutput` naming the notebook to run.
+    """
+    from .classify.pipeline import stage_notebook
+
+    def files(p, s):
+        return (paths.work_dir(p, s, "01_pose") / "cpm_finetuned.pt",
+                paths.work_dir(p, s, "04_gaze") / "gaze_net.pt")
+
+    if profile is None:
+        for p in ("full", "smoke"):
+            if all(f.is_file() for f in files(p, seed)):
+                profile = p
+                break
+        else:
+            profile = "full"
+    pose, gaze = files(profile, seed)
+    paths.require(pose, stage_notebook("01"), "the synthetic-trained pose network")
+    paths.require(gaze, stage_notebook("04"), "the gaze network")
+    return profile, seed, pose, gaze
+
+
+def pose_targets(ds: PedestrianSet) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoint targets for pose fine-tuning: (joints (N, 8, 2) px with NaN where unusable,
+    usable (N,) bool rows).  A Stanford 40 set keeps only its plausible skeletons
+    (:func:`stanford40.skeleton_plausibility`); a pedphone set its labelled joints."""
+    j = np.array(ds.joints, float)
+    j[np.asarray(ds.joint_vis) == 0] = np.nan
+    usable = np.isfinite(j).all(-1).sum(1) >= 4
+    if hasattr(ds, "plausible"):
+        usable &= np.asarray(ds.plausible, bool)
+    j[~usable] = np.nan
+    return j, usable
+
+
+def derived_objects(ds: PedestrianSet, joints: np.ndarray) -> np.ndarray:
+    """Object in each hand (N, 2): derived from the class and ``joints`` for a Stanford 40 set
+    (the photos carry no per-hand label), the dataset's own labels otherwise."""
+    if hasattr(ds, "class_names"):
+        from .stanford40 import derive_objects
+
+        return derive_objects(joints, ds.class_names)[0]
+    return np.asarray(ds.objects, np.int64)
+
+
+def balanced_rows(y: np.ndarray) -> np.ndarray:
+    """Row indices repeating each class's rows (whole copies plus a seeded remainder)
+    until every present class has as many rows as the largest one."""
+    y = np.asarray(y, int)
+    counts = np.bincount(y, minlength=N_CLASSES)
+    top = counts.max()
+    rng = np.random.default_rng(0)
+    out = []
+    for c in np.flatnonzero(counts):
+        rows = np.flatnonzero(y == c)
+        reps, rem = divmod(top, len(rows))
+        out.append(np.tile(rows, reps))
+        if rem:
+            out.append(np.sort(rng.choice(rows, rem, replace=False)))
+    return np.sort(np.concatenate(out))
+
+
+def balance_fusion(clf, cues=None, probability: bool = True):
+    """Refit ``clf``'s fusion SVMs on class-balanced copies of its cross-validated train
+    score vectors (the SVC equivalent of class weights inversely proportional to frequency).
+    ``probability`` False skips the Platt fits (``decide`` only, no ``decide_proba``)."""
+    from .classify.fusion import LateFusionSVM
+
+    rows = balanced_rows(clf.y_)
+    clf.fusion_ = LateFusionSVM(cues=clf.cues if cues is None else cues, C=clf.C, kernel=clf.kernel,
+                                gamma=clf.gamma, seed=clf.seed, probability=probability
+                                ).fit(clf.train_scores_[rows], clf.y_[rows])
+    return clf
+
+
+@dataclass
+class Cues:
+    """The per-pedestrian cues of a set of photos: estimated ``joints`` (N, 8, 2) px, the
+    ``hand`` features (``HandFeatures``, training windows included when ``training``), the
+    ``gaze`` features (N, 169) and ``gaze_valid`` (N,)."""
+
+    joints: np.ndarray
+    hand: object
+    gaze: np.ndarray
+    gaze_valid: np.ndarray
+
+    def subset(self, rows) -> "Cues":
+        rows = np.asarray(rows)
+        return Cues(self.joints[rows], self.hand.subset(rows), self.gaze[rows], self.gaze_valid[rows])
+
+
+@dataclass
+class RealPhotoPipeline:
+    """The whole single-frame method, trained on photos with noisy keypoints.
+
+    Args:
+        profile: settings profile of this pipeline and of the ESVM ensemble ("smoke"/"full").
+        seed: every random choice.
+        upstream_profile, upstream_seed: which synthetic-trained pose and gaze networks to
+            start from (None: :func:`upstream_files` picks).
+        K, finetune_epochs, trim, crossfit, max_finetune: None = :data:`SETTINGS`;
+            ``trim`` is the fraction of worst-fitting joints the trimmed loss ignores in each
+            batch; ``crossfit`` the folds of cross-fitted training-photo estimates (1 = the
+            final network estimates its own training photos); ``max_finetune`` caps the
+            photos used for fine-tuning (None = all).
+        finetune_pose: fine-tune the CPM on the training keypoints (False: synthetic-trained only).
+        pose_upper: fraction of the box height (from the top) the fine-tuned CPM looks at
+            (None: the synthetic network's setting); 1.0 = the whole box.
+        balance: class-balanced fusion SVMs (:func:`balance_fusion`).
+        cues, method: as :class:`~pedphone_lib.classify.ActivityClassifier`.
+        device: torch device (None: CUDA when available, else CPU).
+        log: a print-like function for progress messages.
+    """
+
+    profile: str = "full"
+    seed: int = 0
+    upstream_profile: str | None = None
+    upstream_seed: int | None = None
+    K: int | None = None
+    finetune_epochs: int | None = None
+    trim: float | None = None
+    crossfit: int | None = None
+    max_finetune: int | None = -1
+    finetune_pose: bool = True
+    pose_upper: float | None = 1.0
+    balance: bool = True
+    cues: str = "pose_hands_gaze"
+    method: str = "fusion"
+    device: str | None = None
+    log: object = print
+    timings: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        paths.check_profile(self.profile)
+        st = SETTINGS[self.profile]
+        self.K = st["K"] if self.K is None else int(self.K)
+        self.finetune_epochs = st["finetune_epochs"] if self.finetune_epochs is None else int(self.finetune_epochs)
+        self.trim = st["trim"] if self.trim is None else float(self.trim)
+        self.crossfit = st["crossfit"] if self.crossfit is None else int(self.crossfit)
+        if self.max_finetune == -1:
+            self.max_finetune = st["max_finetune"]
+
+    # ------------------------------------------------------------------ upstream models
+    def load_upstream(self) -> "RealPhotoPipeline":
+        from .gaze import GazeFeatureExtractor
+        from .pose import PoseEstimator
+
+        p, s, pose, gaze = upstream_files(self.upstream_profile, self.seed if self.upstream_seed is None
+                                          else self.upstream_seed)
+        self.upstream_ = {"profile": p, "seed": s, "pose": str(pose), "gaze": str(gaze)}
+        self.pose_synthetic_ = PoseEstimator.load(pose, device=self.device)
+        self.gaze_ = GazeFeatureExtractor.load(gaze, device=self.device)
+        return self
+
+    def _need_upstream(self):
+        if not hasattr(self, "pose_synthetic_"):
+            self.load_upstream()
+
+    # ------------------------------------------------------------------ pose
+    def finetune(self, images: Sequence[np.ndarray], boxes: np.ndarray, targets: np.ndarray,
+                 rows: np.ndarray | None = None, desc: str = "fine-tune"):
+        """A copy of the synthetic-trained CPM fine-tuned on ``targets`` (N, 8, 2) px (NaN =
+        unusable) of the photos ``rows``, with the trimmed loss."""
+        from .pose import PoseEstimator
+
+        self._need_upstream()
+        rows = np.arange(len(boxes)) if rows is None else np.asarray(rows)
+        rows = rows[np.isfinite(targets[rows]).all(-1).any(-1)]
+        if self.max_finetune is not None and len(rows) > self.max_finetune:
+            rows = np.sort(np.random.default_rng(self.seed).choice(rows, self.max_finetune, replace=False))
+        if len(rows) < 2:
+            raise EvaluateError(f"pose fine-tuning needs at least 2 photos with usable keypoints, got {len(rows)}")
+        import copy
+
+        st = copy.deepcopy(self.pose_synthetic_.settings)
+        st["finetune"] = {**st["finetune"], "min_iters": 0}     # the epochs set the schedule
+        if self.pose_upper is not None and "upper" in st:
+            # Street pedestrians are whole bodies, so the synthetic network may look at the top
+            # of the box only; a photo's box often holds just an upper body, whose hands lie at
+            # its bottom, so the fine-tuned network sees the whole box.
+            st["upper"] = float(self.pose_upper)
+        model = copy.deepcopy(self.pose_synthetic_.model)
+        est = PoseEstimator(model, settings=st, device=self.device)
+        data = {"images": [images[i] for i in rows], "boxes": np.asarray(boxes)[rows], "joints": targets[rows]}
+        loss = "trimmed" if self.trim > 0 else "mse"
+        return est.fit(data, phase="finetune", epochs=self.finetune_epochs, loss=loss, trim=self.trim,
+                       seed=self.seed, progress=False, desc=desc)
+
+    def estimate_joints(self, ds: PedestrianSet, images: Sequence[np.ndarray], final: bool = True,
+                        cache: str | Path | None = None) -> dict:
+        """Fine-tune on ``ds`` (if it has keypoints) and estimate the joints of its photos.
+
+        Returns dict: ``joints`` (N, 8, 2) px, each photo's joints from a network that did
+        not train on it when ``crossfit`` >= 2 (else from the final network); ``joints_synthetic``
+        from the synthetic-trained network; ``fold`` (N,) the cross-fitting fold; ``usable``
+        (N,) rows whose keypoints were training targets; ``histories`` the training logs.
+        With ``final`` also fine-tunes on all of ``ds`` and sets ``self.pose_`` to it (the
+        network that :meth:`predict_set` uses).  With ``cache`` (an .npz path, only when
+        ``final`` is False) the arrays are stored there with a key of the photos, targets,
+        settings and starting network, and reused while that key is unchanged.
+        """
+        import json
+
+        from .io import load_npz, save_npz
+        from .pose.train import settings_key
+        from .stanford40 import stratified_folds
+
+        self._need_upstream()
+        t0 = time.perf_counter()
+        boxes = np.asarray(ds.boxes, float)
+        targets, usable = pose_targets(ds)
+        key = None
+        if cache is not None and not final:
+            key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "boxes": boxes.round(2).tolist(),
+                                "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
+                                "epochs": self.finetune_epochs, "trim": self.trim, "crossfit": self.crossfit,
+                                "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
+                                "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
+                                "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
+            cache = Path(cache)
+            if cache.is_file():
+                try:
+                    z = load_npz(cache)
+                except (OSError, ValueError):
+                    z = {}
+                if str(z.get("key", "")) == key:
+                    self.log(f"pose: photos, keypoints and settings unchanged; reusing {cache}")
+                    self.timings["pose"] = time.perf_counter() - t0
+                    return {"joints": z["joints"], "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
+                            "usable": z["usable"], "histories": json.loads(str(z["histories"]))}
+        out = {"joints_synthetic": self.pose_synthetic_.predict(images, boxes)["joints"],
+               "fold": np.zeros(len(ds), np.int64), "usable": usable, "histories": {}}
+        if not self.finetune_pose or usable.sum() < 2:
+            if self.finetune_pose:
+                self.log(f"pose: only {int(usable.sum())} photos have usable keypoints; keeping the "
+                         "synthetic-trained network")
+            self.pose_ = self.pose_synthetic_
+            out["joints"] = out["joints_synthetic"]
+            self.timings["pose"] = time.perf_counter() - t0
+            return out
+        self.log(f"pose: fine-tuning on {int(usable.sum())} of {len(ds)} photos "
+                 f"(trimmed loss, trim {self.trim})")
+        out["histories"] = {}
+        if final or self.crossfit < 2:
+            self.pose_ = self.finetune(images, boxes, targets)
+            out["histories"]["all"] = self.pose_.history
+        if self.crossfit >= 2 and len(ds) >= 2 * self.crossfit:
+            fold = stratified_folds(np.asarray(ds.activity), self.crossfit, self.seed) \
+                if np.bincount(ds.activity).min() >= self.crossfit else np.arange(len(ds)) % self.crossfit
+            joints = np.full((len(ds), 8, 2), np.nan)
+            for f in range(self.crossfit):
+                te = np.flatnonzero(fold == f)
+                est = self.finetune(images, boxes, targets, rows=np.flatnonzero(fold != f), desc=f"fold {f}")
+                joints[te] = est.predict([images[i] for i in te], boxes[te])["joints"]
+                out["histories"][f"fold{f}"] = est.history
+            out["fold"] = fold
+        else:
+            joints = self.pose_.predict(images, boxes)["joints"]
+        out["joints"] = joints
+        self.timings["pose"] = time.perf_counter() - t0
+        if key is not None:
+            hist = {k: {"iterations": int(h["iterations"]), "seconds": float(h["seconds"]),
+                        "loss": [float(v) for v in h["loss"]], "epoch_loss": [float(v) for v in h["epoch_loss"]]}
+                    for k, h in out["histories"].items()}
+            save_npz(cache, key=np.array(key), joints=joints, joints_synthetic=out["joints_synthetic"],
+                     fold=out["fold"], usable=out["usable"], histories=np.array(json.dumps(hist)))
+        return out
+
+    # ------------------------------------------------------------------ hands + gaze
+    def new_ensemble(self):
+        from .hands import ExemplarSVMEnsemble
+
+        return ExemplarSVMEnsemble.for_profile(self.profile, seed=self.seed, device=self.device)
+
+    def compute_cues(self, images: Sequence[np.ndarray], boxes: np.ndarray, joints: np.ndarray,
+                     training: bool = False) -> Cues:
+        """Hand-window HOG (with exemplar training windows when ``training``) and gaze
+        features of photos from their estimated joints."""
+        self._need_upstream()
+        t0 = time.perf_counter()
+        boxes = np.asarray(boxes, float)
+        hand = self.new_ensemble().features(list(images), joints, boxes, training=training)
+        t1 = time.perf_counter()
+        gaze, valid = self.gaze_.transform_with_flags(list(images), joints, boxes)
+        self.timings["hand_features"] = self.timings.get("hand_features", 0.0) + t1 - t0
+        self.timings["gaze"] = self.timings.get("gaze", 0.0) + time.perf_counter() - t1
+        return Cues(np.asarray(joints, float), hand, np.asarray(gaze, float), np.asarray(valid, bool))
+
+    # ------------------------------------------------------------------ classifier
+    def fit_classifier(self, boxes: np.ndarray, y: np.ndarray, objects: np.ndarray, cues: Cues):
+        """The ESVM ensemble and the activity classifier on training cues; returns (ensemble, classifier)."""
+        from .classify import ActivityClassifier
+
+        t0 = time.perf_counter()
+        ens = self.new_ensemble().fit_features(cues.hand, objects)
+        p_train = ens.score_features(cues.hand)
+        t1 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
+                                     ensemble=ens, gaze_extractor=getattr(self, "gaze_", None),
+                                     pose_estimator=getattr(self, "pose_", None))
+            clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
+                    hand_scores=p_train, exemplars=ens)
+            if self.balance:
+                balance_fusion(clf)
+        self.timings["esvm_fit"] = self.timings.get("esvm_fit", 0.0) + t1 - t0
+        self.timings["classifier_fit"] = self.timings.get("classifier_fit", 0.0) + time.perf_counter() - t1
+        return ens, clf
+
+    def fit(self, train: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> "RealPhotoPipeline":
+        """Fit every stage on a training set (pose fine-tuning, ESVMs, classifier)."""
+        images = read_images(train) if images is None else list(images)
+        est = self.estimate_joints(train, images)
+        self.train_joints_ = est
+        cues = self.compute_cues(images, train.boxes, est["joints"], training=True)
+        self.objects_ = derived_objects(train, est["joints"])
+        self.ensemble_, self.classifier_ = self.fit_classifier(train.boxes, train.activity, self.objects_, cues)
+        self.train_cues_ = cues
+        return self
+
+    def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
+        """Evidence terms (gaze, hand, prior, scores, idx, ...) of query cues."""
+        p = ens.score_features(cues.hand)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            return clf.cue_terms(cues.joints, np.asarray(boxes, float), cues.gaze, hand_scores=p)
+
+    def predict_set(self, test: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> dict:
+        """Predictions for a test set from its pixels and boxes only: dict with ``pred`` (N,),
+        ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``."""
+        if not hasattr(self, "classifier_"):
+            raise RuntimeError("RealPhotoPipeline is not fitted: call fit() first")
+        images = read_images(test) if images is None else list(images)
+        boxes = np.asarray(test.boxes, float)
+        joints = self.pose_.predict(images, boxes)["joints"]
+        cues = self.compute_cues(images, boxes, joints)
+        t = self.terms(self.classifier_, self.ensemble_, cues, boxes)
+        return {"pred": self.classifier_.decide(t), "proba": self.classifier_.decide_proba(t),
+                "joints": joints, "terms": t, "cues": cues}
+
+
+def classifier_variant(clf, cues: str, method: str, balance: bool = True, probability: bool = False):
+    """A copy of a fitted classifier deciding by ``method`` ("fusion"/"map") from the cue
+    set ``cues``; its fusion SVMs are refit on the same cross-validated score vectors
+    (with Platt probabilities only when ``probability``)."""
+    import copy
+
+    other = copy.copy(clf)
+    other.cues, other.method = cues, method
+    if method == "fusion":
+        if balance:
+            balance_fusion(other, cues, probability)
+        else:
+            from .classify.fusion import LateFusionSVM
+
+            other.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=clf.kernel, gamma=clf.gamma,
+                                          seed=clf.seed, probability=probability).fit(clf.train_scores_, clf.y_)
+    return other
+
+
+def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
+                   joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
+                   methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
+                   progress=None) -> dict:
+    """K-fold cross-validated predictions of every cue set and decision method.
+
+    Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
+    by activity.  In each fold the ESVM ensemble, the pose kNN and the fusion SVMs see only
+    the training folds; ``joints`` are the (cross-fitted) estimated joints of all rows.
+
+    Returns dict: ``folds`` (N,); ``pred`` {"method/cues": (N,)} (plus
+    "fusion/pose_hands_gaze/unbalanced" with ``unbalanced``, and "baseline" with a
+    ``baseline`` estimator that has ``fit_features``/``predict_features``); ``terms`` the
+    held-out evidence terms of the full model (gaze, hand, prior (N, 3)); ``idx`` (N, K)
+    the pose neighbours as global rows; ``proba`` (N, 3) of the full model;
+    ``best_exemplar`` (N, 2) global row of the pedestrian whose hand exemplar matched each
+    hand best (-1 none), ``best_exemplar_hand`` (N, 2) which of its hands, ``best_p`` (N, 2)
+    the calibrated score; ``objects``
+    (N, 2) derived labels; ``cues`` the :class:`Cues`.
+    """
+    from .classify.fusion import CUE_SETS
+    from .stanford40 import stratified_folds
+
+    cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
+    y = np.asarray(ds.activity, int)
+    boxes = np.asarray(ds.boxes, float)
+    strat = ds.class_names if hasattr(ds, "class_names") else y
+    folds = stratified_folds(strat, n_folds, pipe.seed)
+    cues = pipe.compute_cues(images, boxes, joints, training=True)
+    objects = derived_objects(ds, joints)
+    n = len(ds)
+    pred = {f"{m}/{c}": np.full(n, -1) for m in methods for c in cue_sets}
+    if unbalanced:
+        pred["fusion/pose_hands_gaze/unbalanced"] = np.full(n, -1)
+    proba = np.zeros((n, N_CLASSES))
+    terms = {k: np.zeros((n, N_CLASSES)) for k in ("gaze", "hand", "prior")}
+    idx = np.zeros((n, pipe.K), np.int64)
+    best = np.full((n, 2), -1, np.int64)
+    best_hand = np.full((n, 2), -1, np.int64)
+    best_p = np.zeros((n, 2))
+    base_feats = None
+    if baseline is not None:
+        base_feats = baseline.features(images, boxes)
+        base_flip = baseline.features(images, boxes, flip=True) if getattr(baseline, "flip", False) else None
+        pred["baseline"] = np.full(n, -1)
+    for f in range(n_folds):
+        tr, te = np.flatnonzero(folds != f), np.flatnonzero(folds == f)
+        ens, clf = pipe.fit_classifier(boxes[tr], y[tr], objects[tr], cues.subset(tr))
+        t = pipe.terms(clf, ens, cues.subset(te), boxes[te])
+        for m in methods:
+            for c in cue_sets:
+                same = m == clf.method and c == clf.cues
+                pred[f"{m}/{c}"][te] = (clf if same else classifier_variant(clf, c, m, pipe.balance)).decide(t)
+        if unbalanced:
+            pred["fusion/pose_hands_gaze/unbalanced"][te] = classifier_variant(
+                clf, "pose_hands_gaze", "fusion", balance=False).decide(t)
+        proba[te] = clf.decide_proba(t)
+        for k in terms:
+            terms[k][te] = t[k]
+        kk = t["idx"].shape[1]
+        idx[te, :kk] = tr[t["idx"]]
+        p = ens.score_features(cues.hand.subset(te))
+        ex, pb, _ = ens.best_match(p)
+        exs = np.maximum(ex, 0)
+        best[te] = np.where(ex >= 0, tr[ens.exemplar_ped[exs]], -1)
+        best_hand[te] = np.where(ex >= 0, ens.exemplar_hand[exs], -1)
+        best_p[te] = pb
+        if baseline is not None:
+            bl = baseline.fit_features(base_feats[tr], y[tr], None if base_flip is None else base_flip[tr])
+            pred["baseline"][te] = bl.predict_features(base_feats[te])
+        if progress is not None:
+            progress(f + 1, n_folds)
+    return {"folds": folds, "pred": pred, "proba": proba, "terms": terms, "idx": idx,
+            "best_exemplar": best, "best_exemplar_hand": best_hand, "best_p": best_p, "objects": objects,
+            "cues": cues}
+
+
+def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray], joints: np.ndarray,
+                 fold: int = 0, n_folds: int = 5) -> dict:
+    """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
+    fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
+    cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
+    from .stanford40 import stratified_folds
+
+    y = np.asarray(ds.activity, int)
+    strat = ds.class_names if hasattr(ds, "class_names") else y
+    folds = stratified_folds(strat, n_folds, pipe.seed)
+    tr, te = np.flatnonzero(folds != fold), np.flatnonzero(folds == fold)
+    sub = [images[i] for i in np.concatenate([tr, te])]
+    boxes = np.asarray(ds.boxes, float)
+    cues = pipe.compute_cues(sub, np.concatenate([boxes[tr], boxes[te]]), np.concatenate([joints[tr], joints[te]]),
+                             training=True)
+    ctr, cte = cues.subset(np.arange(len(tr))), cues.subset(np.arange(len(tr), len(tr) + len(te)))
+    ens, clf = pipe.fit_classifier(boxes[tr], y[tr], derived_objects(ds.subset(tr), joints[tr]), ctr)
+    t = pipe.terms(clf, ens, cte, boxes[te])
+    return {"auc": cue_auc({k: t[k] for k in ("gaze", "hand", "prior")}, y[te]),
+            "summary": summarise(y[te], clf.decide(t)), "rows": te}
+
+
+# ------------------------------------------------------------------------- the command
+def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = None,
+             out: str | Path | None = None, seed: int = 0, profile: str | None = None,
+             log=print) -> dict:
+    """Train the multi-cue pipeline and the baseline on ``train_spec``, score both on
+    ``test_spec``, write the results under ``out`` and return them (see the module doc)."""
+    from .baseline import HogSvmBaseline
+
+    t0 = time.perf_counter()
+    train = load_spec(train_spec, "train", classes, seed=seed)
+    test = load_spec(test_spec, "test", classes, seed=seed)
+    overlap = len(set(train.image_paths.tolist()) & set(test.image_paths.tolist()))
+    if overlap:
+        log(f"warning: {overlap} test photos are also training photos; their scores are not held-out")
+    for name, ds in (("train", train), ("test", test)):
+        present = np.unique(ds.activity)
+        log(f"{name}: {len(ds)} pedestrians; " + ", ".join(
+            f"{ACTIVITIES[c]} {int((ds.activity == c).sum())}" for c in range(N_CLASSES)))
+    if len(np.unique(train.activity)) < 2:
+        raise EvaluateError(f"{train_spec}: the training set has a single activity "
+                            f"({ACTIVITIES[int(train.activity[0])]}); choose --classes with at least two")
+    pipe = RealPhotoPipeline(profile=profile or "full", seed=seed, log=log)
+    pipe.load_upstream()
+    if profile is None and pipe.upstream_["profile"] != "full":
+        pipe = RealPhotoPipeline(profile=pipe.upstream_["profile"], seed=seed, log=log)
+        pipe.load_upstream()
+    log(f"upstream networks: {pipe.upstream_['pose']}, {pipe.upstream_['gaze']}")
+    tr_img, te_img = read_images(train), read_images(test)
+    pipe.fit(train, tr_img)
+    res = pipe.predict_set(test, te_img)
+    base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
+    pred_base = base.predict(te_img, test.boxes)
+    methods = {"multi_cue_fusion": summarise(test.activity, res["pred"]),
+               "baseline_hog_svm": summarise(test.activity, pred_base)}
+    result = {"train": train_spec, "test": test_spec, "n_train": len(train), "n_test": len(test),
+              "classes": train.manifest.get("activity_map") if hasattr(train, "class_names") else None,
+              "overlap": overlap, "seed": int(seed), "profile": pipe.profile, "upstream": pipe.upstream_,
+              "methods": methods, "baseline_C": base.C_,
+              "seconds": round(time.perf_counter() - t0, 1),
+              "timings": {k: round(v, 2) for k, v in pipe.timings.items()}}
+    if out is None:
+        out = paths.reports_dir("full") / "evaluate"
+    preds = {"multi_cue_fusion": res["pred"], "baseline_hog_svm": pred_base}
+    extra = {"class": list(test.class_names)} if hasattr(test, "class_names") else None
+    files = write_results(Path(out), result, preds, test.ids, test.activity, extra)
+    result["files"] = {k: str(v) for k, v in files.items()}
+    log(format_results(result))
+    log(f"\nwrote {Path(out) / 'evaluate.json'} and the CSV tables beside it")
+    return result
+
+
+def evaluate_cli(args) -> int:
+    """Entry point of ``python -m pedphone_lib evaluate`` (exit status 0 ok, 2 bad input)."""
+    try:
+        evaluate(args.train, args.test, classes=args.classes, out=args.out, seed=args.seed)
+    except (DatasetError, EvaluateError, paths.MissingStageOutput, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+# ------------------------------------------------------------------------- figures
+def _crop_axes(ax, image, box, pad: float = 0.08):
+    """Show the person box (padded) of ``image`` on ``ax`` in image coordinates."""
+    x, y, w, h = (float(v) for v in box)
+    H, W = image.shape[:2]
+    x0, y0 = max(0, int(x - pad * w)), max(0, int(y - pad * h))
+    x1, y1 = min(W, int(np.ceil(x + w + pad * w))), min(H, int(np.ceil(y + h + pad * h)))
+    ax.imshow(image[y0:y1, x0:x1], extent=(x0, x1, y1, y0))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y1, y0)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_examples(ds: PedestrianSet, images: Sequence[np.ndarray], rows: Sequence[int], pred: np.ndarray,
+                  cv: dict, gaze_maps: np.ndarray | None = None, frame_scale: float = 1.0):
+    """Right and wrong predictions with their cues, one column per photo.
+
+    Top: the photo with the estimated skeleton, the two hand windows (the colour says how
+    strongly the best hand exemplar matched: yellow weak, red strong) and a green (right)
+    or red (wrong) frame with the predicted and true class.  Middle: the gaze map over the
+    person (when ``gaze_maps`` (N, 13, 13) is given).  Bottom: the held-out evidence terms
+    (gaze eq. 7, hand eq. 8, pose prior eq. 9) for each class.
+    """
+    import matplotlib.pyplot as plt
+
+    from .plotting import draw_skeleton
+
+    rows = list(rows)
+    n_r = 3 if gaze_maps is not None else 2
+    fig, axes = plt.subplots(n_r, len(rows), figsize=(2.1 * len(rows), 2.3 * n_r),
+                             gridspec_kw={"height_ratios": [1.6] + [1.0] * (n_r - 1)}, squeeze=False)
+    y = np.asarray(ds.activity)
+    short = {0: "none", 1: "texting", 2: "call"}
+    cmap = plt.get_cmap("autumn_r")
+    for k, i in enumerate(rows):
+        ax = axes[0, k]
+        _crop_axes(ax, images[i], ds.boxes[i])
+        draw_skeleton(ax, cv["cues"].joints[i], lw=1.2, ms=2.5)
+        for h in range(2):
+            wdw = cv["cues"].hand.windows[i, h]
+            if np.isfinite(wdw).all():
+                ax.add_patch(plt.Rectangle(wdw[:2], wdw[2], wdw[3], fill=False, lw=1.4,
+                                           color=cmap(float(cv["best_p"][i, h]))))
+        ok = pred[i] == y[i]
+        for s in ax.spines.values():
+            s.set_color("#2ca02c" if ok else "#d62728")
+            s.set_linewidth(3)
+        cls = f"{ds.class_names[i]}\n" if hasattr(ds, "class_names") else ""
+        ax.set_title(f"{cls}pred {short[int(pred[i])]} / true {short[int(y[i])]}", fontsize=7,
+                     color="#2ca02c" if ok else "#d62728")
+        if gaze_maps is not None:
+            from .gaze.plots import show_gaze
+
+            show_gaze(axes[1, k], images[i], ds.boxes[i], gaze_maps[i], frame_scale)
+            axes[1, k].set_xticks([])
+            axes[1, k].set_yticks([])
+            if k == 0:
+                axes[1, k].set_ylabel("gaze map", fontsize=7)
+        ax = axes[-1, k]
+        xs = np.arange(N_CLASSES)
+        for j, (term, col) in enumerate((("gaze", "#5e5ce6"), ("hand", "#ff9f0a"), ("prior", "#30b0c7"))):
+            ax.bar(xs + (j - 1) * 0.27, cv["terms"][term][i], 0.27, color=col, label=term if k == 0 else None)
+        ax.set_xticks(xs)
+        ax.set_xticklabels(["none", "text", "call"], fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.tick_params(axis="y", labelsize=6)
+        if k == 0:
+            ax.legend(fontsize=6, loc="upper left", frameon=False)
+            ax.set_ylabel("evidence", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_confusions(y_true, preds: dict[str, np.ndarray], titles: dict[str, str] | None = None):
+    """One confusion-matrix panel per method (rows true, columns predicted, counts)."""
+    import matplotlib.pyplot as plt
+
+    from .classify.viz import confusion_panel
+
+    fig, axes = plt.subplots(1, len(preds), figsize=(2.6 * len(preds), 2.7), squeeze=False)
+    for ax, (name, p) in zip(axes[0], preds.items()):
+        cm = confusion_matrix(y_true, p, N_CLASSES)
+        acc = overall_accuracy(y_true, p)
+        confusion_panel(ax, cm, f"{(titles or {}).get(name, name)}\noverall {acc:.3f}")
+    fig.tight_layout()
+    return fig
+
+
+def cue_auc(terms: dict[str, np.ndarray], y) -> dict[str, list[float]]:
+    """How well each evidence term separates its own class from the rest: for every term
+    (gaze, hand, prior) and class c, the ROC AUC of column c against ``y == c``
+    (0.5 = no information, 1 = perfect); NaN where a class is absent or all present."""
+    from sklearn.metrics import roc_auc_score
+
+    y = np.asarray(y, int)
+    out = {}
+    for term, v in terms.items():
+        row = []
+        for c in range(N_CLASSES):
+            pos = y == c
+            row.append(float(roc_auc_score(pos, v[:, c])) if 0 < pos.sum() < len(y) else float("nan"))
+        out[term] = row
+    return out

@@ -1,0 +1,179 @@
+"""The evaluate command's plumbing, the no-pose baseline, and (when the synthetic-trained
+networks exist) the whole real-photo pipeline on a tiny drawn Stanford 40 layout."""
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from pedphone_lib import paths
+from pedphone_lib.baseline import HogSvmBaseline, person_hog, square_crop
+from pedphone_lib.constants import ACTIVITIES
+from pedphone_lib.data.schema import DatasetWriter, make_record
+from pedphone_lib.evaluate import (EvaluateError, balanced_rows, evaluate_cli, load_spec, parse_spec,
+                                   read_images, summarise, upstream_files, write_results)
+from pedphone_lib.io import read_table
+from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
+
+
+@pytest.fixture(scope="module")
+def fake(tmp_path_factory):
+    return write_fake_stanford40(tmp_path_factory.mktemp("s40e") / "root", n_train=8, n_test=4, seed=2)
+
+
+def test_parse_spec():
+    assert parse_spec("stanford40:/a/b") == ("stanford40", paths.Path("/a/b"))
+    assert parse_spec("pedphone:rel/dir")[0] == "pedphone"
+    for bad in ("/a/b", "coco:/x", "stanford40:"):
+        with pytest.raises(EvaluateError, match="expected 'stanford40:ROOT'"):
+            parse_spec(bad)
+
+
+def test_summarise_and_written_files(tmp_path):
+    y = np.array([0, 0, 0, 1, 1, 2, 2, 2])
+    p = np.array([0, 1, 0, 1, 1, 2, 0, 2])
+    s = summarise(y, p)
+    assert s["confusion"] == [[2, 1, 0], [0, 2, 0], [1, 0, 2]]
+    assert s["per_class_accuracy"] == pytest.approx({"none": 2 / 3, "texting": 1.0, "phone_call": 2 / 3})
+    assert s["overall_accuracy"] == pytest.approx(6 / 8)
+    assert s["balanced_accuracy"] == pytest.approx((2 / 3 + 1 + 2 / 3) / 3)
+    result = {"train": "a", "test": "b", "methods": {"m1": s, "m2": summarise(y, y)}}
+    files = write_results(tmp_path, result, {"m1": p, "m2": y}, [f"id{i}" for i in range(8)], y)
+    got = json.loads((tmp_path / "evaluate.json").read_text())
+    assert got["methods"]["m1"]["confusion"] == s["confusion"]
+    cols, rows = read_table(tmp_path / "accuracy.csv")
+    assert cols == ["method", *ACTIVITIES, "overall", "balanced"] and rows[1][0] == "m2"
+    assert float(rows[0][4]) == pytest.approx(0.75)
+    cols, rows = read_table(tmp_path / "confusion_m1.csv")
+    assert [r[1:] for r in rows] == [["2", "1", "0"], ["0", "2", "0"], ["1", "0", "2"]]
+    cols, rows = read_table(files["predictions"])
+    assert cols == ["id", "true", "pred_m1", "pred_m2"] and rows[1] == ["id1", "none", "texting", "none"]
+    assert (tmp_path / "accuracy.md").is_file()
+
+
+def test_balanced_rows():
+    y = np.array([0] * 7 + [1] * 2 + [2] * 3)
+    r = balanced_rows(y)
+    assert np.bincount(y[r]).tolist() == [7, 7, 7]
+    assert set(r[y[r] == 1]) == {7, 8}
+    assert (balanced_rows(y) == r).all()
+
+
+def test_square_crop_keeps_aspect():
+    img = np.zeros((100, 200, 3), np.uint8)
+    img[40:60, 90:110] = 255                      # a white square at the box centre
+    crop = square_crop(img, [80, 30, 40, 40], (64, 128))
+    assert crop.shape == (128, 64, 3)
+    # The square stays square: 20 px of a 40-px-wide (extended to 40x80) box -> 32 x 32 px.
+    ys, xs = np.nonzero(crop[..., 0] > 128)
+    assert abs((ys.max() - ys.min()) - (xs.max() - xs.min())) <= 2
+    with pytest.raises(ValueError, match="empty"):
+        square_crop(img, [0, 0, 0, 10], (64, 128))
+
+
+def test_baseline_learns_drawn_classes(fake):
+    tr, te = load_stanford40(fake, split="train"), load_stanford40(fake, split="test")
+    F = person_hog(read_images(tr), tr.boxes, (64, 96))
+    assert F.shape == (len(tr), 7 * 11 * 36) and np.isfinite(F).all()
+    m = HogSvmBaseline(size=(64, 96), Cs=(0.3, 3.0), inner_folds=2).fit(read_images(tr), tr.boxes, tr.activity)
+    assert m.C_ in (0.3, 3.0) and set(m.inner_scores_) == {0.3, 3.0}
+    acc = np.mean(m.predict(read_images(te), te.boxes) == te.activity)
+    assert acc >= 0.75, acc
+    with pytest.raises(ValueError, match="at least two classes"):
+        HogSvmBaseline().fit_features(F[:3], np.zeros(3, int))
+
+
+def _pedphone_dir(tmp_path):
+    root = tmp_path / "ped"
+    rng = np.random.default_rng(0)
+    with DatasetWriter(root, "singles") as w:
+        for i in range(6):
+            j = np.array([[40, 20], [40, 35], [30, 37], [28, 55], [30, 70], [50, 37], [52, 55], [50, 70]], float)
+            w.add(make_record(id=f"p{i}", image=f"images/p{i}.jpg", image_size=(80, 120), box=[10, 5, 60, 110],
+                              joints=j, joint_vis=[2] * 8, hands=[[30, 75], [50, 75]], hand_vis=[2, 2],
+                              objects=["none", "cellphone"], activity=i % 3, gaze_target=None, viewpoint=0.0,
+                              split="train" if i < 4 else "test"),
+                  rng.integers(0, 255, (120, 80, 3)).astype(np.uint8))
+    return root
+
+
+def test_load_spec_both_kinds(fake, tmp_path):
+    tr = load_spec(f"stanford40:{fake}", "train")
+    te = load_spec(f"stanford40:{fake}", "test", classes=["phoning", "drinking"])
+    assert len(tr) == 24 and len(te) == 8 and set(te.split) == {"test"}
+    ped = _pedphone_dir(tmp_path)
+    assert len(load_spec(f"pedphone:{ped}", "train")) == 4
+    assert len(load_spec(f"pedphone:{ped}", "test")) == 2
+    assert set(load_spec(f"pedphone:{ped}", "train", classes=["texting"]).activity) == {1}
+    with pytest.raises(EvaluateError, match="activity names"):
+        load_spec(f"pedphone:{ped}", "train", classes=["phoning"])
+
+
+def test_cli_reports_bad_input(tmp_path, capsys):
+    args = argparse.Namespace(train=f"stanford40:{tmp_path / 'missing'}", test=f"stanford40:{tmp_path}",
+                              classes=None, out=str(tmp_path / "out"), seed=0)
+    assert evaluate_cli(args) == 2
+    assert "does not exist" in capsys.readouterr().err
+    args.train = "nonsense"
+    assert evaluate_cli(args) == 2
+    assert "expected 'stanford40:ROOT'" in capsys.readouterr().err
+
+
+def _have_upstream() -> bool:
+    try:
+        upstream_files("smoke", 0)
+        return True
+    except (FileNotFoundError, ImportError):
+        return False
+
+
+@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
+def test_whole_pipeline_on_a_drawn_layout(fake, tmp_path, monkeypatch):
+    """The command end to end: pose fine-tuning, ESVMs, gaze, fusion, baseline, files."""
+    from pedphone_lib import evaluate as ev
+
+    monkeypatch.setattr(ev, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
+    monkeypatch.setitem(ev.SETTINGS, "smoke", {**ev.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2,
+                                               "K": 10})
+    out = tmp_path / "out"
+    args = argparse.Namespace(train=f"stanford40:{fake}", test=f"stanford40:{fake}", classes=None,
+                              out=str(out), seed=0)
+    assert evaluate_cli(args) == 0
+    res = json.loads((out / "evaluate.json").read_text())
+    assert res["n_train"] == 24 and res["n_test"] == 12 and res["overlap"] == 0
+    assert set(res["methods"]) == {"multi_cue_fusion", "baseline_hog_svm"}
+    for s in res["methods"].values():
+        assert np.sum(s["confusion"]) == 12
+    print(res["timings"], res["seconds"])
+    cols, rows = read_table(out / "predictions.csv")
+    assert len(rows) == 12 and cols[-1] == "class"
+
+
+_orig = upstream_files
+
+
+@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
+def test_cross_validation_keeps_each_fold_out(fake):
+    """Neighbours and best-matching exemplars of a held-out row always come from other folds,
+    every cue set and method predicts every row, and the baseline runs on the same folds."""
+    from pedphone_lib.evaluate import RealPhotoPipeline, cross_validate
+
+    ds = load_stanford40(fake, split="train")
+    images = read_images(ds)
+    pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
+    pipe.pose_ = pipe.pose_synthetic_
+    joints = pipe.pose_.predict(images, ds.boxes)["joints"]
+    cv = cross_validate(pipe, ds, images, joints, n_folds=4,
+                        baseline=HogSvmBaseline(size=(64, 96), Cs=(1.0,), inner_folds=2))
+    f = cv["folds"]
+    assert np.bincount(f).tolist() == [6] * 4
+    for i in range(len(ds)):
+        assert (f[cv["idx"][i]] != f[i]).all()
+        used = cv["best_exemplar"][i][cv["best_exemplar"][i] >= 0]
+        assert (f[used] != f[i]).all()
+    assert {"fusion/pose_only", "map/pose_hands_gaze", "baseline", "fusion/pose_hands_gaze/unbalanced"} <= set(cv["pred"])
+    for k, p in cv["pred"].items():
+        assert ((p >= 0) & (p < 3)).all(), k
+    np.testing.assert_allclose(cv["proba"].sum(1), 1.0, atol=1e-6)
