@@ -1,0 +1,23 @@
+"""Activity classification from pose neighbours and hand/gaze evidence (sections IV-D, IV-E).
+
+- :mod:`.features`: the 23-d pose feature (eqs. 2, 3).
+- :mod:`.neighbours`: k-d tree K nearest neighbours over the train split.
+- :mod:`.evidence`: gaze, hand and prior evidence (eqs. 7, 8, 9) and MAP (eq. 10).
+- :mod:`.fusion`: cross-validated 9-d score vectors and one-vs-all SVM late fusion.
+- :mod:`.pipeline`: :class:`ActivityClassifier`, the whole single-frame pipeline.
+"""
+from .evidence import (gaze_evidence, gaze_similarity, hand_evidence, map_decision, map_posterior,
+                       prior_evidence)
+from .features import ANGLE_TRIPLETS, FEATURE_NAMES, N_FEATURES, joint_angles, pose_features
+from .fusion import (CUE_SETS, SCORE_COLUMNS, ExemplarIndex, LateFusionSVM, NeighbourEvidence,
+                     cue_columns, cv_score_vectors, score_vectors, split_scores, stratified_folds)
+from .neighbours import PoseNeighbours
+from .pipeline import ActivityClassifier, ensemble_hand_scores, join_by_ids, load_stage_cues
+
+__all__ = [
+    "ANGLE_TRIPLETS", "FEATURE_NAMES", "N_FEATURES", "joint_angles", "pose_features", "PoseNeighbours",
+    "gaze_evidence", "gaze_similarity", "hand_evidence", "prior_evidence", "map_decision", "map_posterior",
+    "CUE_SETS", "SCORE_COLUMNS", "ExemplarIndex", "LateFusionSVM", "NeighbourEvidence", "cue_columns",
+    "cv_score_vectors", "score_vectors", "split_scores", "stratified_folds", "ActivityClassifier",
+    "ensemble_hand_scores", "join_by_ids", "load_stage_cues",
+]

@@ -1,0 +1,395 @@
+"""Neighbour evidence for a batch of pedestrians, cross-validated 9-d score vectors, and
+the one-vs-all SVM late fusion of section IV-E.
+
+The 9-d score vector of a pedestrian is ``[G_0, G_1, G_2, H_0, H_1, H_2, P_0, P_1, P_2]``
+(gaze, hand and prior evidence for none, texting, phone call; :data:`SCORE_COLUMNS`).
+For the train split they are computed by stratified k-fold cross-validation: the
+pedestrians of one fold get their neighbours from the other folds only, so the fusion
+SVM learns from scores that look like the scores of unseen test pedestrians.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Callable, Union
+
+import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import StratifiedKFold, cross_val_predict
+from sklearn.svm import SVC
+
+from ..constants import ACTIVITIES, CELLPHONE, N_CLASSES
+from . import evidence as ev
+from .neighbours import PoseNeighbours
+
+SCORE_COLUMNS = tuple(f"{t}_{a}" for t in ev.TERMS for a in ACTIVITIES)
+# Score-vector subsets of Table IV (pose = the kNN prior, eq. 9).
+CUE_SETS = {
+    "hand_only": ("hand",),
+    "pose_only": ("prior",),
+    "pose_hands": ("hand", "prior"),
+    "pose_hands_gaze": ("gaze", "hand", "prior"),
+}
+
+# Either the full score matrix (N, 2, E) of every exemplar on the [right, left] hand
+# windows of each query, or a function mapping the exemplars to score, (N, K, 2) int
+# (-1 = none), to their scores (N, K, 2) on the query's same-side window.
+HandScores = Union[np.ndarray, Callable[[np.ndarray], np.ndarray]]
+
+
+def cue_columns(cues) -> np.ndarray:
+    """Indices into the 9-d score vector of a cue set (a :data:`CUE_SETS` name or terms)."""
+    terms = CUE_SETS[cues] if isinstance(cues, str) else tuple(cues)
+    for t in terms:
+        if t not in ev.TERMS:
+            raise ValueError(f"unknown cue {t!r}: expected a subset of {ev.TERMS} or one of {tuple(CUE_SETS)}")
+    return np.array([ev.TERMS.index(t) * N_CLASSES + c for t in ev.TERMS if t in terms for c in range(N_CLASSES)])
+
+
+@dataclass
+class ExemplarIndex:
+    """Which exemplar SVM belongs to which train pedestrian's hand.
+
+    ``ped_exemplar`` (n_train, 2) int: exemplar index of the [right, left] hand of each
+    train pedestrian, -1 where there is none or it is muted.  ``is_phone`` (E,) bool:
+    the exemplar's object is a cellphone.
+    """
+
+    ped_exemplar: np.ndarray
+    is_phone: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, exemplar_ped, exemplar_hand, exemplar_object, n_train: int,
+                    muted=None) -> "ExemplarIndex":
+        """Build from the ensemble's per-exemplar arrays (all (E,)); ``exemplar_ped``
+        indexes the train pedestrians in the order the classifier is fitted on."""
+        ped = np.asarray(exemplar_ped, dtype=np.int64)
+        hand = np.asarray(exemplar_hand, dtype=np.int64)
+        obj = np.asarray(exemplar_object, dtype=np.int64)
+        E = len(ped)
+        if hand.shape != (E,) or obj.shape != (E,):
+            raise ValueError(f"exemplar arrays differ in length: ped {ped.shape}, hand {hand.shape}, object {obj.shape}")
+        muted = np.zeros(E, bool) if muted is None else np.asarray(muted, bool)
+        if E and (ped.min() < 0 or ped.max() >= n_train):
+            raise ValueError(f"exemplar_ped must index the {n_train} train pedestrians, got {ped.min()}..{ped.max()}")
+        if E and not np.isin(hand, (0, 1)).all():
+            raise ValueError("exemplar_hand must be 0 (right) or 1 (left)")
+        table = np.full((n_train, 2), -1, dtype=np.int64)
+        live = np.flatnonzero(~muted)
+        # first live exemplar of each (pedestrian, hand) wins
+        for e in live[::-1]:
+            table[ped[e], hand[e]] = e
+        return cls(ped_exemplar=table, is_phone=obj == CELLPHONE)
+
+    @property
+    def n_exemplars(self) -> int:
+        return len(self.is_phone)
+
+    def neighbour_exemplars(self, idx) -> np.ndarray:
+        """(N, K, 2): exemplar of the [right, left] hand of each neighbour (-1 = none)."""
+        return self.ped_exemplar[np.asarray(idx)]
+
+    def gather(self, hand_scores: HandScores, idx) -> tuple[np.ndarray, ...]:
+        """Per-neighbour ``(p_right, p_left, phone_right, phone_left)``, each (N, K)."""
+        ex = self.neighbour_exemplars(idx)
+        have = ex >= 0
+        if callable(hand_scores):
+            s = np.asarray(hand_scores(ex), dtype=np.float64)
+            if s.shape != ex.shape:
+                raise ValueError(f"hand score function returned {s.shape}, expected {ex.shape}")
+        else:
+            p = np.asarray(hand_scores)
+            if p.ndim != 3 or p.shape[0] != ex.shape[0] or p.shape[1] != 2 or p.shape[2] != self.n_exemplars:
+                raise ValueError(f"hand scores must be (N, 2, E) = ({ex.shape[0]}, 2, {self.n_exemplars}), got {p.shape}")
+            n = np.arange(ex.shape[0])[:, None]
+            s = np.stack([p[n, 0, np.maximum(ex[..., 0], 0)], p[n, 1, np.maximum(ex[..., 1], 0)]], axis=-1)
+        s = np.where(have, np.nan_to_num(s, nan=0.0), 0.0)
+        phone = have & self.is_phone[np.maximum(ex, 0)]
+        return s[..., 0], s[..., 1], phone[..., 0], phone[..., 1]
+
+
+class NeighbourEvidence:
+    """The train pedestrians' cues behind eqs. 7-9, with a k-d tree over their poses.
+
+    Args (all over the n train pedestrians, one order):
+        X (n, 23) pose features; y (n,) activity; H (n, D) gaze features;
+        exemplars: :class:`ExemplarIndex` of their hands' exemplar SVMs;
+        rows: optional subset of train rows the tree indexes (cross-validation), the
+        returned neighbour indices still address all n rows.
+    """
+
+    def __init__(self, X, y, H, exemplars: ExemplarIndex, rows=None):
+        self.X = np.asarray(X, dtype=np.float64)
+        self.y = np.asarray(y, dtype=np.int64)
+        self.H = np.asarray(H, dtype=np.float64)
+        self.exemplars = exemplars
+        n = len(self.X)
+        if len(self.y) != n or len(self.H) != n or len(exemplars.ped_exemplar) != n:
+            raise ValueError(f"train cues differ in length: X {len(self.X)}, y {len(self.y)}, "
+                             f"H {len(self.H)}, exemplar table {len(exemplars.ped_exemplar)}")
+        self.rows = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
+        self.tree = PoseNeighbours().fit(self.X[self.rows])
+        self._Hn = ev.unit_rows(self.H)
+
+    def neighbours(self, Xq, K: int) -> tuple[np.ndarray, np.ndarray]:
+        """(distances, train-row indices), each (N, K'), nearest first."""
+        d, i = self.tree.query(Xq, K)
+        return d, self.rows[i]
+
+    def terms(self, Xq, Hq, hand_scores: HandScores | None, K: int, idx=None,
+              hand_term=None) -> dict[str, np.ndarray]:
+        """Evidence terms of N queries: dict with ``gaze``, ``hand``, ``prior`` (N, C),
+        ``idx`` (N, K') neighbour train rows, ``dist`` (N, K') and ``sim`` (N, K') gaze
+        cosine similarities.  ``hand_scores``: see :data:`HandScores`.  ``hand_term``
+        (N, C), if given, is used as the hand evidence as it is (no exemplar is run): the
+        sequential mode's reuse of an earlier frame's eq. 8."""
+        if idx is None:
+            dist, idx = self.neighbours(Xq, K)
+        else:
+            dist = np.full(np.shape(idx), np.nan)
+        y_nb = self.y[idx]
+        qn = ev.unit_rows(Hq)
+        if qn.shape[1] != self._Hn.shape[1]:
+            raise ValueError(f"query gaze features have {qn.shape[1]} dims, train ones {self._Hn.shape[1]}")
+        sim = np.einsum("nd,nkd->nk", qn, self._Hn[idx]) if len(qn) <= 8 else ev.gaze_similarity(qn, self._Hn, idx)
+        if hand_term is not None:
+            hand = np.asarray(hand_term, dtype=np.float64).reshape(len(idx), N_CLASSES)
+        elif hand_scores is None:
+            raise ValueError("terms: give hand_scores (or a precomputed hand_term)")
+        else:
+            hand = ev.hand_evidence(*self.exemplars.gather(hand_scores, idx), y_nb)
+        return {
+            "gaze": ev.gaze_evidence(sim, y_nb),
+            "hand": hand,
+            "prior": ev.prior_evidence(y_nb),
+            "idx": idx, "dist": dist, "sim": sim,
+        }
+
+
+def score_vectors(terms: dict[str, np.ndarray]) -> np.ndarray:
+    """The 9-d score vectors (N, 9) in :data:`SCORE_COLUMNS` order."""
+    return np.concatenate([terms[t] for t in ev.TERMS], axis=1)
+
+
+def split_scores(S) -> dict[str, np.ndarray]:
+    """Inverse of :func:`score_vectors`: (N, 9) -> {"gaze", "hand", "prior"} (N, C)."""
+    S = np.asarray(S)
+    return {t: S[:, k * N_CLASSES:(k + 1) * N_CLASSES] for k, t in enumerate(ev.TERMS)}
+
+
+def stratified_folds(y, n_folds: int = 5, seed: int = 0) -> np.ndarray:
+    """Fold id (n,) of each train pedestrian, stratified by class, shuffled by ``seed``.
+
+    Classes with fewer members than folds are spread over as many folds as they have
+    members (the other folds lack them; a warning names them).  ``n_folds`` is cut to n
+    when the set is tiny; at least 2 folds are required.
+    """
+    y = np.asarray(y, dtype=np.int64)
+    n_folds = min(int(n_folds), len(y))
+    if n_folds < 2:
+        raise ValueError(f"cross-validation needs at least 2 train pedestrians and 2 folds, got n = {len(y)}")
+    counts = np.bincount(y, minlength=N_CLASSES)
+    few = [ACTIVITIES[c] if c < len(ACTIVITIES) else str(c) for c in range(len(counts)) if 0 < counts[c] < n_folds]
+    if few:
+        warnings.warn(f"classes {few} have fewer than {n_folds} train pedestrians: some folds lack them "
+                      "(their evidence there comes only from the other folds)", stacklevel=2)
+    folds = np.empty(len(y), dtype=np.int64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        skf = StratifiedKFold(n_splits=n_folds, shuffle=True, random_state=seed)
+        for f, (_, test) in enumerate(skf.split(np.zeros(len(y)), y)):
+            folds[test] = f
+    return folds
+
+
+def cv_score_vectors(X, y, H, exemplars: ExemplarIndex, hand_scores, K: int,
+                     n_folds: int = 5, seed: int = 0, folds=None) -> dict[str, np.ndarray]:
+    """9-d score vectors of the train split by stratified k-fold cross-validation.
+
+    ``hand_scores`` (n, 2, E): every exemplar's calibrated score on every train
+    pedestrian's [right, left] window.  The pedestrians of fold f are queried against a
+    tree over the other folds only, and gather only those folds' exemplars.  Returns
+    ``scores`` (n, 9), ``folds`` (n,), ``idx`` (n, K') neighbour train rows.
+    """
+    y = np.asarray(y, dtype=np.int64)
+    folds = stratified_folds(y, n_folds, seed) if folds is None else np.asarray(folds, dtype=np.int64)
+    p = np.asarray(hand_scores)
+    scores = np.zeros((len(y), 3 * N_CLASSES))
+    kk = min(int(K), int(min(np.sum(folds != f) for f in np.unique(folds))))
+    if kk < int(K):
+        warnings.warn(f"K = {K} exceeds the train pedestrians outside a fold; using K = {kk} "
+                      "in cross-validation", stacklevel=2)
+    idx_all = np.zeros((len(y), kk), dtype=np.int64)
+    for f in np.unique(folds):
+        q = np.flatnonzero(folds == f)
+        model = NeighbourEvidence(X, y, H, exemplars, rows=np.flatnonzero(folds != f))
+        t = model.terms(np.asarray(X)[q], np.asarray(H)[q], p[q], kk)
+        scores[q] = score_vectors(t)
+        idx_all[q] = t["idx"]
+    return {"scores": scores, "folds": folds, "idx": idx_all}
+
+
+class LateFusionSVM:
+    """One-vs-all SVMs on (a subset of) the 9-d score vectors.
+
+    One binary ``sklearn.svm.SVC`` per class (that class against the rest) on
+    standardised scores; the class with the largest decision value wins.  Each
+    one-vs-rest problem is imbalanced by construction (one class against two, and the
+    street's classes are themselves unequal).  ``class_weight`` is None (the plain SVM),
+    "balanced" (both sides of each problem weighted equally) or "cv" (default): the one
+    of the two with the higher stratified 5-fold cross-validated accuracy on the train
+    score vectors themselves (ties: None); the choice is kept in ``class_weight_``.
+    ``predict_proba`` normalises each class's Platt-scaled probability (a sigmoid fitted
+    on out-of-fold decision values) over classes.
+    A class with no train pedestrian (or all of them) gets no SVM: its decision value
+    is -inf (never predicted) and a warning says so.
+
+    Prediction uses a vectorised kernel evaluation over all classes' support vectors at
+    once, equal to sklearn's ``decision_function`` (tested), so one pedestrian costs
+    microseconds rather than one sklearn call per class.
+    """
+
+    def __init__(self, cues="pose_hands_gaze", C: float = 1.0, kernel: str = "rbf", gamma="scale",
+                 class_weight="cv", probability: bool = True, seed: int = 0):
+        self.cues, self.C, self.kernel, self.gamma = cues, C, kernel, gamma
+        self.class_weight = class_weight
+        self.probability, self.seed = probability, seed
+
+    def fit(self, S, y) -> "LateFusionSVM":
+        S = np.asarray(S, dtype=np.float64)
+        y = np.asarray(y, dtype=np.int64)
+        if S.ndim != 2 or S.shape[1] != 3 * N_CLASSES or len(S) != len(y):
+            raise ValueError(f"fusion needs score vectors (n, 9) and labels (n,), got {S.shape} and {y.shape}")
+        self.columns_ = cue_columns(self.cues)
+        Z = S[:, self.columns_]
+        self.mean_ = Z.mean(axis=0)
+        sd = Z.std(axis=0)
+        self.scale_ = np.where(sd > 1e-12, sd, 1.0)
+        Z = (Z - self.mean_) / self.scale_
+        if self.gamma == "scale":
+            var = Z.var()
+            self.gamma_value_ = 1.0 / (Z.shape[1] * var) if var > 0 else 1.0
+        elif self.gamma == "auto":
+            self.gamma_value_ = 1.0 / Z.shape[1]
+        else:
+            self.gamma_value_ = float(self.gamma)
+        self.class_weight_ = self._choose_class_weight(Z, y) if self.class_weight == "cv" else self.class_weight
+        self.svms_: list[SVC | None] = []
+        self._platt: dict[int, tuple[float, float]] = {}
+        self._constant: dict[int, bool] = {}
+        for c in range(N_CLASSES):
+            pos = y == c
+            if pos.all() or not pos.any():
+                warnings.warn(f"fusion SVM: class {ACTIVITIES[c]} has {int(pos.sum())} of {len(y)} train "
+                              "pedestrians, so no one-vs-all SVM is fitted for it "
+                              f"({'always' if pos.all() else 'never'} predicted)", stacklevel=2)
+                self.svms_.append(None)
+                self._constant[c] = bool(pos.all())
+                continue
+            svm = SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_, class_weight=self.class_weight_)
+            svm.fit(Z, pos)
+            self.svms_.append(svm)
+            if self.probability:
+                self._platt[c] = self._fit_platt(Z, pos)
+        self._compile()
+        return self
+
+    def _choose_class_weight(self, Z, y):
+        """None or "balanced", by stratified 5-fold CV accuracy of the one-vs-all argmax."""
+        counts = np.bincount(y, minlength=N_CLASSES)
+        n_splits = int(min(5, counts[counts > 0].min())) if (counts > 0).sum() > 1 else 0
+        if n_splits < 2:
+            return None
+        cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=self.seed)
+        acc = {}
+        for cw in (None, "balanced"):
+            hits = 0
+            for a, b in cv.split(Z, y):
+                dec = np.full((len(b), N_CLASSES), -np.inf)
+                for c in range(N_CLASSES):
+                    pos = y[a] == c
+                    if pos.any() and not pos.all():
+                        dec[:, c] = SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_,
+                                        class_weight=cw).fit(Z[a], pos).decision_function(Z[b])
+                hits += int((dec.argmax(axis=1) == y[b]).sum())
+            acc[cw] = hits / len(y)
+        self.class_weight_cv_accuracy_ = {str(k): v for k, v in acc.items()}
+        return "balanced" if acc["balanced"] > acc[None] else None
+
+    def _fit_platt(self, Z, pos) -> tuple[float, float]:
+        """Platt scaling of one class's SVM: a logistic fit ``P = sigmoid(a f + b)`` of the
+        label on out-of-fold decision values ``f`` (stratified 5-fold, seeded)."""
+        n_splits = int(min(5, pos.sum(), (~pos).sum()))
+        if n_splits < 2:
+            return 1.0, 0.0
+        cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=self.seed)
+        f = cross_val_predict(SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_,
+                                  class_weight=self.class_weight_), Z, pos, cv=cv,
+                              method="decision_function")
+        lr = LogisticRegression(C=1e4).fit(f[:, None], pos)
+        return float(lr.coef_[0, 0]), float(lr.intercept_[0])
+
+    def _compile(self) -> None:
+        """Stack every class's support vectors for one vectorised kernel evaluation."""
+        sv, coef, owner = [], [], []
+        self.intercept_ = np.full(N_CLASSES, -np.inf)
+        self.gamma_ = np.zeros(N_CLASSES)
+        self.prob_ab_ = np.zeros((N_CLASSES, 2))
+        const = self._constant
+        for c, svm in enumerate(self.svms_):
+            if svm is None:
+                self.intercept_[c] = np.inf if const.get(c) else -np.inf
+                continue
+            sv.append(svm.support_vectors_)
+            coef.append(svm.dual_coef_[0])
+            owner.append(np.full(len(svm.support_vectors_), c))
+            self.intercept_[c] = svm.intercept_[0]
+            self.gamma_[c] = self.gamma_value_
+            if self.probability:
+                self.prob_ab_[c] = self._platt[c]
+        d = len(self.columns_)
+        self.sv_ = np.concatenate(sv) if sv else np.zeros((0, d))
+        owner = np.concatenate(owner) if owner else np.zeros(0, int)
+        self.coef_ = np.zeros((len(self.sv_), N_CLASSES))
+        if len(self.sv_):
+            self.coef_[np.arange(len(self.sv_)), owner] = np.concatenate(coef)
+        self.sv_gamma_ = self.gamma_[owner] if len(owner) else np.zeros(0)
+        self.sv_sq_ = (self.sv_ ** 2).sum(1)
+
+    def _z(self, S) -> np.ndarray:
+        S = np.asarray(S, dtype=np.float64)
+        if S.ndim == 1:
+            S = S[None]
+        if S.shape[1] != 3 * N_CLASSES:
+            raise ValueError(f"score vectors must be (N, 9), got {S.shape}")
+        return (S[:, self.columns_] - self.mean_) / self.scale_
+
+    def decision_function(self, S) -> np.ndarray:
+        """One-vs-all decision values (N, C) (+-inf for a class without an SVM)."""
+        Z = self._z(S)
+        if self.kernel == "rbf":
+            d2 = (Z ** 2).sum(1)[:, None] + self.sv_sq_[None] - 2.0 * Z @ self.sv_.T
+            Kz = np.exp(-self.sv_gamma_[None] * np.maximum(d2, 0.0))
+        elif self.kernel == "linear":
+            Kz = Z @ self.sv_.T
+        else:
+            return np.stack([svm.decision_function(Z) if svm is not None else np.full(len(Z), self.intercept_[c])
+                             for c, svm in enumerate(self.svms_)], axis=1)
+        out = Kz @ self.coef_
+        b = self.intercept_[None]
+        return np.where(np.isfinite(b), out + np.where(np.isfinite(b), b, 0.0), b)
+
+    def predict(self, S) -> np.ndarray:
+        return self.decision_function(S).argmax(axis=1)
+
+    def predict_proba(self, S) -> np.ndarray:
+        """(N, C): per-class Platt probabilities of the one-vs-all SVMs, normalised."""
+        dec = self.decision_function(S)
+        if not self.probability:
+            raise AttributeError("predict_proba needs LateFusionSVM(probability=True)")
+        a, b = self.prob_ab_[:, 0], self.prob_ab_[:, 1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            pr = 1.0 / (1.0 + np.exp(-np.clip(a * dec + b, -700, 700)))
+        pr = np.where(np.isposinf(dec), 1.0, np.where(np.isneginf(dec), 0.0, pr))
+        s = pr.sum(axis=1, keepdims=True)
+        return np.divide(pr, s, out=np.full_like(pr, 1.0 / N_CLASSES), where=s > 0)

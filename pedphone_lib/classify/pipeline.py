@@ -1,0 +1,454 @@
+"""``ActivityClassifier``: the whole single-frame pipeline of section IV as one estimator.
+
+From raw images and person boxes: pose (the CPM of ``pedphone_lib.pose``) -> 23-d pose
+feature -> K nearest train pedestrians (k-d tree) -> the exemplar SVMs of those K
+neighbours' hands only, on the query's hand windows -> gaze feature -> evidence terms
+(eqs. 7-9) -> MAP (eq. 10) or the one-vs-all SVM late fusion of the 9-d score vectors.
+
+Typical use::
+
+    clf = ActivityClassifier.from_artifacts("full", 0)      # fitted on the train split
+    y = clf.predict(images, boxes)                           # images: N RGB arrays
+    y = clf.predict_from_cues(joints, boxes, gaze, p)        # when the cues are at hand
+"""
+from __future__ import annotations
+
+import pickle
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .. import paths
+from ..constants import N_CLASSES
+from ..io import atomic_path, load_npz
+from . import evidence as ev
+from .features import fill_missing_joints, mean_relative_joints, pose_features
+from .fusion import (CUE_SETS, ExemplarIndex, HandScores, LateFusionSVM, NeighbourEvidence,
+                     cv_score_vectors, score_vectors, stratified_folds)
+
+METHODS = ("fusion", "map")
+# Per-profile settings of notebooks 05/06: pedestrians timed (batched and one at a time),
+# pedestrians timed with the plain-loop baseline, examples drawn in Fig. 8.
+SETTINGS = {
+    "smoke": {"n_timing": 20, "n_loop": 3, "n_examples": 8},
+    "full": {"n_timing": 100, "n_loop": 10, "n_examples": 16},
+}
+
+
+def stage_notebook(prefix: str) -> str:
+    """The notebook file named by a stage prefix such as ``"03"`` (for error messages)."""
+    found = sorted((paths.REPO_ROOT / "notebooks").glob(f"{prefix}_*.ipynb"))
+    return found[0].name if found else f"{prefix}_*.ipynb"
+
+
+def join_by_ids(ids, artefact_ids, what: str) -> np.ndarray:
+    """Row of each id of ``ids`` in ``artefact_ids``; raises naming the first missing id."""
+    ids = np.asarray(ids).astype(str)
+    art = np.asarray(artefact_ids).astype(str)
+    if len(np.unique(art)) != len(art):
+        raise ValueError(f"{what}: duplicate ids in the artefact")
+    order = np.argsort(art, kind="stable")
+    pos = np.searchsorted(art[order], ids)
+    pos = np.minimum(pos, len(art) - 1)
+    hit = art[order][pos] == ids
+    if not hit.all():
+        miss = ids[~hit]
+        raise KeyError(f"{what}: {len(miss)} pedestrian id(s) missing, first {miss[0]!r}: "
+                       "re-run the notebook that writes it on this dataset")
+    return order[pos]
+
+
+def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, features=None):
+    """A hand-score function (see :data:`HandScores`) that runs only the neighbours' exemplars.
+
+    With an ``ExemplarSVMEnsemble`` (``features``, ``weights``, ``bias``, ``platt_a``,
+    ``platt_b``, ``muted``): the HOG of each query's scanned hand sub-windows is computed
+    once (or taken from ``features``, a ``HandFeatures``), then every query's own 2K
+    exemplar templates are gathered and applied in one batched matrix product per chunk
+    of queries -- never the whole ensemble, never a loop over neighbours.  The score is
+    the ensemble's: best raw score over the valid sub-windows, Platt sigmoid, 0 for a
+    muted exemplar or a hand without a valid window.
+
+    Any other object with ``score(images, joints, boxes, exemplars=sel) -> (N, 2, |sel|)``
+    is called on the union of each chunk's neighbour exemplars instead.
+    """
+    joints = np.asarray(joints, dtype=np.float64)
+    boxes = np.asarray(boxes, dtype=np.float64)
+    fast = all(hasattr(ensemble, a) for a in ("features", "weights", "bias", "platt_a", "platt_b", "muted"))
+
+    def fn_fast(ex: np.ndarray) -> np.ndarray:
+        feats = features if features is not None else ensemble.features(images, joints, boxes)
+        N, _, C, D = feats.cand.shape
+        if N != ex.shape[0]:
+            raise ValueError(f"hand features cover {N} pedestrians, neighbour exemplars {ex.shape[0]}")
+        W = np.asarray(ensemble.weights, dtype=np.float32)
+        muted = np.asarray(ensemble.muted, bool)
+        out = np.zeros(ex.shape, dtype=np.float64)
+        for s in range(0, N, chunk):
+            for h in range(2):
+                e = ex[s:s + chunk, :, h]                          # (n, K)
+                live = (e >= 0) & ~muted[np.maximum(e, 0)]
+                valid = feats.cand_valid[s:s + chunk, h]           # (n, C)
+                live &= valid.any(axis=1, keepdims=True)
+                # run only live exemplars: move them to the front of each row, cut the rest
+                order = np.argsort(~live, axis=1, kind="stable")
+                k = int(live.sum(axis=1).max()) if live.size else 0
+                if k == 0:
+                    continue
+                order = order[:, :k]
+                eh = np.maximum(np.take_along_axis(e, order, axis=1), 0)   # (n, k)
+                F = feats.cand[s:s + chunk, h]                     # (n, C, D)
+                raw = np.matmul(W[eh], F.transpose(0, 2, 1))       # (n, k, C)
+                raw = np.where(valid[:, None, :], raw, -np.inf).max(axis=2) + ensemble.bias[eh]
+                with np.errstate(over="ignore", invalid="ignore"):
+                    p = 1.0 / (1.0 + np.exp(-(ensemble.platt_a[eh] * raw + ensemble.platt_b[eh])))
+                ok = np.take_along_axis(live, order, axis=1) & np.isfinite(raw)
+                np.put_along_axis(out[s:s + chunk, :, h], order, np.where(ok, p, 0.0), axis=1)
+        return out
+
+    def fn_union(ex: np.ndarray) -> np.ndarray:
+        N = ex.shape[0]
+        out = np.zeros(ex.shape, dtype=np.float64)
+        for s in range(0, N, chunk):
+            e = ex[s:s + chunk]
+            uniq = np.unique(e[e >= 0])
+            if uniq.size == 0:
+                continue
+            sub = slice(s, s + chunk)
+            p = np.asarray(ensemble.score(images[sub], joints[sub], boxes[sub], exemplars=uniq),
+                           dtype=np.float64)
+            pos = np.searchsorted(uniq, np.maximum(e, 0))
+            n = np.arange(len(e))[:, None]
+            got = np.stack([p[n, 0, pos[..., 0]], p[n, 1, pos[..., 1]]], axis=-1)
+            out[sub] = np.where(e >= 0, np.nan_to_num(got, nan=0.0), 0.0)
+        return out
+
+    return fn_fast if fast else fn_union
+
+
+def as_image_list(images, n: int) -> list:
+    """N RGB arrays from: one image (H, W, 3) shared by all n boxes, a sequence of arrays,
+    or image file paths (read once each)."""
+    from ..data import read_image
+
+    if isinstance(images, np.ndarray) and images.ndim == 3:
+        return [images] * n
+    if isinstance(images, (str, Path)):
+        return [read_image(images)] * n
+    cache: dict[str, np.ndarray] = {}
+    out = []
+    for im in images:
+        if isinstance(im, (str, Path)):
+            key = str(im)
+            if key not in cache:
+                cache[key] = read_image(key)
+            im = cache[key]
+        out.append(np.asarray(im))
+    if len(out) != n:
+        raise ValueError(f"{len(out)} images for {n} boxes: give one image per box, or one image for all")
+    return out
+
+
+def exemplar_index_from(exemplars, n_train: int) -> ExemplarIndex:
+    """An :class:`ExemplarIndex` from an ensemble object, a dict of its arrays, or itself."""
+    if isinstance(exemplars, ExemplarIndex):
+        return exemplars
+    get = (lambda k: exemplars.get(k)) if isinstance(exemplars, dict) else (lambda k: getattr(exemplars, k, None))
+    need = ("exemplar_ped", "exemplar_hand", "exemplar_object")
+    missing = [k for k in need if get(k) is None]
+    if missing:
+        raise ValueError(f"exemplars: missing {missing} (need an ExemplarSVMEnsemble or its arrays)")
+    return ExemplarIndex.from_arrays(get("exemplar_ped"), get("exemplar_hand"), get("exemplar_object"),
+                                     n_train, muted=get("muted"))
+
+
+class ActivityClassifier:
+    """Single-frame activity classifier (none / texting / phone call).
+
+    Args:
+        K: neighbourhood size (clamped to the train split, with a warning).
+        method: "fusion" (one-vs-all SVM on the 9-d scores) or "map" (eq. 10).
+        cues: a :data:`CUE_SETS` name ("hand_only", "pose_only", "pose_hands",
+            "pose_hands_gaze") or a tuple of terms; the fusion SVM sees only their
+            columns and MAP multiplies only those terms.
+        n_folds, seed: the stratified cross-validation behind the train score vectors.
+        C, kernel, gamma, class_weight: the fusion SVMs (sklearn ``SVC``, see
+            :class:`LateFusionSVM`).
+        pose_estimator, gaze_extractor, ensemble: the upstream models ``predict`` runs
+            (``PoseEstimator``, ``GazeFeatureExtractor``, ``ExemplarSVMEnsemble``).
+    """
+
+    def __init__(self, K: int = 100, method: str = "fusion", cues="pose_hands_gaze", n_folds: int = 5,
+                 seed: int = 0, C: float = 1.0, kernel: str = "rbf", gamma="scale",
+                 class_weight="cv", pose_estimator=None, gaze_extractor=None, ensemble=None):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if isinstance(cues, str) and cues not in CUE_SETS:
+            raise ValueError(f"cues must be one of {tuple(CUE_SETS)} or a tuple of terms, got {cues!r}")
+        self.K, self.method, self.cues, self.n_folds, self.seed = int(K), method, cues, int(n_folds), int(seed)
+        self.C, self.kernel, self.gamma, self.class_weight = C, kernel, gamma, class_weight
+        self.pose_estimator, self.gaze_extractor, self.ensemble = pose_estimator, gaze_extractor, ensemble
+
+    @property
+    def terms_used(self) -> tuple[str, ...]:
+        return CUE_SETS[self.cues] if isinstance(self.cues, str) else tuple(self.cues)
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, train, y=None, *, joints, gaze_features, hand_scores, exemplars=None,
+            folds=None, ids=None) -> "ActivityClassifier":
+        """Fit on the train split.
+
+        Args:
+            train: a ``PedestrianSet`` of the train split (boxes and activities are taken
+                from it), or its boxes (n, 4) px with ``y`` (n,) given.
+            joints: (n, 8, 2) px estimated joints of those pedestrians, same order.
+            gaze_features: (n, D) gaze features, same order.
+            hand_scores: (n, 2, E) calibrated score of every exemplar on each train
+                pedestrian's [right, left] hand window.
+            exemplars: the ``ExemplarSVMEnsemble`` (or a dict of its ``exemplar_ped``,
+                ``exemplar_hand``, ``exemplar_object``, ``muted`` arrays, or an
+                :class:`ExemplarIndex`); ``exemplar_ped`` indexes these n pedestrians.
+                Defaults to ``self.ensemble``.
+            folds: optional (n,) fold ids overriding the seeded stratified folds.
+            ids: optional (n,) pedestrian ids, kept as ``train_ids_`` (taken from a
+                ``PedestrianSet`` when given one).
+        """
+        if hasattr(train, "activity") and hasattr(train, "boxes"):
+            boxes, y = np.asarray(train.boxes, float), np.asarray(train.activity if y is None else y)
+            ids = train.ids if ids is None else ids
+        else:
+            boxes = np.asarray(train, float)
+            if y is None:
+                raise ValueError("ActivityClassifier.fit: give y (n,) when train is a boxes array")
+        y = np.asarray(y, dtype=np.int64)
+        n = len(y)
+        joints, H, p = np.asarray(joints, float), np.asarray(gaze_features, float), np.asarray(hand_scores)
+        for name, a in (("boxes", boxes), ("joints", joints), ("gaze_features", H), ("hand_scores", p)):
+            if len(a) != n:
+                raise ValueError(f"ActivityClassifier.fit: {name} has {len(a)} rows for {n} train pedestrians")
+        if y.min() < 0 or y.max() >= N_CLASSES:
+            raise ValueError(f"ActivityClassifier.fit: activities must lie in 0..{N_CLASSES - 1}")
+        exemplars = self.ensemble if exemplars is None else exemplars
+        if exemplars is None:
+            raise ValueError("ActivityClassifier.fit: give exemplars (the ESVM ensemble or its arrays)")
+        self.exemplars_ = exemplar_index_from(exemplars, n)
+        self.mean_rel_joints_ = mean_relative_joints(joints, boxes)
+        self.X_ = pose_features(self._fill(joints, boxes, "train"), boxes)
+        self.y_, self.H_ = y, H
+        self.K_ = min(self.K, n)
+        self.evidence_ = NeighbourEvidence(self.X_, y, H, self.exemplars_)
+        self.folds_ = stratified_folds(y, self.n_folds, self.seed) if folds is None else np.asarray(folds)
+        cv = cv_score_vectors(self.X_, y, H, self.exemplars_, p, self.K, folds=self.folds_)
+        self.train_scores_, self.train_idx_ = cv["scores"], cv["idx"]
+        self.train_ids_ = None if ids is None else np.asarray(ids).astype(str)
+        self.fusion_ = LateFusionSVM(cues=self.cues, C=self.C, kernel=self.kernel, gamma=self.gamma,
+                                     class_weight=self.class_weight, seed=self.seed).fit(self.train_scores_, y)
+        return self
+
+    def refit_fusion(self, cues=None, method=None, probability: bool = True) -> "ActivityClassifier":
+        """A copy using other cues/method on the same train score vectors (no new kNN).
+
+        ``probability=False`` skips the Platt fits (``predict_proba`` then unavailable)."""
+        import copy
+
+        other = copy.copy(self)
+        other.cues = self.cues if cues is None else cues
+        other.method = self.method if method is None else method
+        if other.method == "fusion":
+            other.fusion_ = LateFusionSVM(cues=other.cues, C=self.C, kernel=self.kernel, gamma=self.gamma,
+                                          class_weight=self.class_weight, probability=probability,
+                                          seed=self.seed).fit(self.train_scores_, self.y_)
+        return other
+
+    def _fill(self, joints, boxes, where: str) -> np.ndarray:
+        """Missing estimated joints -> the train split's mean position in the box (warned)."""
+        filled, miss = fill_missing_joints(joints, boxes, self.mean_rel_joints_)
+        if miss.any():
+            warnings.warn(f"{where}: {int(miss.any(1).sum())} pedestrian(s) have {int(miss.sum())} missing "
+                          "estimated joints; they are placed at the train split's mean position in the box",
+                          stacklevel=3)
+        return filled
+
+    def _check_fitted(self):
+        if not hasattr(self, "fusion_"):
+            raise RuntimeError("ActivityClassifier is not fitted: call fit() or from_artifacts() first")
+
+    # ------------------------------------------------------------------ from cues
+    def cue_terms(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
+                  images=None, hand_term=None) -> dict[str, np.ndarray]:
+        """Everything after pose for N query pedestrians.
+
+        ``joints`` (N, 8, 2) px, ``boxes`` (N, 4), ``gaze_features`` (N, D);
+        ``hand_scores``: (N, 2, E) scores of every exemplar, or a function of the
+        neighbours' exemplars (:data:`HandScores`), or None to run ``self.ensemble`` on
+        ``images`` for the K neighbours' exemplars only.  Returns the evidence terms
+        ``gaze``, ``hand``, ``prior`` (N, 3), ``scores`` (N, 9), ``idx``/``dist`` (N, K)
+        neighbour train rows and pose distances, ``sim`` (N, K) gaze similarities.
+        ``hand_term`` (N, 3): reuse this hand evidence (e.g. from an earlier frame of
+        the same pedestrian) instead of running exemplars.
+        """
+        self._check_fitted()
+        joints, boxes = np.asarray(joints, float), np.asarray(boxes, float)
+        if joints.ndim == 2:
+            joints, boxes = joints[None], boxes.reshape(1, 4)
+        X = pose_features(self._fill(joints, boxes, "query"), boxes)
+        H = np.asarray(gaze_features, float).reshape(len(X), -1)
+        if hand_scores is None and hand_term is None:
+            if self.ensemble is None or images is None:
+                raise ValueError("cue_terms: give hand_scores, or images with an ensemble attached")
+            hand_scores = ensemble_hand_scores(self.ensemble, images, joints, boxes)
+        t = self.evidence_.terms(X, H, hand_scores, self.K_, hand_term=hand_term)
+        t["scores"] = score_vectors(t)
+        return t
+
+    def decide(self, terms: dict[str, np.ndarray]) -> np.ndarray:
+        """Class (N,) from the evidence terms, by this classifier's method and cues."""
+        if self.method == "map":
+            return ev.map_decision(terms, self.terms_used)
+        return self.fusion_.predict(terms["scores"])
+
+    def decide_proba(self, terms: dict[str, np.ndarray]) -> np.ndarray:
+        if self.method == "map":
+            return ev.map_posterior(terms, self.terms_used)
+        return self.fusion_.predict_proba(terms["scores"])
+
+    def predict_from_cues(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
+                          images=None, hand_term=None) -> np.ndarray:
+        """Classes (N,) from estimated joints, boxes, gaze features and hand scores
+        (arguments as :meth:`cue_terms`)."""
+        return self.decide(self.cue_terms(joints, boxes, gaze_features, hand_scores, images, hand_term))
+
+    def predict_proba_from_cues(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
+                                images=None, hand_term=None) -> np.ndarray:
+        """Class probabilities (N, 3) from the cues (see :meth:`predict_from_cues`)."""
+        return self.decide_proba(self.cue_terms(joints, boxes, gaze_features, hand_scores, images, hand_term))
+
+    # ------------------------------------------------------------------ from images
+    def _cues_from_images(self, images: Sequence[np.ndarray], boxes):
+        if self.pose_estimator is None or self.gaze_extractor is None or self.ensemble is None:
+            raise RuntimeError("predict from images needs pose_estimator, gaze_extractor and ensemble "
+                               "(ActivityClassifier.from_artifacts attaches them)")
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        images = as_image_list(images, len(boxes))
+        joints = np.asarray(self.pose_estimator.predict(images, boxes)["joints"], float)
+        gaze = np.asarray(self.gaze_extractor.transform(images, joints, boxes), float)
+        return images, joints, boxes, gaze
+
+    def predict(self, images: Sequence[np.ndarray], boxes) -> np.ndarray:
+        """Classes (N,) of the pedestrians in ``boxes`` (N, 4) [x, y, w, h] px.
+
+        ``images``: one RGB uint8 image per box (the same one may repeat), one image for
+        all boxes, or image paths.  Only pixels and boxes are used: pose, hand windows,
+        exemplar scores and gaze are all estimated here.
+        """
+        return self.decide(self.terms_from_images(images, boxes))
+
+    def predict_proba(self, images: Sequence[np.ndarray], boxes) -> np.ndarray:
+        """Class probabilities (N, 3) from images and boxes (see :meth:`predict`)."""
+        return self.decide_proba(self.terms_from_images(images, boxes))
+
+    def terms_from_images(self, images, boxes) -> dict[str, np.ndarray]:
+        """The evidence terms (as :meth:`cue_terms`) plus the estimated ``joints``."""
+        images, joints, boxes, gaze = self._cues_from_images(images, boxes)
+        t = self.cue_terms(joints, boxes, gaze, None, images=images)
+        t["joints"] = joints
+        return t
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path) -> Path:
+        """Pickle the fitted classifier (upstream models are not stored), atomically."""
+        keep = {k: v for k, v in self.__dict__.items() if k not in ("pose_estimator", "gaze_extractor", "ensemble")}
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                pickle.dump(keep, f, protocol=pickle.HIGHEST_PROTOCOL)
+        return Path(path)
+
+    @classmethod
+    def load(cls, path, pose_estimator=None, gaze_extractor=None, ensemble=None) -> "ActivityClassifier":
+        with open(path, "rb") as f:
+            state = pickle.load(f)
+        obj = cls.__new__(cls)
+        obj.__dict__.update(state)
+        obj.pose_estimator, obj.gaze_extractor, obj.ensemble = pose_estimator, gaze_extractor, ensemble
+        return obj
+
+    # ------------------------------------------------------------------ stage files
+    @classmethod
+    def from_artifacts(cls, profile: str, seed: int = 0, load_models: bool = True, **params) -> "ActivityClassifier":
+        """Fit on the train split of the synthetic singles from the stage files.
+
+        Reads the dataset, ``01_pose/estimates_singles.npz`` (estimated joints),
+        ``03_esvm/ensemble.npz`` + ``scores_singles.npz`` and
+        ``04_gaze/features_singles.npz``, joined by pedestrian id; with ``load_models``
+        also loads the pose network, the ensemble and the gaze network so that
+        :meth:`predict` works from images.  ``params`` go to the constructor.
+        """
+        a = load_stage_cues(profile, seed)
+        tr = a["split"] == "train"
+        models = load_stage_models(profile, seed) if load_models else {}
+        clf = cls(seed=params.pop("seed", seed), **params, **models)
+        clf.fit(a["boxes"][tr], a["activity"][tr], joints=a["joints"][tr], gaze_features=a["gaze"][tr],
+                hand_scores=a["p"][tr], exemplars=a["exemplars"], ids=a["ids"][tr])
+        return clf
+
+
+def load_stage_cues(profile: str, seed: int = 0) -> dict:
+    """The singles' labels and every upstream cue, joined by pedestrian id.
+
+    Returns (N over all singles, in dataset order): ``ids``, ``split``, ``boxes``,
+    ``activity``, ``objects``, ``heights``, ``meta`` (list), ``image_paths``, ``joints``
+    (estimated, (N, 8, 2)), ``gaze`` (N, 169), ``p`` (N, 2, E), ``exemplars`` (dict of
+    the ensemble's per-exemplar arrays, ``exemplar_ped`` re-indexed to the train rows in
+    dataset order) and ``dataset`` (the ``PedestrianSet``).
+    """
+    from ..data import load_dataset
+
+    ds = load_dataset(paths.require(paths.dataset_dir(profile, seed) / "singles", stage_notebook("00"),
+                                    "the singles dataset"))
+    pose = load_npz(paths.require(paths.work_dir(profile, seed, "01_pose") / "estimates_singles.npz",
+                                  stage_notebook("01"), "estimated joints"))
+    esvm_dir = paths.work_dir(profile, seed, "03_esvm")
+    ens = load_npz(paths.require(esvm_dir / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble"))
+    sc = load_npz(paths.require(esvm_dir / "scores_singles.npz", stage_notebook("03"), "ESVM scores"))
+    gz = load_npz(paths.require(paths.work_dir(profile, seed, "04_gaze") / "features_singles.npz",
+                                stage_notebook("04"), "gaze features"))
+    ids = ds.ids
+    joints = pose["joints"][join_by_ids(ids, pose["ids"], "01_pose/estimates_singles.npz")]
+    p = sc["p"][join_by_ids(ids, sc["ids"], "03_esvm/scores_singles.npz")]
+    gaze = gz["features"][join_by_ids(ids, gz["ids"], "04_gaze/features_singles.npz")]
+    exemplars = {k: ens[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted") if k in ens}
+    if "exemplar_ids" in ens:  # join exemplars to train pedestrians by id, not by position
+        train_ids = ids[ds.split == "train"]
+        exemplars["exemplar_ped"] = join_by_ids(ens["exemplar_ids"], train_ids, "03_esvm/ensemble.npz exemplar_ids "
+                                                "(train split)")
+    if p.shape[2] != len(exemplars["exemplar_ped"]):
+        raise ValueError(f"scores_singles.npz has {p.shape[2]} exemplars, ensemble.npz {len(exemplars['exemplar_ped'])}: "
+                         f"re-run {stage_notebook('03')}")
+    return {"ids": ids, "split": ds.split, "boxes": ds.boxes, "activity": ds.activity, "objects": ds.objects,
+            "heights": ds.heights, "meta": ds.meta, "image_paths": ds.image_paths, "joints": joints,
+            "gaze": gaze, "p": p, "exemplars": exemplars, "dataset": ds}
+
+
+def load_stage_models(profile: str, seed: int = 0,
+                      which=("pose_estimator", "ensemble", "gaze_extractor")) -> dict:
+    """The fitted upstream models named in ``which``: ``pose_estimator`` (01),
+    ``ensemble`` (03), ``gaze_extractor`` (04)."""
+    out = {}
+    if "pose_estimator" in which:
+        from ..pose import PoseEstimator
+
+        out["pose_estimator"] = PoseEstimator.load(paths.require(
+            paths.work_dir(profile, seed, "01_pose") / "cpm_finetuned.pt", stage_notebook("01"), "the pose network"))
+    if "ensemble" in which:
+        from ..hands import ExemplarSVMEnsemble
+
+        out["ensemble"] = ExemplarSVMEnsemble.load(paths.require(
+            paths.work_dir(profile, seed, "03_esvm") / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble"))
+    if "gaze_extractor" in which:
+        from ..gaze import GazeFeatureExtractor
+
+        out["gaze_extractor"] = GazeFeatureExtractor.load(paths.require(
+            paths.work_dir(profile, seed, "04_gaze") / "gaze_net.pt", stage_notebook("04"), "the gaze network"))
+    return out

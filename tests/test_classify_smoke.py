@@ -1,0 +1,41 @@
+"""The classifier on the smoke profile's real stage files (skipped until notebooks 00-04 ran).
+
+``predict`` from raw images and boxes must reproduce, through the saved pose network,
+exemplar SVMs and gaze network, exactly the cues the stage files hold; nothing else (no
+ground truth) enters.
+"""
+import warnings
+
+import numpy as np
+import pytest
+
+from pedphone_lib import paths
+
+NEEDED = [("01_pose", "estimates_singles.npz"), ("01_pose", "cpm_finetuned.pt"), ("03_esvm", "ensemble.npz"),
+          ("03_esvm", "scores_singles.npz"), ("04_gaze", "features_singles.npz"), ("04_gaze", "gaze_net.pt")]
+
+
+def _have_smoke() -> bool:
+    return (paths.dataset_dir("smoke", 0) / "singles" / "manifest.json").exists() and all(
+        (paths.work_dir("smoke", 0, s) / f).exists() for s, f in NEEDED)
+
+
+pytestmark = pytest.mark.skipif(not _have_smoke(), reason="smoke stage files (notebooks 00-04, profile smoke) not built")
+
+
+def test_predict_from_images_reproduces_the_stage_cues():
+    from pedphone_lib.classify import ActivityClassifier, load_stage_cues
+
+    cues = load_stage_cues("smoke", 0)
+    te = np.flatnonzero(cues["split"] == "test")[:5]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # K clamped to the small smoke train split
+        clf = ActivityClassifier.from_artifacts("smoke", 0, K=25)
+    from_images = clf.terms_from_images(list(cues["image_paths"][te]), cues["boxes"][te])
+    from_files = clf.cue_terms(cues["joints"][te], cues["boxes"][te], cues["gaze"][te], cues["p"][te])
+    np.testing.assert_allclose(from_images["joints"], cues["joints"][te], atol=1e-3)
+    np.testing.assert_allclose(from_images["scores"], from_files["scores"], atol=1e-4)
+    pred = clf.predict(list(cues["image_paths"][te]), cues["boxes"][te])
+    np.testing.assert_array_equal(pred, clf.decide(from_files))
+    pr = clf.predict_proba(list(cues["image_paths"][te]), cues["boxes"][te])
+    assert pr.shape == (len(te), 3) and np.allclose(pr.sum(1), 1)
