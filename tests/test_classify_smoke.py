@@ -1,4 +1,8 @@
-"""The classifier on the smoke profile's real stage files (skipped until notebooks 00-04 ran).
+"""The classifier on the smoke profile's real stage files.
+
+Called by the smoke run in ``test_notebooks.py`` right after the notebooks have written
+fresh, mutually consistent stage files (stage files left in ``data/`` by earlier runs may
+come from different code, so this is not a free-standing test).
 
 ``predict`` from raw images and boxes must reproduce, through the saved pose network,
 exemplar SVMs and gaze network, exactly the cues the stage files hold; nothing else (no
@@ -7,7 +11,6 @@ ground truth) enters.
 import warnings
 
 import numpy as np
-import pytest
 
 from pedphone_lib import paths
 
@@ -15,15 +18,9 @@ NEEDED = [("01_pose", "estimates_singles.npz"), ("01_pose", "cpm_finetuned.pt"),
           ("03_esvm", "scores_singles.npz"), ("04_gaze", "features_singles.npz"), ("04_gaze", "gaze_net.pt")]
 
 
-def _have_smoke() -> bool:
-    return (paths.dataset_dir("smoke", 0) / "singles" / "manifest.json").exists() and all(
-        (paths.work_dir("smoke", 0, s) / f).exists() for s, f in NEEDED)
-
-
-pytestmark = pytest.mark.skipif(not _have_smoke(), reason="smoke stage files (notebooks 00-04, profile smoke) not built")
-
-
-def test_predict_from_images_reproduces_the_stage_cues():
+def check_predict_reproduces_stage_cues():
+    missing = [f"{s}/{f}" for s, f in NEEDED if not (paths.work_dir("smoke", 0, s) / f).exists()]
+    assert not missing, f"smoke stage files missing: {missing}"
     from pedphone_lib.classify import ActivityClassifier, load_stage_cues
 
     cues = load_stage_cues("smoke", 0)

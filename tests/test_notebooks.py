@@ -34,4 +34,19 @@ def test_smoke_run_of_every_notebook(isolated_dirs):
     record = runner.reproduce(profile="smoke", seed=0)
     assert all(v["status"] == "ok" for v in record["notebooks"].values())
     assert (reports / "report.md").is_file() and (reports / "run.json").is_file()
-    assert len(list((reports / "figures").glob("*.png"))) >= 1 if len(NOTEBOOKS) > 1 else True
+    figures = {p.name for p in (reports / "figures").glob("*.png")}
+    tables = {p.stem for p in (reports / "tables").glob("*.csv")}
+    # One headline output per stage: a notebook that ran but wrote nothing fails here.
+    for fig in ("fig2_samples.png", "fig_pose_stages.png", "fig4_hand_windows.png", "fig5_matches.png",
+                "fig5_gaze.png", "fig7_confusion.png", "fig8_examples.png", "fig6_latent.png",
+                "fig9_sequences.png"):
+        assert fig in figures, f"{fig} was not written by the smoke run"
+    for table in ("table2_pose_pck", "table3_hand_windows", "k_sweep", "table4_cue_ablation",
+                  "table5_tracking_pck", "sequence_accuracy"):
+        assert table in tables, f"table {table} was not written by the smoke run"
+    # predict() from raw images must reproduce the cues the stage files hold.
+    from test_classify_smoke import check_predict_reproduces_stage_cues
+
+    check_predict_reproduces_stage_cues()
+    report = (reports / "report.md").read_text()
+    assert "table2_pose_pck" in report and "Not produced in this run: table" not in report
