@@ -59,9 +59,13 @@ def main() -> None:
     for m, c in cost.items():
         print(f"{m:16s} {c['total']:7.3f} ms/frame after pose (tracker {c['tracker']:.3f}, ESVM {c['esvm']:.3f}, "
               f"terms+fusion {c['terms']:.3f})")
-    ratio = cost["tracked_speedup"]["total"] / cost["single"]["total"]
+    # the tracker stands in for the pose network between its runs (paper V): pose work
+    after = {m: c["esvm"] + c["terms"] for m, c in cost.items()}
+    ratio = after["tracked_speedup"] / after["single"]
+    ratio_t = cost["tracked_speedup"]["total"] / cost["single"]["total"]
     print(f"{n} frames of {len(test_ids)} test sequences, {n_particles} particles, tracker at {a.measurement_hz} Hz, "
-          f"ESVM every {a.esvm_every} frames; ratio sequential / single-frame = {ratio:.3f} (goal <= 0.100); "
+          f"ESVM every {a.esvm_every} frames; ratio sequential / single-frame after pose (ESVM + terms + fusion) "
+          f"= {ratio:.3f} (goal <= 0.100); counting the tracker as work after pose {ratio_t:.3f}; "
           f"wall {time.perf_counter() - t0:.1f} s")
 
 

@@ -22,6 +22,8 @@ J = {name: i for i, name in enumerate(JOINTS)}
 FLIP_PAIRS = ((2, 5), (3, 6), (4, 7))
 # Edges of the upper-body tree, for drawing skeletons.
 SKELETON_EDGES = ((0, 1), (1, 2), (2, 3), (3, 4), (1, 5), (5, 6), (6, 7))
+# Index pairs of SKELETON_EDGES swapped by a horizontal flip (neck-shoulder, upper arm, forearm).
+EDGE_FLIP_PAIRS = ((1, 4), (2, 5), (3, 6))
 
 # Hands are indexed 0 = right, 1 = left everywhere (same order as the joints).
 HANDS = ("right", "left")

@@ -177,6 +177,22 @@ def test_k_larger_than_train_split_is_clamped():
     assert (np.sort(i, axis=1) == np.arange(6)).all()
 
 
+@pytest.mark.parametrize("K", [1, 25, 100, 300])
+def test_scan_of_few_queries_matches_the_kd_tree(K):
+    rng = np.random.default_rng(3)
+    X, Q = rng.random((300, 23)), rng.random((20, 23))
+    nb = PoseNeighbours().fit(X)
+    d_tree, i_tree = nb.query(Q, K)            # 20 queries: the tree
+    for q in range(0, 20, 4):                  # 4 at a time: the scan
+        d, i = nb.query(Q[q:q + 4], K)
+        np.testing.assert_array_equal(i, i_tree[q:q + 4])
+        np.testing.assert_allclose(d, d_tree[q:q + 4], rtol=1e-12, atol=1e-12)
+    # the scan puts the lower row first among equal distances
+    Xd = np.repeat(X[:5], 2, axis=0)
+    d, i = PoseNeighbours().fit(Xd).query(Xd[:1], 2)
+    assert i.tolist() == [[0, 1]] and d[0, 1] == 0
+
+
 def _standin(n=240, n_test=0, seed=0):
     d = standin_cues(n, n_test, seed=seed)
     ex = ExemplarIndex.from_arrays(d["exemplar_ped"], d["exemplar_hand"], d["exemplar_object"], n, d["muted"])

@@ -54,6 +54,11 @@ def test_one_step_prediction_error_is_small(fitted):
     fm, fv = m.dynamics_fast(X[:-1])
     np.testing.assert_allclose(fm, mu, atol=1e-3 * np.ptp(X))
     np.testing.assert_allclose(fv, var, rtol=0.05)
+    # inside the tabulated box and off the table's nodes, and outside it (kernel fallback)
+    lo, hi = m._grid_box()
+    pts = np.vstack([lo + (hi - lo) * np.random.default_rng(1).random((50, 2)), [[30.0, -30.0], [0.0, 80.0]]])
+    np.testing.assert_allclose(m.pose_mean(pts), m.predict_pose(pts)[0], atol=1e-3 * Y.std())
+    np.testing.assert_allclose(m.dynamics_fast(pts)[0], m.predict_dynamics(pts)[0], atol=1e-3 * np.ptp(X))
 
 
 def test_kernel_matrices_spd_and_state_roundtrip(fitted):

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from pedphone_lib.constants import FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
+from pedphone_lib.constants import EDGE_FLIP_PAIRS, FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
 from pedphone_lib.metrics import pck
 from pedphone_lib.pose import CPM, PoseEstimator, cpm_loss, decode_peaks, heatmap_lookup, render_targets, train_cpm
 from pedphone_lib.pose.augment import augment_batch, context_crop, flip_heatmaps, flip_joints
-from pedphone_lib.pose.heatmaps import (apply_affine, box_to_crop, compose, crop_to_heatmap, gaussian_maps,
+from pedphone_lib.pose.heatmaps import (apply_affine, box_to_crop, compose, crop_to_heatmap, gaussian_maps, limb_maps,
                                          heatmap_to_image, invert)
 from pedphone_lib.pose.stage import _key
 from pedphone_lib.pose.train import resolve_settings
@@ -60,6 +60,30 @@ def test_render_decode_round_trip_is_subpixel(sigma):
     assert np.all(score > 0.6)
     # background is one minus the strongest joint
     np.testing.assert_allclose(t[:, -1], 1 - t[:, :-1].max(axis=1), atol=1e-6)
+
+
+def test_limb_maps_peak_on_the_segment_and_skip_missing_ends():
+    pts = np.full((2, N_JOINTS, 2), np.nan)
+    pts[:, 3] = [2.0, 4.0]      # r_elbow
+    pts[:, 4] = [2.0, 12.0]     # r_wrist: a vertical forearm at x = 2, y = 4 .. 12
+    pts[1, 4] = np.nan
+    maps, lab = limb_maps(pts, (16, 8), sigma=1.0)
+    e = SKELETON_EDGES.index((3, 4))
+    assert maps.shape == (2, len(SKELETON_EDGES), 16, 8) and lab.shape == (2, len(SKELETON_EDGES))
+    assert lab[0, e] and not lab[1, e] and not lab[0, 0]
+    np.testing.assert_allclose(maps[0, e, 4:13, 2], 1.0, atol=1e-6)   # on the segment
+    assert maps[0, e, 8, 4] == pytest.approx(np.exp(-2.0), rel=1e-5)   # 2 px beside it
+    assert maps[0, e, 15, 2] == pytest.approx(np.exp(-4.5), rel=1e-5)  # 3 px past the wrist
+    assert not maps[1].any() and not maps[0, 0].any()
+    t, w = render_targets(pts, (16, 8), 2.0, limb_sigma=1.0)
+    assert t.shape == (2, N_JOINTS + 1 + len(SKELETON_EDGES), 16, 8)
+    np.testing.assert_array_equal(w[:, N_JOINTS + 1:], lab)
+    # a mirror image swaps the right and left limbs with the joints
+    full = np.random.default_rng(2).random((1, N_JOINTS + 1 + len(SKELETON_EDGES), 6, 4))
+    f = flip_heatmaps(full)
+    a, b = EDGE_FLIP_PAIRS[2]
+    np.testing.assert_array_equal(f[:, N_JOINTS + 1 + a], full[:, N_JOINTS + 1 + b, :, ::-1])
+    np.testing.assert_array_equal(flip_heatmaps(f), full)
 
 
 def test_missing_joints_get_zero_weight_and_empty_maps():
@@ -219,7 +243,8 @@ def test_estimator_predict_shapes_and_save_load(tmp_path):
     assert r["joints"].shape == (3, N_JOINTS, 2) and r["scores"].shape == (3, N_JOINTS)
     assert r["heatmaps"].shape == (3, N_JOINTS, hh, wh) and r["heatmaps"].dtype == np.float32
     assert r["crop_affine"].shape == (3, 2, 3)
-    assert r["stage_heatmaps"].shape == (3, st["stages"], N_JOINTS + 1, hh, wh)
+    n_limbs = len(SKELETON_EDGES) if st["limb_sigma"] > 0 else 0
+    assert r["stage_heatmaps"].shape == (3, st["stages"], N_JOINTS + 1 + n_limbs, hh, wh)
     # the joints are the decoded peaks mapped back through crop_affine, and lookup agrees
     pts, _ = decode_peaks(r["heatmaps"])
     np.testing.assert_allclose(apply_affine(r["crop_affine"], r["joints"]), pts, atol=1e-6)

@@ -11,10 +11,14 @@ class FakeClassifier:
     def __init__(self):
         self.hand_calls = []
 
-    def cue_terms(self, joints, boxes, gaze, hand_scores):
-        ex = np.zeros((1, 3, 2), int)
-        s = hand_scores(ex) if callable(hand_scores) else hand_scores[:, :, :3].transpose(0, 2, 1)
-        hand = np.repeat(s.mean(axis=(1, 2))[:, None], 3, axis=1)
+    def cue_terms(self, joints, boxes, gaze, hand_scores=None, hand_term=None):
+        if hand_term is not None:  # reused evidence: no exemplar may run
+            assert hand_scores is None
+            hand = np.asarray(hand_term, float).reshape(1, 3)
+        else:
+            ex = np.zeros((1, 3, 2), int)
+            s = hand_scores(ex) if callable(hand_scores) else hand_scores[:, :, :3].transpose(0, 2, 1)
+            hand = np.repeat(s.mean(axis=(1, 2))[:, None], 3, axis=1)
         g = np.asarray(gaze)[:, :3]
         return {"gaze": g, "hand": hand, "prior": np.full((1, 3), 1 / 3), "scores": None}
 

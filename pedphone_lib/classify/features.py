@@ -96,13 +96,13 @@ def pose_features(joints, boxes) -> np.ndarray:
         raise ValueError(f"pose_features: joints must be (N, {N_JOINTS}, 2), got {joints.shape}")
     if boxes.shape != (len(joints), 4):
         raise ValueError(f"pose_features: boxes must be (N, 4) with N = {len(joints)}, got {boxes.shape}")
-    bad = np.flatnonzero(~np.isfinite(joints).all(axis=(1, 2)))
-    if bad.size:
+    if not np.isfinite(joints).all():  # (one cheap test first: this runs once per video frame)
+        bad = np.flatnonzero(~np.isfinite(joints).all(axis=(1, 2)))
         j = np.flatnonzero(~np.isfinite(joints[bad[0]]).all(-1))
         raise ValueError(f"pose_features: {bad.size} pose(s) have missing (non-finite) joints, "
                          f"first row {bad[0]} joints {[JOINTS[i] for i in j]}; estimate every joint first")
-    badb = np.flatnonzero(~np.isfinite(boxes).all(1) | (boxes[:, 2] <= 0) | (boxes[:, 3] <= 0))
-    if badb.size:
+    if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
+        badb = np.flatnonzero(~np.isfinite(boxes).all(1) | (boxes[:, 2] <= 0) | (boxes[:, 3] <= 0))
         raise ValueError(f"pose_features: box row {badb[0]} is {boxes[badb[0]].tolist()}: "
                          f"width and height must be positive and finite")
     xy = (joints - boxes[:, None, :2]) / boxes[:, None, 2:]

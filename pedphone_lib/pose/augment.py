@@ -18,7 +18,7 @@ import math
 import cv2
 import numpy as np
 
-from ..constants import FLIP_PAIRS
+from ..constants import EDGE_FLIP_PAIRS, FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
 from .heatmaps import BORDER_VALUE, apply_affine, compose, flip_affine
 
 DEFAULT_AUG = dict(scale=(0.8, 1.2), rotation=20.0, shift=0.06, flip=0.5,
@@ -78,9 +78,18 @@ def flip_joints(joints: np.ndarray, width: int) -> np.ndarray:
 
 
 def flip_heatmaps(maps: np.ndarray) -> np.ndarray:
-    """Mirror belief maps (..., J(+1), Hh, Wh) and swap right/left joint channels."""
+    """Mirror belief maps (..., C, Hh, Wh) and swap right/left channels.
+
+    C is J (joints), J + 1 (with the background) or J + 1 + L (with the limb maps of
+    :data:`~pedphone_lib.constants.SKELETON_EDGES` after the background)."""
     out = np.array(maps[..., ::-1], copy=True)
-    for r, l in FLIP_PAIRS:
+    c = out.shape[-3]
+    pairs = list(FLIP_PAIRS)
+    if c > N_JOINTS + 1:
+        if c != N_JOINTS + 1 + len(SKELETON_EDGES):
+            raise ValueError(f"{c} channels: expected {N_JOINTS}, {N_JOINTS + 1} or {N_JOINTS + 1 + len(SKELETON_EDGES)}")
+        pairs += [(N_JOINTS + 1 + a, N_JOINTS + 1 + b) for a, b in EDGE_FLIP_PAIRS]
+    for r, l in pairs:
         out[..., [r, l], :, :] = out[..., [l, r], :, :]
     return out
 

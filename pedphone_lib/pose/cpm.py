@@ -74,11 +74,13 @@ class CPM(nn.Module):
         n_joints: joint maps per stage (a background map is added).
         width, feat: trunk widths; stage_width: channels inside every stage.
         centre_sigma: std of the centre map, in heatmap pixels.
-    forward(x (B, 3, H, W) float, normalised) -> list of T tensors (B, J+1, H/4, W/4).
+        context: size of the pooled global-context vector (0 = none).
+        limbs: number of limb maps after the background (0 = none, or len(SKELETON_EDGES)).
+    forward(x (B, 3, H, W) float, normalised) -> list of T tensors (B, J+1+limbs, H/4, W/4).
     """
 
     def __init__(self, input_size=(128, 64), stages: int = 3, n_joints: int = N_JOINTS, width: int = 32,
-                 feat: int = 64, stage_width: int = 64, centre_sigma: float = 3.0, context: int = 0):
+                 feat: int = 64, stage_width: int = 64, centre_sigma: float = 3.0, context: int = 0, limbs: int = 0):
         super().__init__()
         h, w = (int(v) for v in input_size)
         if h % STRIDE or w % STRIDE or h <= 0 or w <= 0:
@@ -91,7 +93,12 @@ class CPM(nn.Module):
         self.heatmap_size = (h // STRIDE, w // STRIDE)
         self.config = dict(input_size=(h, w), stages=stages, n_joints=n_joints, width=width, feat=feat,
                            stage_width=stage_width, centre_sigma=centre_sigma, context=context)
-        n_out = n_joints + 1
+        # optional limb maps (one per skeleton edge) after the background: supervised like
+        # the joints, they carry which elbow a wrist belongs to into the next stage
+        self.n_limbs = int(limbs)
+        if self.n_limbs:
+            self.config["limbs"] = self.n_limbs
+        n_out = n_joints + 1 + self.n_limbs
         self.trunk = Trunk(width, feat)
         # optional global context: pooled trunk features -> a short vector broadcast to every
         # stage, with an auxiliary head that reads the body's facing direction from it (which

@@ -87,7 +87,7 @@ class PoseEstimator:
                     y = 0.5 * (y + flip_heatmaps(yf.float().cpu().numpy()))
                 outs.append(y)
         hh, wh = self.heatmap_size
-        c = self.model.n_joints + 1
+        c = self.model.n_joints + 1 + getattr(self.model, "n_limbs", 0)
         shape = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
         return np.concatenate(outs) if outs else np.zeros(shape, np.float32)
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constants import N_JOINTS
+from ..constants import N_JOINTS, SKELETON_EDGES
 
 BORDER_VALUE = (114, 114, 114)  # grey used where a crop reaches past the image border
 
@@ -113,15 +113,49 @@ def gaussian_maps(points: np.ndarray, shape: tuple[int, int], sigma: float) -> n
     return out.astype(np.float32)
 
 
-def render_targets(points: np.ndarray, shape: tuple[int, int], sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """CPM training targets: J joint maps plus one background map.
+def limb_maps(points: np.ndarray, shape: tuple[int, int], sigma: float,
+              edges=SKELETON_EDGES) -> tuple[np.ndarray, np.ndarray]:
+    """One map per skeleton edge (a, b): ``exp(-d^2 / 2 sigma^2)`` with d the distance of each
+    pixel to the segment from joint a to joint b.
+
+    A joint's belief map says where *a* wrist is; the forearm map says which elbow that wrist
+    hangs from, which is what tells the person's right wrist from the left one.
+
+    Args:
+        points: (N, J, 2) heatmap pixels, NaN = joint not labelled.
+        edges: (L,) pairs of joint indices.
+    Returns:
+        maps float32 (N, L, Hh, Wh); labelled bool (N, L), both ends labelled.
+    """
+    pts = np.asarray(points, float)
+    hh, wh = shape
+    e = np.asarray(edges, int).reshape(-1, 2)
+    a, b = pts[:, e[:, 0]], pts[:, e[:, 1]]                       # (N, L, 2)
+    labelled = np.all(np.isfinite(a), -1) & np.all(np.isfinite(b), -1)
+    a, b = np.nan_to_num(a), np.nan_to_num(b)
+    ys, xs = np.mgrid[0:hh, 0:wh].astype(float)
+    grid = np.stack([xs, ys], -1).reshape(1, 1, -1, 2)            # (1, 1, P, 2)
+    ab = (b - a)[:, :, None, :]
+    den = np.maximum((ab ** 2).sum(-1), 1e-9)
+    t = np.clip(((grid - a[:, :, None, :]) * ab).sum(-1) / den, 0.0, 1.0)
+    near = a[:, :, None, :] + t[..., None] * ab
+    d2 = ((grid - near) ** 2).sum(-1)
+    maps = np.exp(-d2 / (2.0 * sigma * sigma)).reshape(len(pts), len(e), hh, wh)
+    maps[~labelled] = 0.0
+    return maps.astype(np.float32), labelled
+
+
+def render_targets(points: np.ndarray, shape: tuple[int, int], sigma: float,
+                   limb_sigma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """CPM training targets: J joint maps, one background map and, with ``limb_sigma > 0``,
+    one map per skeleton edge (:func:`limb_maps`) after the background.
 
     Args:
         points: (N, J, 2) heatmap pixels, NaN = joint not labelled.
     Returns:
-        targets float32 (N, J+1, Hh, Wh), the last channel ``1 - max_j`` over the labelled
-        joints; weights float32 (N, J+1), 0 for unlabelled joints (the background map is
-        always supervised).
+        targets float32 (N, J+1(+L), Hh, Wh), channel J being ``1 - max_j`` over the labelled
+        joints; weights float32 (N, J+1(+L)), 0 for unlabelled joints and limbs (the
+        background map is always supervised).
     """
     pts = np.asarray(points, float)
     if pts.ndim != 3 or pts.shape[-1] != 2:
@@ -129,9 +163,12 @@ def render_targets(points: np.ndarray, shape: tuple[int, int], sigma: float) -> 
     maps = gaussian_maps(pts, shape, sigma)
     labelled = np.all(np.isfinite(pts), axis=-1)
     bg = 1.0 - maps.max(axis=1, keepdims=True) if maps.shape[1] else np.ones((len(pts), 1) + shape)
-    targets = np.concatenate([maps, bg.astype(np.float32)], axis=1)
-    weights = np.concatenate([labelled, np.ones((len(pts), 1), bool)], axis=1).astype(np.float32)
-    return targets, weights
+    parts, wts = [maps, bg.astype(np.float32)], [labelled, np.ones((len(pts), 1), bool)]
+    if limb_sigma and limb_sigma > 0:
+        lm, ll = limb_maps(pts, shape, limb_sigma)
+        parts.append(lm)
+        wts.append(ll)
+    return np.concatenate(parts, axis=1), np.concatenate(wts, axis=1).astype(np.float32)
 
 
 def centre_map(shape: tuple[int, int], sigma: float) -> np.ndarray:

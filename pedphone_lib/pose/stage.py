@@ -30,7 +30,7 @@ from .train import TRAIN_VERSION, model_config, resolve_settings, settings_key
 
 STAGE = "01_pose"
 NOTEBOOK = "01_pose_finetuning.ipynb"
-TRAINING_KEYS = ("sigma", "pad", "upper", "context", "batch_size", "aug")
+TRAINING_KEYS = ("sigma", "limb_sigma", "pad", "upper", "context", "batch_size", "aug")
 
 
 def stage_dir(profile: str, seed: int) -> Path:

@@ -19,14 +19,14 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from ..constants import N_JOINTS
+from ..constants import N_JOINTS, SKELETON_EDGES
 from .augment import DEFAULT_AUG, augment_batch, context_crop
 from .cpm import CPM, STRIDE, build, normalise
 from .heatmaps import apply_affine, crop_to_heatmap, render_targets
 
 # Bumped whenever a change in this package changes what a training run produces, so that
 # stored checkpoints made by older code are retrained instead of reused.
-TRAIN_VERSION = 1
+TRAIN_VERSION = 2
 
 # Per-profile settings.  input_size (H, W) is the network input (the person box enlarged by
 # `pad` fits inside, aspect kept); `context` is the extra fraction of the input kept around
@@ -34,11 +34,12 @@ TRAIN_VERSION = 1
 # the std of the target Gaussians in heatmap pixels (heatmaps are input_size / 4); `upper`
 # is the fraction of the box height, from its top, that is cropped: the upper-body joints
 # of a standing person lie in its top ~55%, so cropping that part alone gives the arms
-# more pixels at the same cost (use 1.0 for boxes that hold only an upper body).
+# more pixels at the same cost (use 1.0 for boxes that hold only an upper body);
+# `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps).
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, flip_test=False, batch_size=16,
         aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
         finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="mse", trim=0.0, view_weight=0.1,
@@ -46,10 +47,10 @@ SETTINGS: dict[str, dict[str, Any]] = {
     ),
     "full": dict(
         input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, flip_test=False, batch_size=16,
         aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=8, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1,
+        finetune=dict(epochs=24, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1,
                       aug=dict(flip=0.0)),
     ),
 }
@@ -94,7 +95,10 @@ def margin_of(st: dict) -> tuple[int, int]:
 
 def model_config(st: dict) -> dict:
     cfg = {k: st.get(k, 0) for k in MODEL_KEYS if k != "context_dim"}
-    return cfg | {"n_joints": N_JOINTS, "context": int(st.get("context_dim", 0))}
+    cfg = cfg | {"n_joints": N_JOINTS, "context": int(st.get("context_dim", 0))}
+    if float(st.get("limb_sigma", 0.0)) > 0:
+        cfg["limbs"] = len(SKELETON_EDGES)
+    return cfg
 
 
 def default_device(device=None) -> torch.device:
@@ -230,7 +234,7 @@ def make_batch(samples: PoseSamples, idx: np.ndarray, st: dict, rng: np.random.G
     # a joint that augmentation (or a crouching pose) put outside the crop is not supervised
     outside = (hm[..., 0] < -0.5) | (hm[..., 0] > wh - 0.5) | (hm[..., 1] < -0.5) | (hm[..., 1] > hh - 0.5)
     hm[outside] = np.nan
-    targets, weights = render_targets(hm, (hh, wh), st["sigma"])
+    targets, weights = render_targets(hm, (hh, wh), st["sigma"], float(st.get("limb_sigma", 0.0)))
     if with_points:
         # facing target (cos, sin) of the body yaw; a mirror image turns yaw t into -t
         v = np.full(len(idx), np.nan) if samples.views is None else np.deg2rad(samples.views[idx])
@@ -256,8 +260,8 @@ def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.
     """Sum over stages of the weighted mean squared belief-map error (intermediate supervision).
 
     Args:
-        outputs: T tensors (B, J+1, Hh, Wh); targets (B, J+1, Hh, Wh); weights (B, J+1),
-            0 for unlabelled joints.
+        outputs: T tensors (B, C, Hh, Wh); targets (B, C, Hh, Wh); weights (B, C), 0 for
+            unlabelled joints; C = J + 1 (joints, background) or J + 1 + L with limb maps.
         mode: ``"mse"``, or ``"trimmed"``: in every batch the fraction ``trim`` of labelled
             joints with the largest error (summed over stages) is left out, so a few wrong
             keypoints (noisy automatic labels) cannot dominate the gradient.
@@ -269,23 +273,24 @@ def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.
     per = torch.stack([((o - targets) ** 2).mean(dim=(2, 3)) for o in outputs])  # (T, B, C)
     w = weights
     if mode == "trimmed" and trim > 0:
-        joint = per.sum(0)[:, :-1].detach()
-        lab = w[:, :-1] > 0
+        nj = N_JOINTS
+        joint = per.sum(0)[:, :nj].detach()
+        lab = w[:, :nj] > 0
         if int(lab.sum()) > 1:
             thr = torch.quantile(joint[lab], 1.0 - float(trim))
             keep = (joint <= thr).to(w.dtype)
-            w = torch.cat([w[:, :-1] * keep, w[:, -1:]], dim=1)
+            w = torch.cat([w[:, :nj] * keep, w[:, nj:]], dim=1)
     den = w.sum().clamp_min(1.0)
     stage = (per * w).sum(dim=(1, 2)) / den
     total = stage.sum()
     if coord_weight > 0 and points is not None:
         # optional auxiliary term: L1 distance (in heatmap heights) between the soft-argmax
         # of every stage's joint maps and the true joint, a dense signal that moves the mass
-        wj = w[:, :-1]
+        wj = w[:, :N_JOINTS]
         tgt = torch.nan_to_num(points)
         hh = outputs[0].shape[2]
         for o in outputs:
-            d = (soft_argmax(o[:, :-1], beta) - tgt).abs().sum(-1) / hh
+            d = (soft_argmax(o[:, :N_JOINTS], beta) - tgt).abs().sum(-1) / hh
             total = total + coord_weight * (d * wj).sum() / wj.sum().clamp_min(1.0)
     return total, [float(s) for s in stage.detach()]
 

@@ -56,11 +56,14 @@ def stage_figure(crops: np.ndarray, crop_affines: np.ndarray, stage_maps: np.nda
         pts, _ = decode_peaks(np.clip(stage_maps[i, -1, :N_JOINTS], 0, 1))
         draw_skeleton(ax, apply_affine(hm_to_crop, pts), lw=1.2)
         ax.set_title(titles[i] if titles is not None else "input", fontsize=7)
+        # one colour scale per row (its strongest stage = full colour), so the sharpening
+        # from stage to stage is visible even when the peaks stay well below 1
+        vmax = max(float(np.clip(stage_maps[i, :, joint], 0, 1).max()), 1e-3)
         for s in range(t):
             ax = axes[i, s + 1]
             m = np.clip(stage_maps[i, s, joint], 0, 1)
             ax.imshow(crops[i].mean(axis=2), cmap="gray", alpha=1.0)
-            ax.imshow(m, cmap="magma", alpha=0.75, vmin=0, vmax=1,
+            ax.imshow(m, cmap="magma", alpha=0.8, vmin=0, vmax=vmax,
                       extent=(-0.5, w - 0.5, h - 0.5, -0.5))  # cell j spans crop px 4j-0.5 .. 4j+3.5
             p = apply_affine(a_hm[:2], truth[i, joint])
             pc = apply_affine(hm_to_crop, p)
@@ -68,12 +71,13 @@ def stage_figure(crops: np.ndarray, crop_affines: np.ndarray, stage_maps: np.nda
             _, sc = decode_peaks(m)
             ax.set_title(f"stage {s + 1}\npeak {sc:.2f}", fontsize=7)
         ax = axes[i, -1]
-        ax.imshow(np.clip(stage_maps[i, -1, :N_JOINTS], 0, 1).max(axis=0), cmap="magma", vmin=0, vmax=1)
+        allj = np.clip(stage_maps[i, -1, :N_JOINTS], 0, 1).max(axis=0)
+        ax.imshow(allj, cmap="magma", vmin=0, vmax=max(float(allj.max()), 1e-3))
         ax.set_title("all joints\n(last stage)", fontsize=7)
         for ax in axes[i]:
             ax.set_xticks([])
             ax.set_yticks([])
-    sup = f"belief map of the {JOINT_LABELS[joint]} per stage (cyan +: truth)"
+    sup = f"belief map of the {JOINT_LABELS[joint]} per stage (cyan +: truth; colours scaled to each row's maximum)"
     if stage_pck is not None:
         sup += "\ntest-set PCK@0.2 of this joint by stage: " + ", ".join(f"{v:.3f}" for v in stage_pck)
     fig.suptitle(sup, fontsize=8)

@@ -135,20 +135,46 @@ def gaussian_nll(K: torch.Tensor, Y: torch.Tensor, what: str) -> torch.Tensor:
     return _GaussianNLL.apply(K, Y, what)
 
 
-def _rbf_fast(a: np.ndarray, b: np.ndarray, inv_width, bb: np.ndarray) -> np.ndarray:
-    """``exp(-inv_width / 2 |a_i - b_j|^2)`` (unit amplitude) for the particle filter.
+def _rbf_fast(a: np.ndarray, b: np.ndarray, inv_width, bb: np.ndarray | None = None) -> np.ndarray:
+    """``exp(-inv_width / 2 |a_i - b_j|^2)`` (unit amplitude), float32 (Na, Nb).
 
-    Distances in float64 (their expansion ``|a|^2 + |b|^2 - 2 a.b`` cancels badly in
-    float32), the exponential in float32 (the costly part); ``bb`` = row norms of ``b``
-    squared.  Returns float32 (Na, Nb)."""
-    g = a @ b.T
-    h = 0.5 * float(inv_width)
-    g *= 2 * h
-    g -= (h * (a * a).sum(1))[:, None]
-    g -= h * bb[None, :]
-    np.minimum(g, 0, out=g)
-    g32 = g.astype(np.float32)
-    return np.exp(g32, out=g32)
+    From coordinate differences, one latent dimension at a time (no ``|a|^2 + |b|^2 -
+    2 a.b`` cancellation, so float32 is enough), with torch's vectorised exponential
+    (numpy's float32 ``exp`` is scalar code on many CPUs).  ``bb`` is not used (kept for
+    compatibility)."""
+    a32 = np.asarray(a, np.float32)
+    bt = np.ascontiguousarray(np.asarray(b, np.float32).T)
+    g = a32[:, 0:1] - bt[0:1]
+    g *= g
+    for k in range(1, a32.shape[1]):
+        d = a32[:, k:k + 1] - bt[k:k + 1]
+        d *= d
+        g += d
+    g *= np.float32(-0.5 * float(inv_width))
+    torch.from_numpy(g).exp_()
+    return g
+
+
+def _bilinear(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, L: np.ndarray):
+    """Values of a tabulated function at 2-d points: grid (n, n, ...) over the box [lo, hi],
+    L (M, 2).  Returns (values (M, ...) float64 with NaN outside the box, inside (M,) bool)."""
+    n = grid.shape[0]
+    flat = grid.reshape(n * n, -1)
+    u = (L - lo) * ((n - 1) / (hi - lo))
+    inside = np.all((u >= 0) & (u <= n - 1), axis=1)
+    ui = u if inside.all() else u[inside]
+    i0 = np.minimum(ui.astype(np.int64), n - 2)       # u >= 0 here, so truncation = floor
+    f = ui - i0
+    fx, fy = f[:, :1], f[:, 1:]
+    k = i0[:, 0] * n + i0[:, 1]
+    v = ((flat[k] * (1 - fx) + flat[k + n] * fx) * (1 - fy)
+         + (flat[k + 1] * (1 - fx) + flat[k + n + 1] * fx) * fy)
+    if inside.all():
+        out = v.astype(np.float64, copy=False)
+    else:
+        out = np.full((len(L), flat.shape[1]), np.nan)
+        out[inside] = v
+    return out.reshape((len(L),) + grid.shape[2:]), inside
 
 
 # ---------------------------------------------------------------------------- model
@@ -330,6 +356,7 @@ class GPDM:
         self._KXinv = torch.cholesky_solve(torch.eye(M, dtype=torch.float64), LX).numpy()
         self._alphaX = torch.cholesky_solve(torch.as_tensor(self.X_out_), LX).numpy()
         self._vgrid = None
+        self._mgrid = None
         # float32 copies for the filter; amplitudes folded into the weights, and the linear
         # dynamics kernel's contribution collapsed to a d x d matrix: a3 X_in^T K_X^-1 X_out
         self._fast = {"X": self.X_, "XX": (self.X_ ** 2).sum(1),
@@ -345,15 +372,49 @@ class GPDM:
         return amp * np.exp(-0.5 * inv_width * np.maximum(d2, 0))
 
     def pose_mean(self, L) -> np.ndarray:
-        """Latent -> pose GP mean only (M, D), original units.
+        """Latent -> pose GP mean only (M, D), original units: the fast path of the filter.
 
-        The fast path of the particle filter: the kernel's exponential is evaluated in
-        float32 (distances and the weighted sum in float64): errors below 1e-3 of the
-        data's spread, a small fraction of a pixel for the tracker."""
+        With 2-d latents the mean is read bilinearly from a table over the latent region of
+        the data (:meth:`_mean_grid`, spacing a small fraction of the kernel width; errors
+        well below 1e-3 of the data's spread); elsewhere, and for other latent sizes, it is
+        computed with a float32 kernel (:meth:`pose_mean_exact`)."""
+        L = np.atleast_2d(np.asarray(L, np.float64))
+        if L.shape[1] != 2:
+            return self.pose_mean_exact(L)
+        lo, hi, P, _ = self._mean_grid()
+        out, inside = _bilinear(P, lo, hi, L)
+        if not inside.all():
+            out[~inside] = self.pose_mean_exact(L[~inside])
+        return out
+
+    def pose_mean_exact(self, L) -> np.ndarray:
+        """Latent -> pose GP mean (M, D) from the kernel (exponential in float32)."""
         f = self._fast
         L = np.atleast_2d(np.asarray(L, np.float64))
-        k = _rbf_fast(L, f["X"], f["b2"], f["XX"])
+        k = _rbf_fast(L, f["X"], f["b2"])
         return (k.astype(np.float64) @ f["alphaY_b1"]) * self.scale_ + self.mean_
+
+    def _grid_box(self):
+        """The latent box tabulated for the filter: the training points' bounding box
+        enlarged by half its size on every side."""
+        lo, hi = self.X_.min(0), self.X_.max(0)
+        pad = 0.5 * (hi - lo) + 1e-6
+        return lo - pad, hi + pad
+
+    def _mean_grid(self, n: int = 256):
+        """Pose mean (n, n, D) and the kernel part of the dynamics mean (n, n, d) on an
+        n x n grid over :meth:`_grid_box` (2-d latents), computed once per model."""
+        if getattr(self, "_mgrid", None) is None:
+            lo, hi = self._grid_box()
+            gx, gy = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
+            G = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+            f = self._fast
+            P = np.concatenate([self.pose_mean_exact(G[i:i + 2048]) for i in range(0, len(G), 2048)])
+            D = np.concatenate([_rbf_fast(G[i:i + 2048], f["Xin"], f["a2"]).astype(np.float64) @ f["alphaX_a1"]
+                                for i in range(0, len(G), 2048)])
+            # float32 tables (6 MB a model at n = 256); interpolation error ~1e-3 of the data spread
+            self._mgrid = (lo, hi, P.reshape(n, n, -1).astype(np.float32), D.reshape(n, n, -1).astype(np.float32))
+        return self._mgrid
 
     def predict_pose(self, L, include_noise: bool = False, standardised: bool = False):
         """Latent -> pose GP (eq. 11).
@@ -398,9 +459,7 @@ class GPDM:
         """Dynamics predictive variance (without noise) tabulated on an n x n grid over the
         training latent points' bounding box enlarged by half its size (2-d latents)."""
         if getattr(self, "_vgrid", None) is None:
-            lo, hi = self.X_.min(0), self.X_.max(0)
-            pad = 0.5 * (hi - lo) + 1e-6
-            lo, hi = lo - pad, hi + pad
+            lo, hi = self._grid_box()
             gx, gy = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
             G = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
             v = np.concatenate([self.predict_dynamics(G[i:i + 512], include_noise=False)[1]
@@ -409,30 +468,23 @@ class GPDM:
         return self._vgrid
 
     def dynamics_fast(self, L):
-        """Like :meth:`predict_dynamics` (noise included) but with the variance read
-        bilinearly from a precomputed grid (2-d latents only; outside the grid, which spans
-        twice the training points' extent, the kernel's prior variance).
-        Cost O(M N) instead of O(M N^2), for the particle filter."""
+        """Like :meth:`predict_dynamics` (noise included) for the particle filter: the
+        kernel part of the mean and the variance are read bilinearly from tables over
+        :meth:`_grid_box` (2-d latents only; the linear kernel's part of the mean is exact).
+        Outside the box the mean is computed from the kernel and the variance is the
+        kernel's prior variance (an upper bound).  Cost O(M) per call instead of O(M N^2)."""
         L = np.atleast_2d(np.asarray(L, np.float64))
         if L.shape[1] != 2:
             return self.predict_dynamics(L)
         a = self.alpha_
         f = self._fast
-        k = _rbf_fast(L, f["Xin"], f["a2"], f["XinXin"])
-        mean = k.astype(np.float64) @ f["alphaX_a1"] + L @ f["lin"]
+        glo, ghi, _, Dg = self._mean_grid()
+        kern, kin = _bilinear(Dg, glo, ghi, L)
+        if not kin.all():
+            kern[~kin] = _rbf_fast(L[~kin], f["Xin"], f["a2"]).astype(np.float64) @ f["alphaX_a1"]
+        mean = kern + L @ f["lin"]
         lo, hi, V = self._variance_grid()
-        n = V.shape[0]
-        u = (L - lo) / (hi - lo) * (n - 1)
-        inside = np.all((u >= 0) & (u <= n - 1), axis=1)
-        var = np.empty(len(L))
-        if inside.any():
-            ui = u[inside]
-            i0 = np.minimum(np.floor(ui).astype(int), n - 2)
-            f = ui - i0
-            var[inside] = (V[i0[:, 0], i0[:, 1]] * (1 - f[:, 0]) * (1 - f[:, 1])
-                           + V[i0[:, 0] + 1, i0[:, 1]] * f[:, 0] * (1 - f[:, 1])
-                           + V[i0[:, 0], i0[:, 1] + 1] * (1 - f[:, 0]) * f[:, 1]
-                           + V[i0[:, 0] + 1, i0[:, 1] + 1] * f[:, 0] * f[:, 1])
+        var, inside = _bilinear(V, lo, hi, L)
         if (~inside).any():
             # far from the data: the prior variance of the kernel (an upper bound)
             var[~inside] = a[0] + a[2] * (L[~inside] ** 2).sum(1)

@@ -20,14 +20,8 @@ from __future__ import annotations
 import time
 import numpy as np
 
-from ..classify.fusion import score_vectors
 from ..classify.pipeline import ensemble_hand_scores
 from .particle_filter import blas_threads
-
-
-def _no_hands(ex: np.ndarray) -> np.ndarray:
-    """A hand-score function that runs nothing (the hand term is replaced afterwards)."""
-    return np.zeros(ex.shape)
 
 
 def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, heatmaps=None,
@@ -105,9 +99,8 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
             cached_hand = terms["hand"].copy()
             esvm_frames.append(t)
         else:
-            terms = clf.cue_terms(J, B, H, _no_hands)
-            terms["hand"] = cached_hand
-            terms["scores"] = score_vectors(terms)
+            # only the gaze and prior terms change between ESVM runs (paper V-B)
+            terms = clf.cue_terms(J, B, H, hand_term=cached_hand)
         pred[t] = int(clf.decide(terms)[0])
         t2 = time.perf_counter()
         used[t] = j
