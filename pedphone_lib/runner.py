@@ -102,6 +102,9 @@ def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = Non
                 raise
             record["notebooks"][nb.stem] = {"status": "ok", "seconds": round(dt, 1)}
             print(f"[{profile}] {nb.name} done in {dt:.1f} s", flush=True)
+            # the record so far, for the report notebook (run last) to read
+            record["total_seconds"] = round(time.perf_counter() - total, 1)
+            write_json(run_json, record)
     finally:
         record["total_seconds"] = round(time.perf_counter() - total, 1)
         write_json(run_json, record)

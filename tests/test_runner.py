@@ -38,3 +38,23 @@ def test_parameters_reach_the_notebook(tmp_path, monkeypatch, isolated_dirs):
     monkeypatch.setattr(runner, "NOTEBOOK_DIR", nbdir)
     rec = runner.reproduce(profile="smoke", seed=7, kernel="pedphone")
     assert rec["notebooks"]["00_p"]["status"] == "ok"
+
+
+def test_report_notebook_reads_the_record_of_this_run(tmp_path, monkeypatch, isolated_dirs):
+    from pedphone_lib import paths
+
+    nbdir = tmp_path / "notebooks"
+    nbdir.mkdir()
+    _nb(nbdir / "00_a.ipynb", "x = 1")
+    _nb(nbdir / "09_report.ipynb",
+        "import json\nfrom pedphone_lib import paths\n"
+        "rec = json.loads((paths.reports_dir(profile) / 'run.json').read_text())\n"
+        "assert rec['seed'] == 5 and set(rec['notebooks']) == {'00_a', '10_b'}, rec")
+    _nb(nbdir / "10_b.ipynb", "x = 2")
+    monkeypatch.setattr(runner, "NOTEBOOK_DIR", nbdir)
+    rdir = paths.reports_dir("smoke")
+    rdir.mkdir(parents=True, exist_ok=True)
+    (rdir / "run.json").write_text(json.dumps({"seed": 1, "notebooks": {"old": {}}}))  # an earlier run's
+    rec = runner.reproduce(profile="smoke", seed=5, kernel="pedphone")
+    assert list(rec["notebooks"]) == ["00_a", "10_b", "09_report"]
+    assert json.loads((rdir / "run.json").read_text())["notebooks"] == rec["notebooks"]
