@@ -135,13 +135,12 @@ def gaussian_nll(K: torch.Tensor, Y: torch.Tensor, what: str) -> torch.Tensor:
     return _GaussianNLL.apply(K, Y, what)
 
 
-def _rbf_fast(a: np.ndarray, b: np.ndarray, inv_width, bb: np.ndarray | None = None) -> np.ndarray:
+def _rbf_fast(a: np.ndarray, b: np.ndarray, inv_width) -> np.ndarray:
     """``exp(-inv_width / 2 |a_i - b_j|^2)`` (unit amplitude), float32 (Na, Nb).
 
     From coordinate differences, one latent dimension at a time (no ``|a|^2 + |b|^2 -
     2 a.b`` cancellation, so float32 is enough), with torch's vectorised exponential
-    (numpy's float32 ``exp`` is scalar code on many CPUs).  ``bb`` is not used (kept for
-    compatibility)."""
+    (numpy's float32 ``exp`` is scalar code on many CPUs)."""
     a32 = np.asarray(a, np.float32)
     bt = np.ascontiguousarray(np.asarray(b, np.float32).T)
     g = a32[:, 0:1] - bt[0:1]
@@ -357,11 +356,11 @@ class GPDM:
         self._alphaX = torch.cholesky_solve(torch.as_tensor(self.X_out_), LX).numpy()
         self._vgrid = None
         self._mgrid = None
-        # float32 copies for the filter; amplitudes folded into the weights, and the linear
+        # weights for the filter's fast paths: amplitudes folded in, and the linear
         # dynamics kernel's contribution collapsed to a d x d matrix: a3 X_in^T K_X^-1 X_out
-        self._fast = {"X": self.X_, "XX": (self.X_ ** 2).sum(1),
+        self._fast = {"X": self.X_,
                       "alphaY_b1": self.beta_[0] * self._alphaY, "b2": self.beta_[1],
-                      "Xin": self.X_in_, "XinXin": (self.X_in_ ** 2).sum(1),
+                      "Xin": self.X_in_,
                       "alphaX_a1": self.alpha_[0] * self._alphaX, "a2": self.alpha_[1],
                       "lin": self.alpha_[2] * self.X_in_.T @ self._alphaX}
 
