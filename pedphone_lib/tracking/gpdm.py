@@ -150,7 +150,11 @@ def _rbf_fast(a: np.ndarray, b: np.ndarray, inv_width) -> np.ndarray:
         d *= d
         g += d
     g *= np.float32(-0.5 * float(inv_width))
-    torch.from_numpy(g).exp_()
+    # in slices of at most torch's grain size (32768 elements), so the exponential never
+    # fans out to other threads: on a loaded machine that hand-off costs more than the work
+    t = torch.from_numpy(g).view(-1)
+    for s in range(0, t.numel(), 32768):
+        t[s:s + 32768].exp_()
     return g
 
 
