@@ -2,9 +2,10 @@
 
     python benchmarks/esvm.py --profile full [--loop-exemplars 60] [--threads 2]
 
-On the train split of the synthetic singles of the profile (hand windows from the joints
-estimated by notebook 01 when ``01_pose/estimates_singles.npz`` exists, else from the
-annotated joints; the script says which) it
+On the train split of the synthetic singles of the profile (as in notebook 03: training
+windows placed by the annotated joints, test windows by the joints estimated by notebook 01
+when ``01_pose/estimates_singles.npz`` exists, else by the annotated ones; the script says
+which) it
 
 1. computes the HOG of every training window once (shared by both methods, timed apart);
 2. trains the whole ensemble with the batched solver (``fit_features``) and times it;
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
     if est_path.exists():
         est = io.load_npz(est_path)
         pos = {k: i for i, k in enumerate(est["ids"].astype(str))}
-        joints, source = est["joints"][[pos[i] for i in ds.ids]], "estimated (notebook 01)"
+        joints, source = est["joints"][[pos[i] for i in ds.ids]], "training annotated, test estimated (notebook 01)"
     else:
         joints, source = ds.joints, "annotated (no 01_pose estimates yet)"
     train, test = np.flatnonzero(ds.split == "train"), np.flatnonzero(ds.split == "test")
@@ -115,7 +116,7 @@ def main(argv=None) -> int:
     print(f"profile {args.profile}: {len(train)} train pedestrians -> {2 * len(train)} exemplars, "
           f"{len(test)} test; joints {source}; torch threads {args.threads}")
     t0 = time.perf_counter()
-    F = ens.features(ds, joints, ds.boxes, training=True, rows=train)
+    F = ens.features(ds, ds.joints, ds.boxes, training=True, rows=train)
     Ft = ens.features(ds, joints, ds.boxes, rows=test)
     print(f"HOG of all windows (shared by both methods): {time.perf_counter() - t0:.1f} s; D = {ens.D}, "
           f"{F.cand.shape[2]} scanned sub-windows per hand")

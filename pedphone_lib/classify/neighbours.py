@@ -66,6 +66,7 @@ class PoseNeighbours:
             raise ValueError(f"PoseNeighbours.query: row {np.flatnonzero(~np.isfinite(Q).all(1))[0]} "
                              "of the query features is not finite")
         K = self.effective_k(K)
+        # (getattr/hasattr: a classifier pickled before the scan existed has only the tree)
         if len(Q) <= getattr(self, "scan_below", 0) and hasattr(self, "X_"):
             return self._scan(Q, K)
         dist, idx = self.tree_.query(Q, k=K, return_distance=True, sort_results=True)

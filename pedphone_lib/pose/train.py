@@ -273,13 +273,13 @@ def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.
     per = torch.stack([((o - targets) ** 2).mean(dim=(2, 3)) for o in outputs])  # (T, B, C)
     w = weights
     if mode == "trimmed" and trim > 0:
-        nj = N_JOINTS
-        joint = per.sum(0)[:, :nj].detach()
-        lab = w[:, :nj] > 0
+        # joints only: the background and limb maps stay supervised
+        joint = per.sum(0)[:, :N_JOINTS].detach()
+        lab = w[:, :N_JOINTS] > 0
         if int(lab.sum()) > 1:
             thr = torch.quantile(joint[lab], 1.0 - float(trim))
             keep = (joint <= thr).to(w.dtype)
-            w = torch.cat([w[:, :nj] * keep, w[:, nj:]], dim=1)
+            w = torch.cat([w[:, :N_JOINTS] * keep, w[:, N_JOINTS:]], dim=1)
     den = w.sum().clamp_min(1.0)
     stage = (per * w).sum(dim=(1, 2)) / den
     total = stage.sum()

@@ -404,13 +404,18 @@ class GPDM:
         pad = 0.5 * (hi - lo) + 1e-6
         return lo - pad, hi + pad
 
+    def _grid_points(self, n: int):
+        """(lo, hi, G): the n x n nodes G (n*n, 2) over :meth:`_grid_box`, x index first,
+        in the layout :func:`_bilinear` reads."""
+        lo, hi = self._grid_box()
+        gx, gy = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
+        return lo, hi, np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+
     def _mean_grid(self, n: int = 256):
         """Pose mean (n, n, D) and the kernel part of the dynamics mean (n, n, d) on an
         n x n grid over :meth:`_grid_box` (2-d latents), computed once per model."""
         if getattr(self, "_mgrid", None) is None:
-            lo, hi = self._grid_box()
-            gx, gy = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
-            G = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+            lo, hi, G = self._grid_points(n)
             f = self._fast
             P = np.concatenate([self.pose_mean_exact(G[i:i + 2048]) for i in range(0, len(G), 2048)])
             D = np.concatenate([_rbf_fast(G[i:i + 2048], f["Xin"], f["a2"]).astype(np.float64) @ f["alphaX_a1"]
@@ -462,9 +467,7 @@ class GPDM:
         """Dynamics predictive variance (without noise) tabulated on an n x n grid over the
         training latent points' bounding box enlarged by half its size (2-d latents)."""
         if getattr(self, "_vgrid", None) is None:
-            lo, hi = self._grid_box()
-            gx, gy = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
-            G = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+            lo, hi, G = self._grid_points(n)
             v = np.concatenate([self.predict_dynamics(G[i:i + 512], include_noise=False)[1]
                                 for i in range(0, len(G), 512)])
             self._vgrid = (lo, hi, v.reshape(n, n))
