@@ -201,6 +201,37 @@ def test_global_context_adds_a_facing_output():
         torch.zeros(1, 3, 32, 16))[1] is None
 
 
+def test_mean_max_context_reads_a_small_strong_feature_the_mean_dilutes():
+    m = CPM(input_size=(32, 16), stages=2, width=8, feat=16, stage_width=16, context=4, pool="meanmax")
+    maps, view = m.forward_all(torch.zeros(2, 3, 32, 16))
+    assert len(maps) == 2 and view.shape == (2, 2) and m.config["pool"] == "meanmax"
+    assert m.ctx[0].in_features == 32
+    # a checkpoint config rebuilds the same network; an unknown pooling is refused
+    assert CPM(**m.config).ctx[0].in_features == 32
+    with pytest.raises(ValueError, match="pool"):
+        CPM(input_size=(32, 16), context=4, pool="median")
+
+
+def test_pose_balance_weights_draw_rare_poses_more_often():
+    from pedphone_lib.pose.train import PoseSamples, pose_balance_weights
+
+    rng = np.random.default_rng(0)
+    n = 120
+    joints = np.tile(np.array([[10, 5], [10, 12], [6, 14], [5, 22], [5, 30], [14, 14], [15, 22], [15, 30]], float), (n, 1, 1))
+    joints += rng.normal(0, 0.3, joints.shape)
+    rare = np.arange(n) < 12                       # 10 %: the right arm raised to the head
+    joints[rare, 3] = [2, 10]
+    joints[rare, 4] = [7, 4]
+    s = PoseSamples(crops=np.zeros((n, 40, 20, 3), np.uint8), joints=joints, affines=np.zeros((n, 2, 3)),
+                    ids=np.arange(n).astype(str))
+    assert pose_balance_weights(s, 0.0) is None
+    p = pose_balance_weights(s, 1.0, n_clusters=4)
+    assert p.shape == (n,) and np.isclose(p.sum(), 1.0) and np.all(p > 0)
+    # with power 1 every cluster is drawn equally often, so the raised arm gets >= 1/4
+    assert p[rare].sum() >= 0.24, p[rare].sum()
+    assert 0.1 < pose_balance_weights(s, 0.5, n_clusters=4)[rare].sum() < p[rare].sum()
+
+
 def test_loss_supervises_every_stage_and_trims_outliers():
     t, w = render_targets(np.full((4, N_JOINTS, 2), 4.0), (8, 6), 1.0)
     t, w = torch.from_numpy(t), torch.from_numpy(w)

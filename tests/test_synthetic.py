@@ -169,3 +169,26 @@ def test_ensure_synthetic_regenerates_only_when_stale(isolated_dirs, monkeypatch
     (root / "singles" / "manifest.json").write_text('{"generator_version": "0.0", "settings_hash": "x"}')
     syn.ensure_synthetic("smoke", 0, progress=False)
     assert len(calls) == 2
+
+
+def test_front_and_back_differ_in_the_cues_real_people_show():
+    """A person seen from the front shows skin under the chin (neckline or face), from
+    behind hair and no face; straps of a backpack cross the chest only in front."""
+    from pedphone_lib.data.body import neckline_depth
+
+    for seed in range(40):
+        p = make_person(np.random.default_rng(seed), 0, "plain")
+        if p.look.inner is None and neckline_depth(p.look) > 0.5 and p.look.hair_style == "short":
+            break
+    front, back = syn.turntable(seed=seed, yaws=(0, 180), height_px=300)
+    assert front.ndim == 3 and front.dtype == np.uint8 and abs(front.shape[0] - back.shape[0]) < 0.1 * front.shape[0]
+    skin = p.look.skin
+
+    def skin_fraction(img, y0, y1):
+        band = img[int(y0 * img.shape[0]):int(y1 * img.shape[0])].astype(float)
+        return float((np.abs(band - skin * 0.62).max(-1) < 60).mean() + (np.abs(band - skin).max(-1) < 40).mean())
+
+    # head rows (top ~13 %): the face is skin, the back of a short-haired head is mostly hair
+    assert skin_fraction(front, 0.02, 0.12) > skin_fraction(back, 0.02, 0.12) + 0.02
+    # just under the neck: the neckline shows skin in front only
+    assert skin_fraction(front, 0.17, 0.24) > skin_fraction(back, 0.17, 0.24)

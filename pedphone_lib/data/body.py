@@ -190,6 +190,14 @@ def sample_look(rng: np.random.Generator, palette_shift: float = 0.0) -> Look:
     )
 
 
+def neckline_depth(look: Look) -> float:
+    """How far the front neckline of ``look``'s top dips below the neck, 0 (a high or
+    round collar that shows no skin) to 1 (a deep V), drawn from the look's own seed so
+    that adding it leaves every other random draw of a corpus as it was."""
+    r = np.random.default_rng([look.seed, 7])
+    return 0.0 if r.random() < 0.2 else float(r.uniform(0.25, 1.0))
+
+
 # ------------------------------------------------------------------------------- posing
 @dataclass
 class ArmFK:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .body import Body, Look, cross, face_points, rot_x, unit
+from .body import Body, Look, cross, face_points, neckline_depth, rot_x, unit
 
 SHIFT = 4
 SCALE = float(1 << SHIFT)
@@ -382,6 +382,19 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
         pp.depth = torso.depth - 0.001
         pp.prims[0].occludes = False
         parts.append(pp)
+    # a neckline: most tops are cut lower in front than at the back, so a patch of skin
+    # under the chin tells a person's front from their back (as the face does) even where
+    # the face is a few pixels; an open jacket shows its inner shirt instead (above)
+    neck_cut = neckline_depth(L)
+    if L.inner is None and neck_cut > 0 and front > 0.25:
+        half = (0.45 + 0.25 * neck_cut) * b.neck_r
+        pts = [neck + Rt @ np.array([sx * half, 0.01 * b.height, 0.55 * b.chest_d]) for sx in (-1, 1)]
+        pts.append(neck + Rt @ np.array([0.0, -neck_cut * 0.075 * b.height, 0.97 * b.chest_d]))
+        pts += [neck + Rt @ np.array([sx * 0.6 * half, -0.5 * neck_cut * 0.075 * b.height, 0.9 * b.chest_d]) for sx in (-1, 1)]
+        nl = v.hull(np.array(pts), skin, "torso_neckline", shade=0)
+        nl.depth = torso.depth - 0.001
+        nl.prims[0].occludes = False
+        parts.append(nl)
     if L.stripe is not None:
         h0, h1 = sk["chest"] - Rt @ np.array([0, 0.015 * b.height, 0]), sk["chest"] + Rt @ np.array([0, 0.015 * b.height, 0])
         band = np.concatenate([v.ring(h0, b.chest_w * 1.01, b.chest_d * 1.01, Rt), v.ring(h1, b.chest_w * 1.01, b.chest_d * 1.01, Rt)])
@@ -395,6 +408,16 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
         bk = sk["chest"] + Rt @ np.array([0, -0.03 * b.height, -b.chest_d - 0.07])
         corners = [bk + Rt @ np.array([sx * 0.15, sy * 0.2, sz * 0.07]) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
         parts.append(v.hull(np.array(corners), L.backpack, "backpack", shade=2))
+        if front > 0.2:
+            # its straps run over the shoulders and down the chest
+            for sx in (-1, 1):
+                a = neck + Rt @ np.array([sx * 0.55 * b.shoulder_half, 0.0, 0.6 * b.chest_d])
+                c_ = sk["chest"] + Rt @ np.array([sx * 0.6 * b.chest_w, -0.02 * b.height, 0.98 * b.chest_d])
+                st_ = v.cap(a, c_, 0.022, L.backpack * 0.8, "backpack_strap")
+                st_.depth = torso.depth - 0.0015
+                for pr in st_.prims:
+                    pr.occludes = False
+                parts.append(st_)
     # arms
     for s in ("r", "l"):
         sh, el, wr, pa, fi = sk[f"shoulder_{s}"], sk[f"elbow_{s}"], sk[f"wrist_{s}"], sk[f"palm_{s}"], sk[f"finger_{s}"]
@@ -414,8 +437,16 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
         parts.append(hp)
     # neck and head
     pivot = neck + Rt @ np.array([0, b.neck_len, -0.1 * b.head_r])
-    parts.append(v.cap(neck, pivot, b.neck_r, skin, "neck"))
-    parts.extend(head_parts(v, detail))
+    neck_part = v.cap(neck, pivot, b.neck_r, skin, "neck")
+    head = head_parts(v, detail)
+    # the head hides the top of the neck from every side; seen from behind, so does the
+    # back of the collar (without this the neck is painted over the back of the head and
+    # reads as a face)
+    neck_part.depth = max(neck_part.depth, head[0].depth + 0.002)
+    if front < 0:
+        neck_part.depth = max(neck_part.depth, torso.depth + 0.001)
+    parts.append(neck_part)
+    parts.extend(head)
     return parts
 
 
@@ -431,7 +462,7 @@ def head_parts(v: PersonView, detail: float = 1.0) -> list:
     hair_col = L.hair if L.hair_style != "bald" else L.skin
     prims = [Prim("ell", c2[None], hair_col, ax=(r, 1.1 * r, ang), shade=1)]
     dirs = _sphere_dirs()
-    zmin, hairline = {"long": (0.25, 0.45), "bun": (0.05, 0.5), "short": (-0.4, 0.58), "bald": (-1.1, 0.95)}[L.hair_style]
+    zmin, hairline = {"long": (0.25, 0.45), "bun": (0.05, 0.5), "short": (-0.05, 0.58), "bald": (-1.1, 0.95)}[L.hair_style]
     scale = np.array([1.0, 1.1, 1.0])
     face = dirs[(dirs[:, 2] > zmin) & (dirs[:, 1] < hairline) & (dirs[:, 1] > -0.98)]
     fp = sk["head"] + (face * scale * b.head_r) @ Rh.T

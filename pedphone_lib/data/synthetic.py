@@ -38,7 +38,7 @@ from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_eff
 from .scenarios import NONE_VARIANTS, Person, _pick, look_ahead_point, make_person, object_names
 from .schema import DatasetWriter, encode_image, load_dataset, make_record
 
-GENERATOR_VERSION = "1.1"
+GENERATOR_VERSION = "1.2"
 CORPORA = ("singles", "sequences", "pose_pretrain", "gaze_pretrain")
 _CORPUS_CODE = {"singles": 1, "sequences": 2, "pose_pretrain": 3, "gaze_pretrain": 4, "plan": 9}
 
@@ -862,3 +862,24 @@ def load_corpus(profile: str, seed: int, corpus: str = "singles"):
     if corpus not in CORPORA:
         raise ValueError(f"corpus must be one of {CORPORA}, got {corpus!r}")
     return load_dataset(ensure_synthetic(profile, seed) / corpus)
+
+
+def turntable(seed: int = 0, activity: int = 0, yaws=(0, 90, 180, 270), height_px: float = 110.0,
+              background: int = 150) -> list:
+    """One random person (drawn from ``seed``) seen from several body yaws, on a plain
+    background: a list of RGB uint8 images, one per yaw in ``yaws`` (degrees, 0 = facing
+    the camera), about ``height_px`` tall.  For showing which cues tell front from back."""
+    out = []
+    for yaw in yaws:
+        p = make_person(np.random.default_rng(seed), activity, "plain")
+        dist = 10.0
+        cam = Camera(f=height_px * dist / p.body.height, cx=0.0, cy=0.0, height=4.0, pitch=np.radians(10.0))
+        parts, _ = person_parts(p, Placement(np.array([0.0, 0.0, dist]), float(yaw)), cam)
+        box = parts_extent(parts)
+        pad = 0.08 * height_px
+        w, h = int(np.ceil(box[2] - box[0] + 2 * pad)), int(np.ceil(box[3] - box[1] + 2 * pad))
+        shift_parts(parts, np.array([pad - box[0], pad - box[1]]))
+        img = np.full((h, w, 3), background, np.uint8)
+        draw_parts(img, parts, np.array([0.3, -1.0]), 0.62)
+        out.append(img)
+    return out

@@ -75,12 +75,16 @@ class CPM(nn.Module):
         width, feat: trunk widths; stage_width: channels inside every stage.
         centre_sigma: std of the centre map, in heatmap pixels.
         context: size of the pooled global-context vector (0 = none).
+        pool: how trunk features are pooled into it: "mean", or "meanmax" (mean and max side
+            by side: a small, strong feature such as a face a few pixels wide survives the
+            max where the mean over the whole crop dilutes it).
         limbs: number of limb maps after the background (0 = none, or len(SKELETON_EDGES)).
     forward(x (B, 3, H, W) float, normalised) -> list of T tensors (B, J+1+limbs, H/4, W/4).
     """
 
     def __init__(self, input_size=(128, 64), stages: int = 3, n_joints: int = N_JOINTS, width: int = 32,
-                 feat: int = 64, stage_width: int = 64, centre_sigma: float = 3.0, context: int = 0, limbs: int = 0):
+                 feat: int = 64, stage_width: int = 64, centre_sigma: float = 3.0, context: int = 0, limbs: int = 0,
+                 pool: str = "mean"):
         super().__init__()
         h, w = (int(v) for v in input_size)
         if h % STRIDE or w % STRIDE or h <= 0 or w <= 0:
@@ -104,8 +108,14 @@ class CPM(nn.Module):
         # stage, with an auxiliary head that reads the body's facing direction from it (which
         # arm is the person's right depends on whether they face the camera)
         self.context = int(context)
+        if pool not in ("mean", "meanmax"):
+            raise ValueError(f"pool must be 'mean' or 'meanmax', got {pool!r}")
+        self.pool = pool
+        if pool != "mean":
+            self.config["pool"] = pool
         if self.context:
-            self.ctx = nn.Sequential(nn.Linear(feat, self.context), nn.ReLU(inplace=True))
+            n_in = feat * (2 if pool == "meanmax" else 1)
+            self.ctx = nn.Sequential(nn.Linear(n_in, self.context), nn.ReLU(inplace=True))
             self.view_head = nn.Linear(self.context, 2)
         self.stage1 = Stage(feat + self.context, stage_width, n_out, dilations=(1, 2))
         # later stages: image features + previous beliefs + centre map, large receptive field
@@ -125,7 +135,10 @@ class CPM(nn.Module):
         f = self.trunk(x)
         view = None
         if self.context:
-            z = self.ctx(f.mean(dim=(2, 3)))
+            g = f.mean(dim=(2, 3))
+            if self.pool == "meanmax":
+                g = torch.cat([g, f.amax(dim=(2, 3))], dim=1)
+            z = self.ctx(g)
             view = self.view_head(z)
             f = torch.cat([f, z[:, :, None, None].expand(-1, -1, *f.shape[2:])], dim=1)
         b = self.stage1(f)

@@ -35,11 +35,13 @@ TRAIN_VERSION = 2
 # is the fraction of the box height, from its top, that is cropped: the upper-body joints
 # of a standing person lie in its top ~55%, so cropping that part alone gives the arms
 # more pixels at the same cost (use 1.0 for boxes that hold only an upper body);
-# `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps).
+# `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps);
+# `context_pool` is how the global-context vector pools the trunk (see cpm.CPM); a phase's
+# `balance` > 0 draws rare poses more often (see pose_balance_weights).
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, batch_size=16,
         aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
         finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="mse", trim=0.0, view_weight=0.1,
@@ -47,7 +49,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     ),
     "full": dict(
         input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, flip_test=False, batch_size=16,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, batch_size=16,
         aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
         finetune=dict(epochs=24, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1,
@@ -55,7 +57,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
     ),
 }
 PHASES = ("pretrain", "finetune")
-MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim")
+MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim", "context_pool")
 
 
 def resolve_settings(settings: str | dict | None = "full", **overrides) -> dict:
@@ -94,8 +96,10 @@ def margin_of(st: dict) -> tuple[int, int]:
 
 
 def model_config(st: dict) -> dict:
-    cfg = {k: st.get(k, 0) for k in MODEL_KEYS if k != "context_dim"}
+    cfg = {k: st.get(k, 0) for k in MODEL_KEYS if k not in ("context_dim", "context_pool")}
     cfg = cfg | {"n_joints": N_JOINTS, "context": int(st.get("context_dim", 0))}
+    if st.get("context_pool", "mean") != "mean":
+        cfg["pool"] = st["context_pool"]
     if float(st.get("limb_sigma", 0.0)) > 0:
         cfg["limbs"] = len(SKELETON_EDGES)
     return cfg
@@ -319,6 +323,28 @@ def _init_model(init, st: dict, device) -> CPM:
     raise TypeError(f"init must be None, a path, a PoseEstimator, a CPM or a state dict, got {type(init).__name__}")
 
 
+def pose_balance_weights(samples: PoseSamples, power: float, seed: int = 0, n_clusters: int = 12) -> np.ndarray | None:
+    """Sampling probabilities (N,) that draw rare poses more often, or None for uniform.
+
+    The crop-frame joints, relative to the neck and divided by the crop height, are
+    clustered (k-means, ``n_clusters``); a sample's weight is its cluster's size to the
+    power ``-power`` (0: uniform, 1: every cluster equally often).  Street pedestrians
+    mostly walk with their arms down, so without this the rarer raised arms of a phone
+    call or of a hand at the face are seen a few times per epoch.
+    """
+    if power <= 0 or len(samples) < 2 * n_clusters:
+        return None
+    from sklearn.cluster import KMeans
+
+    h = float(samples.crops.shape[1])
+    rel = (samples.joints - samples.joints[:, 1:2]) / h
+    x = np.nan_to_num(rel.reshape(len(rel), -1), nan=0.0)
+    lab = KMeans(n_clusters, n_init=4, random_state=seed).fit_predict(x)
+    size = np.bincount(lab, minlength=n_clusters).astype(float)
+    w = size[lab] ** -power
+    return w / w.sum()
+
+
 def train_cpm(data, settings: str | dict = "full", init=None, *, phase: str = "finetune",
               epochs: int | None = None, lr: float | None = None, batch_size: int | None = None,
               loss: str | None = None, trim: float | None = None, seed: int = 0, device=None,
@@ -376,12 +402,17 @@ def train_cpm(data, settings: str | dict = "full", init=None, *, phase: str = "f
 
         bar = tqdm(total=n_iter, desc=desc or phase, leave=True, mininterval=1.0)
     it, epoch_losses = 0, []
-    perm, pos = rng.permutation(n), 0
+    p_draw = pose_balance_weights(samples, float(ph.get("balance", 0.0)), seed)
+
+    def draw():
+        return rng.permutation(n) if p_draw is None else rng.choice(n, size=n, replace=True, p=p_draw)
+
+    perm, pos = draw(), 0
     while it < n_iter:
         if pos + bs > n:
             hist["epoch_loss"].append(float(np.mean(epoch_losses)) if epoch_losses else float("nan"))
             epoch_losses = []
-            perm, pos = rng.permutation(n), 0
+            perm, pos = draw(), 0
             if callback is not None:
                 callback(len(hist["epoch_loss"]), model)
                 model.train()
