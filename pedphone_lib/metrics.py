@@ -101,3 +101,37 @@ def pck_curve(pred, true, vis, boxes, thresholds=PCK_THRESHOLDS, norm: str = "bo
     ok = (d[None] <= thr) & counted[None]
     with np.errstate(invalid="ignore", divide="ignore"):
         return ok.sum(axis=1) / counted.sum(axis=0)[None]
+
+
+def facing_accuracy(pred_deg, true_deg, margin: float = 0.5) -> dict:
+    """How well predicted body yaws tell which way people face.
+
+    pred_deg, true_deg: (N,) body yaw in degrees (0 = facing the camera, 90 / 270 =
+    sideways); NaN entries are skipped.  Returns a dict:
+    ``front_back``: share of the people with |cos(true)| > ``margin`` whose cos has the
+    right sign (toward vs away from the camera); ``left_right``: the same for sin on people
+    with |sin(true)| > ``margin`` (which side they face); ``median_error_deg``: median
+    absolute angle between prediction and truth; ``n_front_back``, ``n_left_right``.
+    """
+    p = np.deg2rad(np.asarray(pred_deg, float))
+    t = np.deg2rad(np.asarray(true_deg, float))
+    if p.shape != t.shape:
+        raise ValueError(f"facing_accuracy: {p.shape} predictions for {t.shape} truths")
+    ok = np.isfinite(p) & np.isfinite(t)
+    p, t = p[ok], t[ok]
+    fb = np.abs(np.cos(t)) > margin
+    lr = np.abs(np.sin(t)) > margin
+    err = np.abs(np.angle(np.exp(1j * (p - t))))
+    nan = float("nan")
+    return {"front_back": float(np.mean(np.sign(np.cos(p[fb])) == np.sign(np.cos(t[fb])))) if fb.any() else nan,
+            "left_right": float(np.mean(np.sign(np.sin(p[lr])) == np.sign(np.sin(t[lr])))) if lr.any() else nan,
+            "median_error_deg": float(np.degrees(np.median(err))) if err.size else nan,
+            "n_front_back": int(fb.sum()), "n_left_right": int(lr.sum())}
+
+
+def facing_kind(yaw_deg) -> np.ndarray:
+    """(N,) str: "front" for |yaw| < 45 deg (toward the camera), "back" for |yaw - 180| <
+    45 deg, "side" otherwise (NaN yaws are "side")."""
+    y = np.asarray(yaw_deg, float) % 360.0
+    off = np.abs(((y + 180.0) % 360.0) - 180.0)           # angle from facing the camera
+    return np.where(off < 45.0, "front", np.where(off > 135.0, "back", "side"))

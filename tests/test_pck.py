@@ -69,3 +69,26 @@ def test_shape_errors_name_the_problem():
         pck(true, true, vis[:, :2], boxes)
     with pytest.raises(ValueError, match="boxes"):
         pck(true, true, vis, boxes[:1])
+
+
+def test_facing_accuracy_on_hand_made_yaws():
+    from pedphone_lib.metrics import facing_accuracy
+
+    true = np.array([0, 10, 180, 170, 90, 270, 45, np.nan])
+    pred = np.array([20, 190, 175, 350, 80, 100, 45, 0])
+    r = facing_accuracy(pred, true)
+    # front/back people: 0, 10, 180, 170, 45 -> signs right for 0, 180, 45 (10->190 and 170->350 wrong)
+    assert r["n_front_back"] == 5 and np.isclose(r["front_back"], 3 / 5)
+    # sideways people: 90, 270, 45 -> 90->80 right, 270->100 wrong, 45->45 right
+    assert r["n_left_right"] == 3 and np.isclose(r["left_right"], 2 / 3)
+    # errors (deg) 20, 180, 5, 180, 10, 170, 0 -> median 20
+    assert np.isclose(r["median_error_deg"], 20.0)
+    with pytest.raises(ValueError, match="facing_accuracy"):
+        facing_accuracy([0, 1], [0])
+
+
+def test_facing_kind_splits_front_back_and_side():
+    from pedphone_lib.metrics import facing_kind
+
+    assert list(facing_kind([0, 44, 316, 45.5, 90, 136, 180, 224, 270, -10, np.nan])) == [
+        "front", "front", "front", "side", "side", "back", "back", "back", "side", "front", "side"]

@@ -212,6 +212,23 @@ def test_mean_max_context_reads_a_small_strong_feature_the_mean_dilutes():
         CPM(input_size=(32, 16), context=4, pool="median")
 
 
+def test_facing_reads_the_context_head_as_a_yaw_in_degrees():
+    imgs, joints, boxes = stick_figures(3, seed=1)
+    st = resolve_settings("smoke")
+    est = PoseEstimator(settings=st, device="cpu")
+    yaw = est.facing(imgs, boxes)
+    assert yaw.shape == (3,) and np.all((yaw >= 0) & (yaw < 360))
+    from pedphone_lib.pose.cpm import normalise
+    from pedphone_lib.pose.train import crop_inputs
+
+    crops, _ = crop_inputs(imgs, boxes, st)
+    with torch.inference_mode():
+        v = est.model.forward_all(normalise(torch.from_numpy(crops)))[1].numpy()
+    assert np.allclose(yaw, np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360, atol=1e-4)
+    no_ctx = PoseEstimator(CPM(input_size=st["input_size"], width=8, feat=16, stage_width=16), settings=st, device="cpu")
+    assert np.isnan(no_ctx.facing(imgs, boxes)).all()
+
+
 def test_pose_balance_weights_draw_rare_poses_more_often():
     from pedphone_lib.pose.train import PoseSamples, pose_balance_weights
 
@@ -230,6 +247,20 @@ def test_pose_balance_weights_draw_rare_poses_more_often():
     # with power 1 every cluster is drawn equally often, so the raised arm gets >= 1/4
     assert p[rare].sum() >= 0.24, p[rare].sum()
     assert 0.1 < pose_balance_weights(s, 0.5, n_clusters=4)[rare].sum() < p[rare].sum()
+
+
+def test_a_checkpoint_from_before_context_pool_loads_and_fine_tunes(tmp_path):
+    imgs, joints, boxes = stick_figures(4, seed=2)
+    st = resolve_settings("smoke", context_pool="mean")
+    path = PoseEstimator(settings=st, device="cpu").save(tmp_path / "old.pt")
+    ck = torch.load(path, weights_only=False)
+    del ck["settings"]["context_pool"]                 # as written before the setting existed
+    torch.save(ck, path)
+    est = PoseEstimator.load(path, device="cpu")
+    assert est.settings["context_pool"] == "mean" and est.model.pool == "mean"
+    model, hist = train_cpm(dict(images=imgs, boxes=boxes, joints=joints), est.settings, init=est, phase="finetune",
+                            epochs=1, device="cpu", progress=False)
+    assert model.pool == "mean" and len(hist["loss"]) >= 1
 
 
 def test_loss_supervises_every_stage_and_trims_outliers():

@@ -48,7 +48,10 @@ class PoseEstimator:
             raise ValueError(f"{path} is not a pedphone CPM checkpoint (format {CHECKPOINT_FORMAT})")
         model = build(ck["config"])
         model.load_state_dict(ck["state_dict"])
-        return cls(model, ck["settings"], device=device, history=ck.get("history"), key=ck.get("key"))
+        # the stored network fixes the architecture: a setting added since (with a new
+        # default) must describe this network, not the new default, or fine-tuning it fails
+        settings = dict(ck["settings"], context_pool=ck["config"].get("pool", "mean"))
+        return cls(model, settings, device=device, history=ck.get("history"), key=ck.get("key"))
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write the model, settings, history and ``key`` (the data+settings hash) atomically."""
@@ -122,6 +125,21 @@ class PoseEstimator:
         if all_stages:
             out["stage_heatmaps"] = maps.astype(np.float32)
         return out
+
+    def facing(self, images: Sequence, boxes, batch_size: int = 64) -> np.ndarray:
+        """Body yaw (N,) degrees in [0, 360) read by the network's facing head (0 = facing
+        the camera, as the data's ``viewpoint``); NaN when the model has no context head."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        if not getattr(self.model, "context", 0):
+            return np.full(len(boxes), np.nan)
+        crops, _ = crop_inputs(list(images), boxes, self.settings)
+        out = []
+        with torch.inference_mode():
+            for s in range(0, len(crops), batch_size):
+                x = normalise(torch.from_numpy(np.ascontiguousarray(crops[s:s + batch_size]))).to(self.device)
+                out.append(self.model.forward_all(x)[1].float().cpu().numpy())
+        v = np.concatenate(out) if out else np.zeros((0, 2))
+        return np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360.0
 
     def predict_set(self, ps, batch_size: int = 64, all_stages: bool = False) -> dict:
         """:meth:`predict` on every row of a ``PedestrianSet`` (images read from disk); adds ``ids``."""
