@@ -74,13 +74,17 @@ class PoseEstimator:
     def heatmap_size(self) -> tuple[int, int]:
         return self.model.heatmap_size
 
+    def _batches(self, crops: np.ndarray, batch_size: int):
+        """Normalised network inputs of uint8 crops (N, H, W, 3), ``batch_size`` at a time."""
+        for s in range(0, len(crops), batch_size):
+            yield normalise(torch.from_numpy(np.ascontiguousarray(crops[s:s + batch_size]))).to(self.device)
+
     def _forward(self, crops: np.ndarray, batch_size: int, all_stages: bool) -> np.ndarray:
         """Belief maps of uint8 crops (N, H, W, 3): (N, C, Hh, Wh) last stage, or (N, T, C, Hh, Wh)."""
         outs = []
         flip = bool(self.settings.get("flip_test", False))
         with torch.inference_mode():
-            for s in range(0, len(crops), batch_size):
-                x = normalise(torch.from_numpy(np.ascontiguousarray(crops[s:s + batch_size]))).to(self.device)
+            for x in self._batches(crops, batch_size):
                 ys = self.model(x)
                 y = torch.stack(ys, 1) if all_stages else ys[-1]
                 y = y.float().cpu().numpy()
@@ -133,11 +137,8 @@ class PoseEstimator:
         if not getattr(self.model, "context", 0):
             return np.full(len(boxes), np.nan)
         crops, _ = crop_inputs(list(images), boxes, self.settings)
-        out = []
         with torch.inference_mode():
-            for s in range(0, len(crops), batch_size):
-                x = normalise(torch.from_numpy(np.ascontiguousarray(crops[s:s + batch_size]))).to(self.device)
-                out.append(self.model.forward_all(x)[1].float().cpu().numpy())
+            out = [self.model.forward_all(x)[1].float().cpu().numpy() for x in self._batches(crops, batch_size)]
         v = np.concatenate(out) if out else np.zeros((0, 2))
         return np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360.0
 
