@@ -48,6 +48,9 @@ SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
     "full": {"K": 100, "finetune_epochs": 4, "trim": 0.2, "crossfit": 2, "max_finetune": None},
 }
+# Learning rate of the short fine-tuning on photos with noisy automatic keypoints: kept at
+# the gentle rate whatever schedule fine-tunes the synthetic network.
+REAL_FINETUNE_LR = 1e-3
 
 
 class EvaluateError(ValueError):
@@ -352,7 +355,7 @@ class RealPhotoPipeline:
         import copy
 
         st = copy.deepcopy(self.pose_synthetic_.settings)
-        st["finetune"] = {**st["finetune"], "min_iters": 0}     # the epochs set the schedule
+        st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": REAL_FINETUNE_LR}  # the epochs set the schedule
         if self.pose_upper is not None and "upper" in st:
             # Street pedestrians are whole bodies, so the synthetic network may look at the top
             # of the box only; a photo's box often holds just an upper body, whose hands lie at
