@@ -9,7 +9,10 @@ Two ways to classify every frame of a sequence:
   only needed at measurement frames), and the paper's speed-up: the hand evidence term
   ``P(E_hand | y)`` (eq. 8) is computed by the exemplar SVMs only every ``esvm_every``
   frames and reused in between, while the gaze (eq. 7) and prior (eq. 9) terms, which
-  need no ESVM, are updated on every frame from that frame's neighbours.
+  need no ESVM, are updated on every frame from that frame's neighbours.  With
+  ``refresh_overlap`` > 0 (the ``tracked_adaptive`` mode of :func:`run_sequences`) the
+  exemplar SVMs also run on a frame whose K neighbours share less than that fraction with
+  the neighbours of the last ESVM run.
 
 :func:`classify_sequence` runs either mode online, one frame at a time, and times each
 frame's work after pose (image reading excluded; the gaze network's features are an
@@ -26,7 +29,8 @@ from .particle_filter import blas_threads
 
 def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, heatmaps=None,
                       crop_affine=None, measure_every: int = 1, esvm_every: int = 1,
-                      ensemble=None, image_loader=None, hand_scores=None) -> dict:
+                      refresh_overlap: float = 0.0, ensemble=None, image_loader=None,
+                      hand_scores=None) -> dict:
     """Classify every frame of one sequence, online.
 
     Args:
@@ -38,6 +42,10 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
             ``measure_every`` frames.
         esvm_every: run the exemplar SVMs on frames 0, n, 2n, ... and reuse their hand
             evidence in between (1 = every frame, no speed-up).
+        refresh_overlap: also run them on a frame where fewer than this fraction of the K
+            pose neighbours were neighbours at the last ESVM run (0 = never).  Eq. 8 is a
+            statement about the neighbours' exemplars, so once the pose has moved to other
+            neighbours (the arm went up to the ear) the reused term describes someone else.
         ensemble, image_loader: the ``ExemplarSVMEnsemble`` and a function frame ->
             RGB image, for the ESVM runs; or ``hand_scores``, a function frame ->
             (2, E) precomputed scores of every exemplar (no images needed, not timed
@@ -67,7 +75,10 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
     hand_used = np.empty((T, 3))
     parts = {k: np.zeros(T) for k in ("tracker", "esvm", "terms")}
     esvm_frames = []
-    cached_hand = None
+    cached_hand, cached_nb = None, None
+    refresh_overlap = float(refresh_overlap)
+    if not 0.0 <= refresh_overlap <= 1.0:
+        raise ValueError(f"classify_sequence: refresh_overlap must lie in [0, 1], got {refresh_overlap}")
     for t in range(T):
         refresh = t % esvm_every == 0 or cached_hand is None
         image = image_loader(t) if (refresh and hand_scores is None) else None  # reading is not timed
@@ -84,6 +95,16 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
         t1 = time.perf_counter()
         J, B, H = j[None], box[None], gaze_features[t:t + 1]
         esvm_s = [0.0]
+        untimed = 0.0
+        if not refresh:
+            # only the gaze and prior terms change between ESVM runs (paper V-B)
+            terms = clf.cue_terms(J, B, H, hand_term=cached_hand)
+            if refresh_overlap > 0 and np.isin(terms["idx"][0], cached_nb).mean() < refresh_overlap:
+                refresh = True
+                if hand_scores is None:
+                    tl = time.perf_counter()
+                    image = image_loader(t)          # reading is not timed
+                    untimed = time.perf_counter() - tl
         if refresh:
             if hand_scores is None:
                 inner = ensemble_hand_scores(ensemble, [image], J, B)
@@ -96,18 +117,15 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
             else:
                 fn = np.asarray(hand_scores(t), float)[None]
             terms = clf.cue_terms(J, B, H, fn)
-            cached_hand = terms["hand"].copy()
+            cached_hand, cached_nb = terms["hand"].copy(), terms["idx"][0].copy()
             esvm_frames.append(t)
-        else:
-            # only the gaze and prior terms change between ESVM runs (paper V-B)
-            terms = clf.cue_terms(J, B, H, hand_term=cached_hand)
         pred[t] = int(clf.decide(terms)[0])
         t2 = time.perf_counter()
         used[t] = j
         hand_used[t] = cached_hand[0]
         parts["tracker"][t] = 1e3 * (t1 - t0)
         parts["esvm"][t] = 1e3 * esvm_s[0]
-        parts["terms"][t] = 1e3 * (t2 - t1) - parts["esvm"][t]
+        parts["terms"][t] = 1e3 * (t2 - t1 - untimed) - parts["esvm"][t]
     ms = parts["tracker"] + parts["esvm"] + parts["terms"]
     return {"pred": pred, "joints": used, "hand": hand_used, "esvm_frames": np.array(esvm_frames),
             "ms": ms, "ms_parts": parts}
@@ -115,6 +133,7 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
 
 MODES = {
     "tracked_speedup": "tracker + ESVM every n frames (the paper's speed-up)",
+    "tracked_adaptive": "tracker + ESVM every n frames and whenever the pose neighbours change",
     "tracked": "tracker + ESVM every frame",
     "single": "single-frame mode: pose network + ESVM every frame",
 }
@@ -122,13 +141,15 @@ MODES = {
 
 def run_sequences(clf, ensemble, ds, sequence_ids, estimates: dict, gaze: dict, bank: dict, *,
                   esvm_every: int = 50, measure_every: int = 1, n_particles: int = 200, seed: int = 0,
-                  modes=tuple(MODES), filter_kw: dict | None = None, log=print) -> dict:
+                  refresh_overlap: float = 0.5, modes=tuple(MODES), filter_kw: dict | None = None,
+                  log=print) -> dict:
     """Classify every frame of the given sequences in each of ``modes`` (see :data:`MODES`).
 
     ``ds`` the sequence ``PedestrianSet``; ``estimates`` the pose stage's
     ``estimates_sequences.npz`` arrays (``ids``, ``joints``, ``heatmaps``, ``crop_affine``);
     ``gaze`` the gaze stage's ``features_sequences.npz`` (``ids``, ``features``); ``bank``
-    {name: GPDM}.  Returns {sequence id: {mode: result of :func:`classify_sequence`}} with
+    {name: GPDM}; ``refresh_overlap`` is the ``tracked_adaptive`` mode's trigger (see
+    :func:`classify_sequence`).  Returns {sequence id: {mode: result of :func:`classify_sequence`}} with
     ``truth`` (T,) added per sequence.
     """
     from ..classify.pipeline import join_by_ids
@@ -155,7 +176,9 @@ def run_sequences(clf, ensemble, ds, sequence_ids, estimates: dict, gaze: dict, 
                                             **(filter_kw or {}))
                     r = classify_sequence(clf, ds.boxes[rows], H, tracker=pf, heatmaps=estimates["heatmaps"][e],
                                           crop_affine=estimates["crop_affine"][e], measure_every=measure_every,
-                                          esvm_every=esvm_every if mode == "tracked_speedup" else 1, **kw)
+                                          esvm_every=1 if mode == "tracked" else esvm_every,
+                                          refresh_overlap=refresh_overlap if mode == "tracked_adaptive" else 0.0,
+                                          **kw)
                 res[mode] = r
                 acc = float(np.mean(r["pred"] == res["truth"]))
                 log(f"  {sid} {mode:16s} accuracy {acc:.3f}, {r['ms'].mean():6.2f} ms/frame after pose "
