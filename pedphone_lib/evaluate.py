@@ -395,7 +395,8 @@ class RealPhotoPipeline:
         if cache is not None and not final:
             key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "boxes": boxes.round(2).tolist(),
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
-                                "epochs": self.finetune_epochs, "trim": self.trim, "crossfit": self.crossfit,
+                                "epochs": self.finetune_epochs, "lr": REAL_FINETUNE_LR, "trim": self.trim,
+                                "crossfit": self.crossfit,
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
                                 "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
