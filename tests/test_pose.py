@@ -277,6 +277,33 @@ def test_loss_supervises_every_stage_and_trims_outliers():
         cpm_loss([good], t, w, mode="l7")
 
 
+def test_ohkm_loss_keeps_only_the_hardest_joints_of_each_crop():
+    t, w = render_targets(np.full((2, N_JOINTS, 2), 4.0), (8, 6), 1.0)
+    t, w = torch.from_numpy(t), torch.from_numpy(w)
+    err = torch.zeros(2, N_JOINTS)
+    err[0, [1, 4, 6]] = torch.tensor([0.1, 0.5, 0.3])   # crop 0: three wrong joints, two hardest kept
+    err[1, 7] = 0.2                                    # crop 1: one wrong joint
+    out = t + torch.cat([err, torch.zeros(2, 1)], 1)[:, :, None, None]   # a constant error per map
+    plain, _ = cpm_loss([out], t, w)
+    hard, _ = cpm_loss([out], t, w, mode="ohkm", hard_k=2)
+    den = float(w.sum())
+    assert float(plain) == pytest.approx(float((err ** 2).sum()) / den, rel=1e-5)
+    # kept: 0.5 and 0.3 of crop 0, 0.2 and one zero-error joint of crop 1, each weighted J / k
+    assert float(hard) == pytest.approx((0.25 + 0.09 + 0.04) * (N_JOINTS / 2) / den, rel=1e-5)
+    x = out.clone().requires_grad_(True)
+    cpm_loss([x], t, w, mode="ohkm", hard_k=2)[0].backward()
+    g = x.grad.abs().sum(dim=(2, 3))
+    assert float(g[0, 1]) == 0.0 and float(g[0, 4]) > 0 and float(g[0, 6]) > 0 and float(g[1, 7]) > 0
+    # easy joints at weight 0.5: the mean of the mined and the plain loss
+    half, _ = cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=0.5)
+    assert float(half) == pytest.approx(0.5 * (float(hard) + float(plain)), rel=1e-5)
+    assert float(cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=1.0)[0]) == pytest.approx(float(plain), rel=1e-5)
+    with pytest.raises(ValueError, match="easy_weight"):
+        cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=1.5)
+    # k >= J is the plain loss
+    assert float(cpm_loss([out], t, w, mode="ohkm", hard_k=N_JOINTS)[0]) == pytest.approx(float(plain), rel=1e-6)
+
+
 def test_tiny_overfit_run_lowers_loss_and_raises_pck():
     imgs, joints, boxes = stick_figures(8, seed=4)
     st = resolve_settings("smoke", aug=None, width=16, feat=32, stage_width=32, batch_size=8,
