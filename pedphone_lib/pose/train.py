@@ -315,7 +315,8 @@ def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.
         e = float(easy_weight)
         scale = keep * ((N_JOINTS - (N_JOINTS - hard_k) * e) / hard_k) + (1.0 - keep) * e
         w = torch.cat([w[:, :N_JOINTS] * scale, w[:, N_JOINTS:]], dim=1)
-    den = weights.sum().clamp_min(1.0) if mode == "ohkm" else w.sum().clamp_min(1.0)
+    # trimmed joints leave the denominator; mined weights are a reweighting and keep it
+    den = (w if mode == "trimmed" else weights).sum().clamp_min(1.0)
     stage = (per * w).sum(dim=(1, 2)) / den
     total = stage.sum()
     if coord_weight > 0 and points is not None:
