@@ -1,5 +1,6 @@
 """Sequential classification: the hand evidence is refreshed only every n frames (paper V-B)."""
 import numpy as np
+import pytest
 
 from pedphone_lib.tracking.sequential import classify_sequence
 
@@ -74,9 +75,5 @@ def test_adaptive_refresh_when_the_neighbours_change():
     assert out["esvm_frames"].tolist() == [0, 6] and calls == [0, 6]
     out = classify_sequence(FakeClassifier(), boxes, gaze, refresh_overlap=1.0, **kw)
     assert out["esvm_frames"].tolist() == [0, 3, 6]
-    try:
+    with pytest.raises(ValueError, match="refresh_overlap"):
         classify_sequence(FakeClassifier(), boxes, gaze, refresh_overlap=1.5, **kw)
-    except ValueError as e:
-        assert "refresh_overlap" in str(e)
-    else:
-        raise AssertionError("refresh_overlap outside [0, 1] must raise")
