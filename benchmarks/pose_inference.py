@@ -5,7 +5,8 @@
 Times the CPM of the profile's settings (trained weights from notebook 01 when they exist,
 else an untrained network of the same size: the cost is the same) on real crops of the
 profile's pedestrians when the dataset exists, else on random crops.  Reports the network
-alone and the whole ``predict`` (cropping, flip test, decoding) and their ratio.
+alone and the whole ``predict`` (cropping, flip test, the multi-scale average of the
+profile's ``test_scales``, decoding) and their ratio, and ``predict`` at one scale beside it.
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ def main(argv=None) -> int:
         source = f"{args.n} random images"
     n = len(boxes)
     print(f"profile {args.profile}: input {st['input_size']}, {st['stages']} stages, flip test {st['flip_test']}, "
+          f"test scales {est.test_scales()}, "
           f"{args.threads} threads, weights {'trained' if ck.is_file() else 'untrained'}; {source}")
 
     x = torch.zeros(n, 3, *st["input_size"])
@@ -74,6 +76,13 @@ def main(argv=None) -> int:
     print(f"full predict   batched: {n / t_pred_b:8.1f} crops/s   one at a time: {1 / t_pred_1:8.1f} crops/s"
           f"   ratio {t_pred_1 * n / t_pred_b:.1f}x")
     print(f"per pedestrian batched: {1000 * t_pred_b / n:.2f} ms (predict), {1000 * t_net_b / n:.2f} ms (network)")
+    if est.test_scales() != (1.0,):
+        scales = est.test_scales()
+        est.settings = dict(est.settings, test_scales=(1.0,))
+        t_one = _best(lambda: est.predict(images, boxes, batch_size=64), args.reps)
+        est.settings = dict(est.settings, test_scales=scales)
+        print(f"one scale only batched: {1000 * t_one / n:.2f} ms per pedestrian; the {len(scales)} scales cost "
+              f"{t_pred_b / t_one:.1f}x that")
     return 0
 
 

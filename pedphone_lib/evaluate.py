@@ -399,6 +399,7 @@ class RealPhotoPipeline:
                                 "crossfit": self.crossfit,
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
+                                "test_scales": list(self.pose_synthetic_.test_scales()),
                                 "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
             cache = Path(cache)
             if cache.is_file():

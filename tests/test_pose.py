@@ -7,11 +7,11 @@ import torch
 from pedphone_lib.constants import EDGE_FLIP_PAIRS, FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
 from pedphone_lib.metrics import pck
 from pedphone_lib.pose import CPM, PoseEstimator, cpm_loss, decode_peaks, heatmap_lookup, render_targets, train_cpm
-from pedphone_lib.pose.augment import augment_batch, context_crop, flip_heatmaps, flip_joints
+from pedphone_lib.pose.augment import augment_batch, colour_jitter, context_crop, flip_heatmaps, flip_joints
 from pedphone_lib.pose.heatmaps import (apply_affine, box_to_crop, compose, crop_to_heatmap, gaussian_maps, limb_maps,
                                          heatmap_to_image, invert)
 from pedphone_lib.pose.stage import _key
-from pedphone_lib.pose.train import resolve_settings
+from pedphone_lib.pose.train import crop_all, resolve_settings
 
 torch.set_num_threads(1)  # small tensors: one thread is faster on a busy 2-core machine
 
@@ -182,6 +182,27 @@ def test_no_augmentation_is_an_exact_centre_crop():
     np.testing.assert_allclose(pts, j - 8)
 
 
+def test_colour_jitter_equals_its_steps_applied_one_after_the_other():
+    # the folded 3x4 colour matrix must give what the four colour steps give in sequence
+    aug = dict(saturation=0.4, gray=0.3, hue_gain=0.1, contrast=0.3, brightness=0.3, blur=0.0, noise=0.0)
+    x = np.random.default_rng(3).integers(0, 256, (6, 20, 10, 3), dtype=np.uint8)
+    out = colour_jitter(x, np.random.default_rng(7), aug)
+    r = np.random.default_rng(7)
+    n = len(x)
+    sat = 1.0 + r.uniform(-0.4, 0.4, n)
+    sat = np.where(r.random(n) < 0.3, 0.0, sat)[:, None, None, None]
+    gains = 1.0 + r.uniform(-0.1, 0.1, (n, 3))[:, None, None, :]
+    con = 1.0 + r.uniform(-0.3, 0.3, n)[:, None, None, None]
+    bri = 1.0 + r.uniform(-0.3, 0.3, n)[:, None, None, None]
+    b = x.astype(np.float64)
+    grey = b.mean(axis=3, keepdims=True)
+    b = (grey + (b - grey) * sat) * gains
+    m = b.mean(axis=(1, 2, 3), keepdims=True)
+    ref = ((b - m) * con + m) * bri
+    assert np.abs(out.astype(float) - np.clip(ref, 0, 255)).max() <= 1.0
+    assert not np.array_equal(out, x)
+
+
 # -------------------------------------------------------------------------- model
 @pytest.mark.parametrize("stages", [1, 2, 3, 4])
 def test_cpm_outputs_one_belief_stack_per_stage(stages):
@@ -347,6 +368,59 @@ def test_estimator_predict_shapes_and_save_load(tmp_path):
     (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="bad.pt"):
         PoseEstimator.load(tmp_path / "bad.pt")
+
+
+def test_crop_all_at_several_pads_equals_one_call_per_pad():
+    imgs, _, boxes = stick_figures(3, seed=2)
+    crops, aff = crop_all(imgs, boxes, (64, 32), [1.0, 1.3])
+    assert crops.shape == (2, 3, 64, 32, 3) and aff.shape == (2, 3, 2, 3)
+    for k, pad in enumerate((1.0, 1.3)):
+        c1, a1 = crop_all(imgs, boxes, (64, 32), pad)
+        np.testing.assert_array_equal(crops[k], c1)
+        np.testing.assert_array_equal(aff[k], a1)
+
+
+def test_multiscale_test_puts_each_framing_back_on_the_same_image_point():
+    # a stand-in network that "sees" the one green dot of each crop and draws every joint's
+    # map there: after warping each framing's maps into the pad framing and averaging, the
+    # decoded joints must land on the dot's image position whatever the scales
+    rng = np.random.default_rng(4)
+    imgs, dots, boxes = [], [], []
+    for _ in range(4):
+        img = np.zeros((160, 120, 3), np.uint8)
+        d = rng.uniform([45, 40], [75, 90])
+        cv2.circle(img, (int(round(d[0] * 8)), int(round(d[1] * 8))), 10, (0, 255, 0), -1, shift=3)
+        imgs.append(img)
+        dots.append(d)
+        boxes.append([30.0, 20.0, 60.0, 110.0])
+    dots, boxes = np.array(dots), np.array(boxes)
+    est = PoseEstimator(settings=resolve_settings("smoke"), device="cpu")
+    hh, wh = est.heatmap_size
+    to_hm = crop_to_heatmap(4)
+
+    def seen(crops, batch_size, all_stages):
+        out = []
+        for c in crops:
+            g = c[..., 1].astype(float) - c[..., 0]      # green: not the grey border fill
+            ys, xs = np.nonzero(g > 0.5 * g.max())
+            p = apply_affine(to_hm, np.array([[xs.mean(), ys.mean()]]))
+            maps = gaussian_maps(np.repeat(p, N_JOINTS + 1, axis=0), (hh, wh), 1.5)
+            out.append(maps)
+        return np.stack(out).astype(np.float32)
+
+    est._forward = seen
+    single = est.predict(imgs, boxes)
+    est.settings = dict(est.settings, test_scales=(0.87, 1.0, 1.13))
+    multi = est.predict(imgs, boxes)
+    np.testing.assert_array_equal(multi["crop_affine"], single["crop_affine"])
+    for r in (single, multi):
+        err = np.linalg.norm(r["joints"] - dots[:, None, :], axis=-1)
+        assert err.max() < 1.2, err.max()
+    est.settings = dict(est.settings, test_scales=(0.9, 1.2))       # without the pad framing itself
+    np.testing.assert_allclose(est.predict(imgs, boxes)["joints"], multi["joints"], atol=1.5)
+    est.settings = dict(est.settings, test_scales=(0.0,))
+    with pytest.raises(ValueError, match="test_scales"):
+        est.predict(imgs, boxes)
 
 
 def test_checkpoint_key_changes_with_any_setting():

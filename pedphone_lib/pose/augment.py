@@ -122,26 +122,33 @@ def sample_warp(rng: np.random.Generator, input_size: tuple[int, int], margin: t
 def colour_jitter(batch: np.ndarray, rng: np.random.Generator, aug: dict) -> np.ndarray:
     """Random brightness, contrast, saturation, channel gains, grey-scale, blur and noise.
 
+    Saturation, gains, contrast and brightness are all affine in the RGB values, so they
+    are folded into one 3x4 colour matrix per image (applied by ``cv2.transform``): the
+    same result as applying them one after the other, in one pass over the pixels.
+
     ``batch`` uint8 (B, H, W, 3) -> uint8 (B, H, W, 3)."""
     b = batch.astype(np.float32)
     n = len(b)
-    gray = b.mean(axis=3, keepdims=True)
-    sat = 1.0 + rng.uniform(-aug["saturation"], aug["saturation"], (n, 1, 1, 1))
-    to_gray = rng.random((n, 1, 1, 1)) < aug["gray"]
-    sat = np.where(to_gray, 0.0, sat)
-    b = gray + (b - gray) * sat
-    gains = 1.0 + rng.uniform(-aug["hue_gain"], aug["hue_gain"], (n, 1, 1, 3))
-    b = b * gains
-    mean = b.mean(axis=(1, 2, 3), keepdims=True)
-    con = 1.0 + rng.uniform(-aug["contrast"], aug["contrast"], (n, 1, 1, 1))
-    bri = 1.0 + rng.uniform(-aug["brightness"], aug["brightness"], (n, 1, 1, 1))
-    b = ((b - mean) * con + mean) * bri
+    sat = 1.0 + rng.uniform(-aug["saturation"], aug["saturation"], n)
+    sat = np.where(rng.random(n) < aug["gray"], 0.0, sat)
+    gains = 1.0 + rng.uniform(-aug["hue_gain"], aug["hue_gain"], (n, 3))
+    con = 1.0 + rng.uniform(-aug["contrast"], aug["contrast"], n)
+    bri = 1.0 + rng.uniform(-aug["brightness"], aug["brightness"], n)
+    # y = gains * (grey + sat * (x - grey)) with grey the channel mean of x, i.e. y = M1 x;
+    # then z = bri * (con * (y - m) + m) with m the image mean of y, known from x's means
+    M1 = gains[:, :, None] * (sat[:, None, None] * np.eye(3) + ((1.0 - sat) / 3.0)[:, None, None])
+    mu = b.reshape(n, -1, 3).mean(axis=1, dtype=np.float64)
+    m = (M1 @ mu[:, :, None])[:, :, 0].mean(axis=1)
+    T = np.concatenate([(bri * con)[:, None, None] * M1,
+                        np.repeat((bri * (1.0 - con) * m)[:, None, None], 3, axis=1)], axis=2).astype(np.float32)
+    for i in range(n):
+        b[i] = cv2.transform(b[i], T[i])
     blur = rng.random(n) < aug["blur"]
     for i in np.flatnonzero(blur):
         b[i] = cv2.GaussianBlur(b[i], (0, 0), float(rng.uniform(0.5, 1.2)))
     if aug["noise"] > 0:
         sd = rng.uniform(0, aug["noise"] * 255.0, (n, 1, 1, 1)).astype(np.float32)
-        b = b + rng.standard_normal(b.shape, dtype=np.float32) * sd
+        b += rng.standard_normal(b.shape, dtype=np.float32) * sd
     return np.clip(b, 0, 255).astype(np.uint8)
 
 

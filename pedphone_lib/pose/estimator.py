@@ -4,13 +4,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+import cv2
 import numpy as np
 import torch
 
 from ..io import save_torch
 from .augment import flip_heatmaps
 from .cpm import CPM, STRIDE, build, normalise
-from .heatmaps import compose, crop_to_heatmap, decode_peaks, heatmap_to_image
+from .heatmaps import compose, crop_to_heatmap, decode_peaks, heatmap_to_image, invert
 from .train import crop_inputs, default_device, model_config, resolve_settings, train_cpm
 
 CHECKPOINT_FORMAT = "pedphone-cpm/1"
@@ -98,6 +99,13 @@ class PoseEstimator:
         shape = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
         return np.concatenate(outs) if outs else np.zeros(shape, np.float32)
 
+    def test_scales(self) -> tuple[float, ...]:
+        """The framings a prediction averages over: factors of the settings' ``pad``."""
+        sc = tuple(float(v) for v in self.settings.get("test_scales", (1.0,)))
+        if not sc or any(not (0.0 < v < 10.0) for v in sc):
+            raise ValueError(f"test_scales must be positive factors of pad, got {sc}")
+        return sc
+
     def predict(self, images: Sequence, boxes, batch_size: int = 64, all_stages: bool = False) -> dict:
         """Joints of the person in each box.
 
@@ -113,11 +121,66 @@ class PoseEstimator:
             with ``all_stages``: stage_heatmaps (N, T, 9, Hh, Wh) raw maps incl. background.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
-        crops, affines = crop_inputs(list(images), boxes, self.settings)
-        return self._predict_crops(crops, affines, batch_size, all_stages)
+        scales = self.test_scales()
+        if scales == (1.0,):
+            crops, affines = crop_inputs(list(images), boxes, self.settings)
+            return self._predict_crops(crops, affines, batch_size, all_stages)
+        return self._predict_multiscale(list(images), boxes, scales, batch_size, all_stages)
+
+    def _predict_multiscale(self, images: list, boxes: np.ndarray, scales, batch_size: int, all_stages: bool,
+                            chunk: int = 256) -> dict:
+        """Belief maps averaged over framings of each box (the multi-scale test of Wei et al.).
+
+        The box is cropped with ``pad * s`` for every ``s`` of ``scales``; each crop's maps
+        are warped into the heatmap frame of the ``pad`` crop and averaged where they cover
+        it, so the joints, maps and ``crop_affine`` returned are those of the ``pad`` framing.
+        Images are read once per chunk of boxes, not once per scale.
+        """
+        if len(images) == 1 and len(boxes) > 1:
+            images = images * len(boxes)
+        if len(images) != len(boxes):
+            raise ValueError(f"{len(images)} images for {len(boxes)} boxes")
+        hh, wh = self.heatmap_size
+        to_hm = crop_to_heatmap(STRIDE)
+        # the pad framing itself comes first: its crop affines are the frame of the result
+        framings = (1.0,) + tuple(s for s in scales if s != 1.0)
+        parts, bases = [], []
+        for s0 in range(0, len(boxes), chunk):
+            sl = slice(s0, s0 + chunk)
+            crops, affines = crop_inputs(images[sl], boxes[sl], self.settings, scales=framings)
+            bases.append(affines[0])
+            acc, cover = None, None
+            for k, sc in enumerate(framings):
+                if sc not in scales:
+                    continue
+                maps = self._forward(crops[k], batch_size, all_stages)
+                lead = maps.shape[1:-2]
+                flat = maps.reshape(len(maps), -1, hh, wh)
+                for i in range(len(maps)):
+                    # heatmap px of this framing -> image px -> heatmap px of the pad framing
+                    a = compose(compose(to_hm, affines[0, i]), invert(compose(to_hm, affines[k, i])))
+                    w = cv2.warpAffine(np.ascontiguousarray(flat[i].transpose(1, 2, 0)), a, (wh, hh),
+                                       flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+                    c = cv2.warpAffine(np.ones((hh, wh), np.float32), a, (wh, hh), flags=cv2.INTER_LINEAR,
+                                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+                    w = w.reshape(hh, wh, -1).transpose(2, 0, 1)
+                    if acc is None:
+                        acc = np.zeros((len(maps),) + w.shape, np.float32)
+                        cover = np.zeros((len(maps), 1, hh, wh), np.float32)
+                    acc[i] += w
+                    cover[i, 0] += c
+            mean = acc / np.maximum(cover, 1e-6)
+            parts.append(mean.reshape((len(mean),) + lead + (hh, wh)))
+        c = self.model.n_joints + 1 + getattr(self.model, "n_limbs", 0)
+        empty = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
+        maps = np.concatenate(parts) if parts else np.zeros(empty, np.float32)
+        return self._decode(maps, np.concatenate(bases) if bases else np.zeros((0, 2, 3)), all_stages)
 
     def _predict_crops(self, crops, affines, batch_size=64, all_stages=False) -> dict:
-        maps = self._forward(crops, batch_size, all_stages)
+        return self._decode(self._forward(crops, batch_size, all_stages), affines, all_stages)
+
+    def _decode(self, maps: np.ndarray, affines: np.ndarray, all_stages: bool) -> dict:
+        """Joints, scores and maps from belief maps and the crops' image -> crop affines."""
         last = maps[:, -1] if all_stages else maps
         nj = self.model.n_joints
         hm = np.clip(last[:, :nj], 0.0, 1.0).astype(np.float32)

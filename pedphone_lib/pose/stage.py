@@ -31,6 +31,9 @@ from .train import TRAIN_VERSION, model_config, resolve_settings, settings_key
 STAGE = "01_pose"
 NOTEBOOK = "01_pose_finetuning.ipynb"
 TRAINING_KEYS = ("sigma", "limb_sigma", "pad", "upper", "context", "batch_size", "aug")
+# settings used only when predicting: a stored network takes the current ones, so changing
+# them never retrains
+TEST_KEYS = ("flip_test", "test_scales")
 
 
 def stage_dir(profile: str, seed: int) -> Path:
@@ -53,6 +56,12 @@ def _key(st: dict, phase: str, data_fp: str, seed: int, init_key: str | None = N
     return settings_key({"version": TRAIN_VERSION, "phase": phase, "model": model_config(st),
                          "training": {k: st[k] for k in TRAINING_KEYS}, "schedule": st[phase],
                          "data": data_fp, "seed": int(seed), "init": init_key})
+
+
+def with_test_settings(est: PoseEstimator, st: dict) -> PoseEstimator:
+    """``est`` predicting with the test-time settings (:data:`TEST_KEYS`) of ``st``."""
+    est.settings = {**est.settings, **{k: st[k] for k in TEST_KEYS if k in st}}
+    return est
 
 
 def train_or_load(path: Path, key: str, train, device=None, force: bool = False, log=print) -> PoseEstimator:
@@ -94,7 +103,8 @@ def pretrain(profile: str, seed: int = 0, settings=None, force: bool = False, pr
         return PoseEstimator(settings=st, device=device).fit(
             ds, phase="pretrain", from_scratch=True, seed=seed, progress=progress, desc="pre-train")
 
-    return train_or_load(stage_dir(profile, seed) / "cpm_pretrained.pt", key, train, device, force, log)
+    return with_test_settings(train_or_load(stage_dir(profile, seed) / "cpm_pretrained.pt", key, train, device,
+                                            force, log), st)
 
 
 def finetune(profile: str, seed: int = 0, pre: PoseEstimator | None = None, settings=None,
@@ -114,7 +124,8 @@ def finetune(profile: str, seed: int = 0, pre: PoseEstimator | None = None, sett
         est = PoseEstimator(pre.model, settings=st, device=device)
         return est.fit(ds, phase="finetune", seed=seed, progress=progress, desc="fine-tune")
 
-    return train_or_load(stage_dir(profile, seed) / "cpm_finetuned.pt", key, train, device, force, log)
+    return with_test_settings(train_or_load(stage_dir(profile, seed) / "cpm_finetuned.pt", key, train, device,
+                                            force, log), st)
 
 
 def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstimator,

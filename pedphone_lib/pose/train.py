@@ -53,16 +53,16 @@ TRAIN_VERSION = 2
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, batch_size=16,
-        aug=dict(DEFAULT_AUG),
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, test_scales=(1.0,),
+        batch_size=16, aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
         finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
                       aug=dict(flip=0.0)),
     ),
     "full": dict(
         input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, batch_size=16,
-        aug=dict(DEFAULT_AUG),
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False,
+        test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
         finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
                       aug=dict(flip=0.0)),
@@ -177,11 +177,15 @@ def load_image(src) -> np.ndarray:
     return read_image(src)
 
 
-def crop_all(images: Sequence, boxes: np.ndarray, input_size, pad: float, margin=(0, 0),
+def crop_all(images: Sequence, boxes: np.ndarray, input_size, pad, margin=(0, 0),
              workers: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Context crops of every box: images[i] (array or path) with boxes[i].
 
-    Returns crops uint8 (N, Hc, Wc, 3) and affines (N, 2, 3) image px -> crop px."""
+    ``pad`` is one float, or a sequence of S of them: each image is then read once and
+    cropped at every pad (the scales of a multi-scale test).
+
+    Returns crops uint8 (N, Hc, Wc, 3) and affines (N, 2, 3) image px -> crop px, or
+    (S, N, Hc, Wc, 3) and (S, N, 2, 3) for a sequence of pads."""
     boxes = np.asarray(boxes, float)
     if boxes.ndim != 2 or boxes.shape[1] != 4:
         raise ValueError(f"boxes must be (N, 4) [x, y, w, h], got {boxes.shape}")
@@ -189,25 +193,32 @@ def crop_all(images: Sequence, boxes: np.ndarray, input_size, pad: float, margin
         images = list(images) * len(boxes)
     if len(images) != len(boxes):
         raise ValueError(f"{len(images)} images for {len(boxes)} boxes")
+    several = not np.isscalar(pad)
+    pads = [float(p) for p in (pad if several else [pad])]
 
     def one(i):
         try:
-            return context_crop(load_image(images[i]), boxes[i], input_size, pad, margin)
+            img = load_image(images[i])
+            return [context_crop(img, boxes[i], input_size, p, margin) for p in pads]
         except ValueError as e:
             raise ValueError(f"pedestrian {i} (box {boxes[i].tolist()}): {e}") from None
 
     hin, win = input_size
-    crops = np.empty((len(boxes), hin + 2 * margin[0], win + 2 * margin[1], 3), np.uint8)
-    affines = np.empty((len(boxes), 2, 3))
+    crops = np.empty((len(pads), len(boxes), hin + 2 * margin[0], win + 2 * margin[1], 3), np.uint8)
+    affines = np.empty((len(pads), len(boxes), 2, 3))
+
+    def store(i, res):
+        for k, (c, a) in enumerate(res):
+            crops[k, i], affines[k, i] = c, a
+
     if workers > 1 and len(boxes) > 8:
         with ThreadPoolExecutor(workers) as ex:
-            res = ex.map(one, range(len(boxes)))
-            for i, (c, a) in enumerate(res):
-                crops[i], affines[i] = c, a
+            for i, res in enumerate(ex.map(one, range(len(boxes)))):
+                store(i, res)
     else:
         for i in range(len(boxes)):
-            crops[i], affines[i] = one(i)
-    return crops, affines
+            store(i, one(i))
+    return (crops, affines) if several else (crops[0], affines[0])
 
 
 def crop_boxes(boxes, st: dict) -> np.ndarray:
@@ -218,10 +229,12 @@ def crop_boxes(boxes, st: dict) -> np.ndarray:
     return b
 
 
-def crop_inputs(images: Sequence, boxes, st: dict, margin=(0, 0)) -> tuple[np.ndarray, np.ndarray]:
+def crop_inputs(images: Sequence, boxes, st: dict, margin=(0, 0), scales=None) -> tuple[np.ndarray, np.ndarray]:
     """Network-input crops (or context crops with ``margin``) of person boxes, with the
-    settings' ``upper`` and ``pad``: crops uint8 (N, H, W, 3), affines (N, 2, 3) image -> crop px."""
-    return crop_all(images, crop_boxes(boxes, st), st["input_size"], st["pad"], margin)
+    settings' ``upper`` and ``pad``: crops uint8 (N, H, W, 3), affines (N, 2, 3) image -> crop px.
+    With ``scales`` (S factors): the box framed with ``pad * s`` for each, (S, N, ...)."""
+    pad = st["pad"] if scales is None else [st["pad"] * float(s) for s in scales]
+    return crop_all(images, crop_boxes(boxes, st), st["input_size"], pad, margin)
 
 
 def prepare_samples(data, settings: str | dict = "full") -> PoseSamples:
