@@ -77,12 +77,9 @@ def main(argv=None) -> int:
           f"   ratio {t_pred_1 * n / t_pred_b:.1f}x")
     print(f"per pedestrian batched: {1000 * t_pred_b / n:.2f} ms (predict), {1000 * t_net_b / n:.2f} ms (network)")
     if est.test_scales() != (1.0,):
-        scales = est.test_scales()
-        est.settings = dict(est.settings, test_scales=(1.0,))
-        t_one = _best(lambda: est.predict(images, boxes, batch_size=64), args.reps)
-        est.settings = dict(est.settings, test_scales=scales)
-        print(f"one scale only batched: {1000 * t_one / n:.2f} ms per pedestrian; the {len(scales)} scales cost "
-              f"{t_pred_b / t_one:.1f}x that")
+        t_one = _best(lambda: est.predict(images, boxes, batch_size=64, test_scales=(1.0,)), args.reps)
+        print(f"one scale only batched: {1000 * t_one / n:.2f} ms per pedestrian; the {len(est.test_scales())} "
+              f"scales cost {t_pred_b / t_one:.1f}x that")
     return 0
 
 

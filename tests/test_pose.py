@@ -410,17 +410,15 @@ def test_multiscale_test_puts_each_framing_back_on_the_same_image_point():
 
     est._forward = seen
     single = est.predict(imgs, boxes)
-    est.settings = dict(est.settings, test_scales=(0.87, 1.0, 1.13))
-    multi = est.predict(imgs, boxes)
+    multi = est.predict(imgs, boxes, test_scales=(0.87, 1.0, 1.13))
     np.testing.assert_array_equal(multi["crop_affine"], single["crop_affine"])
     for r in (single, multi):
         err = np.linalg.norm(r["joints"] - dots[:, None, :], axis=-1)
         assert err.max() < 1.2, err.max()
-    est.settings = dict(est.settings, test_scales=(0.9, 1.2))       # without the pad framing itself
+    est.settings = dict(est.settings, test_scales=(0.9, 1.2))       # from the settings, without pad itself
     np.testing.assert_allclose(est.predict(imgs, boxes)["joints"], multi["joints"], atol=1.5)
-    est.settings = dict(est.settings, test_scales=(0.0,))
     with pytest.raises(ValueError, match="test_scales"):
-        est.predict(imgs, boxes)
+        est.predict(imgs, boxes, test_scales=(0.0,))
 
 
 def test_checkpoint_key_changes_with_any_setting():

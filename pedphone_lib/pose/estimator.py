@@ -94,19 +94,24 @@ class PoseEstimator:
                     yf = torch.stack(yf, 1) if all_stages else yf[-1]
                     y = 0.5 * (y + flip_heatmaps(yf.float().cpu().numpy()))
                 outs.append(y)
+        return np.concatenate(outs) if outs else self._no_maps(all_stages)
+
+    def _no_maps(self, all_stages: bool) -> np.ndarray:
+        """The empty maps array of zero pedestrians, shaped as :meth:`_forward` returns them."""
         hh, wh = self.heatmap_size
         c = self.model.n_joints + 1 + getattr(self.model, "n_limbs", 0)
-        shape = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
-        return np.concatenate(outs) if outs else np.zeros(shape, np.float32)
+        return np.zeros((0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh), np.float32)
 
-    def test_scales(self) -> tuple[float, ...]:
-        """The framings a prediction averages over: factors of the settings' ``pad``."""
-        sc = tuple(float(v) for v in self.settings.get("test_scales", (1.0,)))
+    def test_scales(self, scales=None) -> tuple[float, ...]:
+        """The framings a prediction averages over: factors of the settings' ``pad``
+        (``scales`` when given, else the settings' ``test_scales``)."""
+        sc = tuple(float(v) for v in (self.settings.get("test_scales", (1.0,)) if scales is None else scales))
         if not sc or any(not (0.0 < v < 10.0) for v in sc):
             raise ValueError(f"test_scales must be positive factors of pad, got {sc}")
         return sc
 
-    def predict(self, images: Sequence, boxes, batch_size: int = 64, all_stages: bool = False) -> dict:
+    def predict(self, images: Sequence, boxes, batch_size: int = 64, all_stages: bool = False,
+                test_scales=None) -> dict:
         """Joints of the person in each box.
 
         Args:
@@ -114,6 +119,7 @@ class PoseEstimator:
                 is shared by all boxes.
             boxes: (N, 4) [x, y, w, h] image px.
             all_stages: also return every stage's maps (for showing the refinement).
+            test_scales: framings to average, factors of ``pad`` (None: the settings').
         Returns dict:
             joints (N, 8, 2) image px (sub-pixel peak of the last stage's maps);
             scores (N, 8) peak values; heatmaps (N, 8, Hh, Wh) float32 clipped to [0, 1];
@@ -121,7 +127,7 @@ class PoseEstimator:
             with ``all_stages``: stage_heatmaps (N, T, 9, Hh, Wh) raw maps incl. background.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
-        scales = self.test_scales()
+        scales = self.test_scales(test_scales)
         if scales == (1.0,):
             crops, affines = crop_inputs(list(images), boxes, self.settings)
             return self._predict_crops(crops, affines, batch_size, all_stages)
@@ -171,9 +177,7 @@ class PoseEstimator:
                     cover[i, 0] += c
             mean = acc / np.maximum(cover, 1e-6)
             parts.append(mean.reshape((len(mean),) + lead + (hh, wh)))
-        c = self.model.n_joints + 1 + getattr(self.model, "n_limbs", 0)
-        empty = (0, self.model.n_stages, c, hh, wh) if all_stages else (0, c, hh, wh)
-        maps = np.concatenate(parts) if parts else np.zeros(empty, np.float32)
+        maps = np.concatenate(parts) if parts else self._no_maps(all_stages)
         return self._decode(maps, np.concatenate(bases) if bases else np.zeros((0, 2, 3)), all_stages)
 
     def _predict_crops(self, crops, affines, batch_size=64, all_stages=False) -> dict:
@@ -205,9 +209,10 @@ class PoseEstimator:
         v = np.concatenate(out) if out else np.zeros((0, 2))
         return np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360.0
 
-    def predict_set(self, ps, batch_size: int = 64, all_stages: bool = False) -> dict:
+    def predict_set(self, ps, batch_size: int = 64, all_stages: bool = False, test_scales=None) -> dict:
         """:meth:`predict` on every row of a ``PedestrianSet`` (images read from disk); adds ``ids``."""
-        out = self.predict(list(ps.image_paths), ps.boxes, batch_size=batch_size, all_stages=all_stages)
+        out = self.predict(list(ps.image_paths), ps.boxes, batch_size=batch_size, all_stages=all_stages,
+                           test_scales=test_scales)
         out["ids"] = np.asarray(ps.ids).astype(str)
         return out
 
