@@ -353,3 +353,63 @@ def test_fusion_class_weight_chosen_on_train_scores_only():
     fixed = LateFusionSVM(class_weight=auto.class_weight_, probability=False).fit(S, y)
     Q = rng.random((10, 9))
     np.testing.assert_allclose(auto.decision_function(Q), fixed.decision_function(Q))
+
+
+# ------------------------------------------------------------------------- annotated-joint diagnosis
+def _diagnosis_cues(n=300, n_test=150, seed=0):
+    """Stand-in cues in the layout of ``load_stage_cues``: the clean stand-in poses play the
+    annotated joints, and the 'estimated' ones swap the arms of half the pedestrians for
+    another pedestrian's (gross pose errors, as a pose network makes them)."""
+    from types import SimpleNamespace
+
+    d = standin_cues(n, n_test, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    est = d["joints"].copy()
+    bad = rng.random(len(est)) < 0.5
+    donor = rng.permutation(len(est))
+    rel = (d["joints"] - d["boxes"][:, None, :2]) / d["boxes"][:, None, 2:]
+    est[bad, 2:] = (d["boxes"][bad, None, :2] + rel[donor[bad], 2:] * d["boxes"][bad, None, 2:])
+    cues = {"split": d["split"], "activity": d["y"], "boxes": d["boxes"], "ids": np.arange(len(est)).astype(str),
+            "joints": est, "p": d["p"], "gaze": d["gaze"],
+            "exemplars": {k: d[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted")},
+            "dataset": SimpleNamespace(joints=d["joints"])}
+    return cues, d
+
+
+def test_annotated_joints_fill_missing_annotations_with_estimates():
+    from pedphone_lib.classify.diagnosis import annotated_joints
+
+    cues, d = _diagnosis_cues(n=40, n_test=10)
+    gt = d["joints"].copy()
+    gt[3, 4] = np.nan
+    gt[7, :2] = np.nan
+    cues["dataset"].joints = gt
+    j, n_filled = annotated_joints(cues)
+    assert n_filled == 3 and np.isfinite(j).all()
+    np.testing.assert_array_equal(j[3, 4], cues["joints"][3, 4])
+    np.testing.assert_array_equal(j[7, :2], cues["joints"][7, :2])
+    np.testing.assert_array_equal(j[0], d["joints"][0])
+
+
+def test_cue_source_rows_recover_what_pose_errors_cost():
+    from pedphone_lib.classify.diagnosis import cue_source_rows
+
+    cues, d = _diagnosis_cues()
+    rng = np.random.default_rng(5)  # hand and gaze cues without information: only the pose decides
+    cues["p"], cues["gaze"] = rng.random(cues["p"].shape), rng.random(cues["gaze"].shape)
+    alt = {"joints": d["joints"], "p": cues["p"], "gaze": cues["gaze"]}
+    rows, fitted = cue_source_rows(cues, alt, K=40, swaps=((), ("pose",)))
+    assert [r[:3] for r in rows] == [["estimated"] * 3, ["annotated", "estimated", "estimated"]]
+    # the first row is the plain classifier on the estimated cues
+    tr, te = cues["split"] == "train", cues["split"] == "test"
+    clf = ActivityClassifier(K=40).fit(cues["boxes"][tr], d["y"][tr], joints=cues["joints"][tr],
+                                       gaze_features=cues["gaze"][tr], hand_scores=cues["p"][tr],
+                                       exemplars=cues["exemplars"], ids=cues["ids"][tr])
+    pred = clf.predict_from_cues(cues["joints"][te], cues["boxes"][te], cues["gaze"][te], cues["p"][te])
+    assert rows[0][-1] == pytest.approx(metrics.overall_accuracy(d["y"][te], pred))
+    # half the arms wrong costs accuracy, and the annotated poses win it back
+    assert rows[1][-1] > rows[0][-1] + 0.1, rows
+    clf_gt, terms = fitted[("pose",)]
+    assert terms["scores"].shape == (te.sum(), 9)
+    with pytest.raises(ValueError, match="unknown cue source"):
+        cue_source_rows(cues, alt, K=40, swaps=(("wrists",),))

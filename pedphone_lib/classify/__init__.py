@@ -5,6 +5,7 @@
 - :mod:`.evidence`: gaze, hand and prior evidence (eqs. 7, 8, 9) and MAP (eq. 10).
 - :mod:`.fusion`: cross-validated 9-d score vectors and one-vs-all SVM late fusion.
 - :mod:`.pipeline`: :class:`ActivityClassifier`, the whole single-frame pipeline.
+- :mod:`.diagnosis`: the cues recomputed from annotated joints (a diagnostic, not the method).
 """
 from .evidence import (gaze_evidence, gaze_similarity, hand_evidence, map_decision, map_posterior,
                        prior_evidence)

@@ -1,0 +1,98 @@
+"""What a perfect pose estimate would give: the cues recomputed from the annotated joints.
+
+A diagnostic of the synthetic data's results, never part of the method (which sees only
+estimated joints at test time).  Three things downstream of the pose network depend on
+the joints: the 23-d pose feature (its neighbours), the hand windows the exemplar SVMs
+score (placed by elbow and wrist, eq. 1) and the head crop the gaze pathway reads.  Each
+can be fed the annotated joints on its own, for train and test pedestrians alike, and
+the fusion classifier refitted: the accuracy each swap recovers is the accuracy that
+pose errors cost through that cue.
+
+Typical use (the arrays of :func:`~pedphone_lib.classify.load_stage_cues`)::
+
+    alt = annotated_cues(cues, ensemble, gaze_extractor)
+    rows, fitted = cue_source_rows(cues, alt, K=100)
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .. import metrics
+from .pipeline import ActivityClassifier
+
+# The three uses of the joints, in the order of the rows' columns.
+CUE_SOURCES = ("pose", "hand", "gaze")
+# The swaps reported: none (the method), each cue alone, all three.
+SWAPS = ((), ("pose",), ("hand",), ("gaze",), ("pose", "hand", "gaze"))
+
+
+def annotated_joints(cues: dict) -> tuple[np.ndarray, int]:
+    """The annotated joints (N, 8, 2) px of ``cues["dataset"]``, with any missing
+    annotation replaced by the estimate of the same joint; and how many were replaced."""
+    ds = cues["dataset"]
+    gt = np.asarray(ds.joints, dtype=np.float64)
+    est = np.asarray(cues["joints"], dtype=np.float64)
+    if gt.shape != est.shape:
+        raise ValueError(f"annotated joints {gt.shape} and estimated joints {est.shape} differ in shape")
+    miss = ~np.isfinite(gt).all(-1)
+    return np.where(miss[..., None], est, gt), int(miss.sum())
+
+
+def annotated_cues(cues: dict, ensemble, gaze_extractor) -> dict:
+    """The joint-dependent cues of every pedestrian of ``cues`` from the annotated joints.
+
+    Args:
+        cues: the dict of :func:`~pedphone_lib.classify.load_stage_cues` (its
+            ``dataset``, ``boxes`` and estimated ``joints``).
+        ensemble: the fitted ``ExemplarSVMEnsemble`` of notebook 03.
+        gaze_extractor: the ``GazeFeatureExtractor`` of notebook 04.
+    Returns:
+        ``joints`` (N, 8, 2) px, ``p`` (N, 2, E) calibrated exemplar scores on the hand
+        windows those joints place, ``gaze`` (N, 169) features of the head they place,
+        and ``n_filled``, the annotated joints that were missing (estimate used).
+    """
+    ds = cues["dataset"]
+    joints, n_filled = annotated_joints(cues)
+    p = ensemble.score_features(ensemble.features(ds, joints, ds.boxes)).astype(np.float32)
+    if p.shape != np.shape(cues["p"]):
+        raise ValueError(f"scores from the annotated windows have shape {p.shape}, the stage's {np.shape(cues['p'])}: "
+                         "the ensemble is not the one that scored the stage's cues")
+    gaze, _ = gaze_extractor.transform_dataset(ds, joints)
+    return {"joints": joints, "p": p, "gaze": gaze, "n_filled": n_filled}
+
+
+def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed: int = 0,
+                    swaps=SWAPS, cue_set: str = "pose_hands_gaze") -> tuple[list[list], dict]:
+    """Fusion test accuracy with each cue's joints taken from ``alt`` (annotated) or
+    ``cues`` (estimated).
+
+    For each swap (a tuple of names from :data:`CUE_SOURCES`) the whole classifier is
+    refitted on the train split (kNN, cross-validated score vectors, fusion SVMs on
+    ``cue_set``) with the swapped cues on both splits, then tested.  Returns one row per
+    swap: ``[pose_joints, hand_joints, gaze_joints, acc_none, acc_texting,
+    acc_phone_call, overall]``, each source "estimated" or "annotated"; and a dict
+    from each swap to its fitted classifier and test evidence terms ``(clf, terms)``
+    (to refit the fusion on other cue sets without a new kNN).
+    """
+    tr, te = cues["split"] == "train", cues["split"] == "test"
+    y = cues["activity"]
+    names = {"pose": "joints", "hand": "p", "gaze": "gaze"}
+    rows, fitted = [], {}
+    for swap in swaps:
+        bad = set(swap) - set(CUE_SOURCES)
+        if bad:
+            raise ValueError(f"unknown cue source(s) {sorted(bad)}: expected a subset of {CUE_SOURCES}")
+        src = {c: (alt if c in swap else cues)[names[c]] for c in CUE_SOURCES}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # K beyond a small train split is clamped
+            clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set).fit(
+                cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
+                hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
+            terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
+            pred = clf.decide(terms)
+        fitted[tuple(swap)] = (clf, terms)
+        rows.append([*("annotated" if c in swap else "estimated" for c in CUE_SOURCES),
+                     *metrics.per_class_accuracy(y[te], pred), metrics.overall_accuracy(y[te], pred)])
+    return rows, fitted
