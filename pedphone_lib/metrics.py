@@ -29,6 +29,49 @@ def overall_accuracy(y_true, y_pred) -> float:
     return float(np.mean(y_true == y_pred)) if y_true.size else float("nan")
 
 
+def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``k / n`` (e.g. an accuracy over ``n`` test
+    pedestrians): (low, high) in [0, 1]; (nan, nan) for ``n = 0``.  Unlike the normal
+    approximation it stays inside [0, 1] and behaves near 0 and 1."""
+    from scipy.stats import norm
+
+    k, n = int(k), int(n)
+    if not 0 <= k <= n:
+        raise ValueError(f"wilson_interval: need 0 <= k <= n, got k = {k}, n = {n}")
+    if not 0 < level < 1:
+        raise ValueError(f"wilson_interval: level must lie in (0, 1), got {level}")
+    if n == 0:
+        return float("nan"), float("nan")
+    z = float(norm.ppf(0.5 + level / 2))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def mcnemar_exact(y_true, pred_a, pred_b) -> dict:
+    """Exact McNemar test of two classifiers on the same test pedestrians.
+
+    Only the pedestrians on which they disagree in correctness count: ``a_only`` (a right,
+    b wrong) and ``b_only``.  Under "equally accurate" each of these is a fair coin, so the
+    two-sided p-value is ``min(1, 2 P[Binomial(a_only + b_only, 1/2) <= min(a_only, b_only)])``
+    (1 when they never disagree).  Returns ``a_only``, ``b_only``, ``p_value`` and the
+    accuracy difference ``diff`` = acc(a) - acc(b).
+    """
+    from scipy.stats import binom
+
+    y_true, pred_a, pred_b = (np.asarray(v) for v in (y_true, pred_a, pred_b))
+    if not (y_true.shape == pred_a.shape == pred_b.shape) or y_true.ndim != 1:
+        raise ValueError(f"mcnemar_exact: y_true {y_true.shape}, pred_a {pred_a.shape} and pred_b {pred_b.shape} "
+                         "must be equal 1-d shapes")
+    ra, rb = pred_a == y_true, pred_b == y_true
+    a_only, b_only = int((ra & ~rb).sum()), int((rb & ~ra).sum())
+    m = a_only + b_only
+    p = 1.0 if m == 0 else float(min(1.0, 2.0 * binom.cdf(min(a_only, b_only), m, 0.5)))
+    diff = float(ra.mean() - rb.mean()) if len(y_true) else float("nan")
+    return {"a_only": a_only, "b_only": b_only, "p_value": p, "diff": diff}
+
+
 # ------------------------------------------------------------------------- pose (IV-A)
 PCK_THRESHOLDS = tuple(np.round(np.arange(0.05, 0.5001, 0.025), 3))
 

@@ -413,3 +413,37 @@ def test_cue_source_rows_recover_what_pose_errors_cost():
     assert terms["scores"].shape == (te.sum(), 9)
     with pytest.raises(ValueError, match="unknown cue source"):
         cue_source_rows(cues, alt, K=40, swaps=(("wrists",),))
+
+
+# ------------------------------------------------------------------------- uncertainty of accuracies
+def test_wilson_interval_on_hand_made_counts():
+    lo, hi = metrics.wilson_interval(50, 100)
+    # textbook value for 50/100 at 95 %: 0.4038 .. 0.5962
+    assert lo == pytest.approx(0.40383, abs=1e-4) and hi == pytest.approx(0.59617, abs=1e-4)
+    lo, hi = metrics.wilson_interval(0, 20)
+    assert lo == 0.0 and 0.0 < hi < 0.2          # stays inside [0, 1] at the edge
+    lo, hi = metrics.wilson_interval(20, 20)
+    assert hi == 1.0 and 0.8 < lo < 1.0
+    a, b = metrics.wilson_interval(79, 100, level=0.5), metrics.wilson_interval(79, 100, level=0.99)
+    assert b[0] < a[0] < 0.79 < a[1] < b[1]      # a higher level gives a wider interval
+    assert all(np.isnan(metrics.wilson_interval(0, 0)))
+    with pytest.raises(ValueError, match="0 <= k <= n"):
+        metrics.wilson_interval(5, 3)
+
+
+def test_mcnemar_exact_counts_only_disagreements():
+    y = np.zeros(30, int)
+    a = y.copy()
+    b = y.copy()
+    b[:6] = 1                     # b wrong on 6 pedestrians where a is right
+    a[10:12] = 2                  # a wrong on 2 where b is right
+    a[20:25] = b[20:25] = 1       # both wrong on 5: they do not count
+    r = metrics.mcnemar_exact(y, a, b)
+    assert (r["a_only"], r["b_only"]) == (6, 2)
+    # 2 * P[Bin(8, 1/2) <= 2] = 2 * (1 + 8 + 28) / 256
+    assert r["p_value"] == pytest.approx(2 * 37 / 256)
+    assert r["diff"] == pytest.approx((6 - 2) / 30)
+    assert metrics.mcnemar_exact(y, a, a)["p_value"] == 1.0
+    assert metrics.mcnemar_exact(y, b, a)["p_value"] == pytest.approx(r["p_value"])
+    with pytest.raises(ValueError, match="equal 1-d shapes"):
+        metrics.mcnemar_exact(y, a[:-1], b)
