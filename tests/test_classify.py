@@ -411,6 +411,9 @@ def test_cue_source_rows_recover_what_pose_errors_cost():
     assert rows[1][-1] > rows[0][-1] + 0.1, rows
     clf_gt, terms = fitted[("pose",)]
     assert terms["scores"].shape == (te.sum(), 9)
+    # a swap given as already fitted is not refitted, and gives the same row
+    again, _ = cue_source_rows(cues, alt, K=40, swaps=((), ("pose",)), known={("pose",): fitted[("pose",)]})
+    assert again == rows
     with pytest.raises(ValueError, match="unknown cue source"):
         cue_source_rows(cues, alt, K=40, swaps=(("wrists",),))
 

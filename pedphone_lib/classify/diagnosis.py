@@ -40,7 +40,22 @@ def annotated_joints(cues: dict) -> tuple[np.ndarray, int]:
     return np.where(miss[..., None], est, gt), int(miss.sum())
 
 
-def annotated_cues(cues: dict, ensemble, gaze_extractor) -> dict:
+def load_annotated_scores(profile: str, seed: int, ids) -> np.ndarray | None:
+    """The exemplar scores on annotated-joint windows that notebook 03 stores
+    (``03_esvm/scores_singles_annotated.npz``), in the order of ``ids``; None when that
+    file is absent (then :func:`annotated_cues` computes them)."""
+    from .. import paths
+    from ..io import load_npz
+    from .pipeline import join_by_ids
+
+    path = paths.work_dir(profile, seed, "03_esvm") / "scores_singles_annotated.npz"
+    if not path.is_file():
+        return None
+    z = load_npz(path)
+    return z["p"][join_by_ids(ids, z["ids"], "03_esvm/scores_singles_annotated.npz")]
+
+
+def annotated_cues(cues: dict, ensemble, gaze_extractor, p=None) -> dict:
     """The joint-dependent cues of every pedestrian of ``cues`` from the annotated joints.
 
     Args:
@@ -48,6 +63,8 @@ def annotated_cues(cues: dict, ensemble, gaze_extractor) -> dict:
             ``dataset``, ``boxes`` and estimated ``joints``).
         ensemble: the fitted ``ExemplarSVMEnsemble`` of notebook 03.
         gaze_extractor: the ``GazeFeatureExtractor`` of notebook 04.
+        p: the exemplar scores on the annotated windows when already at hand (N, 2, E),
+            e.g. from :func:`load_annotated_scores`; None computes them.
     Returns:
         ``joints`` (N, 8, 2) px, ``p`` (N, 2, E) calibrated exemplar scores on the hand
         windows those joints place, ``gaze`` (N, 169) features of the head they place,
@@ -55,7 +72,9 @@ def annotated_cues(cues: dict, ensemble, gaze_extractor) -> dict:
     """
     ds = cues["dataset"]
     joints, n_filled = annotated_joints(cues)
-    p = ensemble.score_features(ensemble.features(ds, joints, ds.boxes)).astype(np.float32)
+    if p is None:
+        p = ensemble.score_features(ensemble.features(ds, joints, ds.boxes))
+    p = np.asarray(p, dtype=np.float32)
     if p.shape != np.shape(cues["p"]):
         raise ValueError(f"scores from the annotated windows have shape {p.shape}, the stage's {np.shape(cues['p'])}: "
                          "the ensemble is not the one that scored the stage's cues")
@@ -64,7 +83,8 @@ def annotated_cues(cues: dict, ensemble, gaze_extractor) -> dict:
 
 
 def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed: int = 0,
-                    swaps=SWAPS, cue_set: str = "pose_hands_gaze") -> tuple[list[list], dict]:
+                    swaps=SWAPS, cue_set: str = "pose_hands_gaze", known: dict | None = None
+                    ) -> tuple[list[list], dict]:
     """Fusion test accuracy with each cue's joints taken from ``alt`` (annotated) or
     ``cues`` (estimated).
 
@@ -74,7 +94,9 @@ def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed:
     swap: ``[pose_joints, hand_joints, gaze_joints, acc_none, acc_texting,
     acc_phone_call, overall]``, each source "estimated" or "annotated"; and a dict
     from each swap to its fitted classifier and test evidence terms ``(clf, terms)``
-    (to refit the fusion on other cue sets without a new kNN).
+    (to refit the fusion on other cue sets without a new kNN).  ``known`` maps a swap to
+    an already fitted ``(clf, terms)`` (e.g. ``{(): ...}`` for the method's own
+    classifier), which is used instead of a refit.
     """
     tr, te = cues["split"] == "train", cues["split"] == "test"
     y = cues["activity"]
@@ -84,15 +106,18 @@ def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed:
         bad = set(swap) - set(CUE_SOURCES)
         if bad:
             raise ValueError(f"unknown cue source(s) {sorted(bad)}: expected a subset of {CUE_SOURCES}")
-        src = {c: (alt if c in swap else cues)[names[c]] for c in CUE_SOURCES}
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # K beyond a small train split is clamped
-            clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set).fit(
-                cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
-                hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
-            terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
-            pred = clf.decide(terms)
+        if known and tuple(swap) in known:
+            clf, terms = known[tuple(swap)]
+        else:
+            src = {c: (alt if c in swap else cues)[names[c]] for c in CUE_SOURCES}
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # K beyond a small train split is clamped
+                clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set).fit(
+                    cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
+                    hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
+                terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
         fitted[tuple(swap)] = (clf, terms)
+        pred = clf.decide(terms)
         rows.append([*("annotated" if c in swap else "estimated" for c in CUE_SOURCES),
                      *metrics.per_class_accuracy(y[te], pred), metrics.overall_accuracy(y[te], pred)])
     return rows, fitted
