@@ -7,7 +7,8 @@ import torch
 from pedphone_lib.constants import EDGE_FLIP_PAIRS, FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
 from pedphone_lib.metrics import pck
 from pedphone_lib.pose import CPM, PoseEstimator, cpm_loss, decode_peaks, heatmap_lookup, render_targets, train_cpm
-from pedphone_lib.pose.augment import augment_batch, colour_jitter, context_crop, flip_heatmaps, flip_joints
+from pedphone_lib.pose.augment import (DEFAULT_AUG, augment_batch, colour_jitter, context_crop, flip_heatmaps,
+                                       flip_joints)
 from pedphone_lib.pose.heatmaps import (apply_affine, box_to_crop, compose, crop_to_heatmap, gaussian_maps, limb_maps,
                                          heatmap_to_image, invert)
 from pedphone_lib.pose.stage import _key
@@ -180,6 +181,31 @@ def test_no_augmentation_is_an_exact_centre_crop():
     out, pts, _ = augment_batch(crop, j, (64, 32), (8, 8), rng, None)
     np.testing.assert_array_equal(out, crop[:, 8:72, 8:40])
     np.testing.assert_allclose(pts, j - 8)
+
+
+def test_erase_augmentation_covers_one_rectangle_with_another_crops_pixels():
+    still = dict(scale=(1.0, 1.0), rotation=0.0, shift=0.0, flip=0.0, brightness=0, contrast=0, saturation=0,
+                 hue_gain=0, gray=0, blur=0, noise=0)
+    crop = np.stack([np.full((80, 48, 3), 20 * (i + 1), np.uint8) for i in range(4)])  # one flat colour per crop
+    j = np.random.default_rng(0).uniform(10, 40, (4, N_JOINTS, 2))
+    plain, pts0, w0 = augment_batch(crop, j, (64, 32), (8, 8), np.random.default_rng(5), still)
+    out, pts, w = augment_batch(crop, j, (64, 32), (8, 8), np.random.default_rng(5), dict(still, erase=1.0))
+    np.testing.assert_array_equal(pts, pts0)      # geometry and supervision unchanged
+    np.testing.assert_array_equal(w, w0)
+    for i in range(4):
+        changed = (out[i] != plain[i]).any(-1)
+        ys, xs = np.nonzero(changed)
+        assert len(ys), "erase = 1 must cover part of every crop"
+        box = changed[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+        assert box.all()                           # one solid rectangle
+        h, w_ = box.shape
+        assert int(0.15 * 64) <= h <= int(0.4 * 64) and int(0.15 * 32) <= w_ <= int(0.4 * 32)
+        donor = out[i][changed][0]
+        assert donor[0] != plain[i][0, 0, 0] and donor[0] in {20, 40, 60, 80}  # another crop's colour
+    # erase = 0 draws nothing more: the same random stream as without the key
+    a, _, _ = augment_batch(crop, j, (64, 32), (8, 8), np.random.default_rng(9), dict(DEFAULT_AUG))
+    b, _, _ = augment_batch(crop, j, (64, 32), (8, 8), np.random.default_rng(9), dict(DEFAULT_AUG, erase=0.0))
+    np.testing.assert_array_equal(a, b)
 
 
 def test_colour_jitter_equals_its_steps_applied_one_after_the_other():

@@ -159,7 +159,8 @@ def augment_batch(crops: np.ndarray, joints: np.ndarray, input_size: tuple[int, 
 
     Args:
         crops: uint8 (B, Hc, Wc, 3) context crops; joints (B, J, 2) in context-crop px.
-        aug: augmentation strengths (see :data:`DEFAULT_AUG`), or None for none.
+        aug: augmentation strengths (see :data:`DEFAULT_AUG`; ``erase`` > 0 adds the
+            occlusion described in the code), or None for none.
     Returns:
         inputs uint8 (B, H_in, W_in, 3); joints (B, J, 2) input px (right/left swapped
         where flipped); warps (B, 2, 3) context px -> input px.
@@ -178,6 +179,18 @@ def augment_batch(crops: np.ndarray, joints: np.ndarray, input_size: tuple[int, 
                 p[[r, l]] = p[[l, r]]
         pts[i] = p
         warps[i] = a
+    if aug and float(aug.get("erase", 0.0)) > 0 and len(out) > 1:
+        # occlusion: with probability `erase` a rectangle of 15-40 % of each side is covered
+        # by the same rectangle of another crop of the batch (real clutter, not a flat box);
+        # the joints under it stay supervised, so the network learns to infer hidden arms
+        src = out.copy()
+        for i in range(len(out)):
+            if rng.random() < float(aug["erase"]):
+                fh, fw = rng.uniform(0.15, 0.4, 2)
+                h, w = max(1, int(fh * hin)), max(1, int(fw * win))
+                y0, x0 = int(rng.integers(0, hin - h + 1)), int(rng.integers(0, win - w + 1))
+                j = (i + 1 + int(rng.integers(len(out) - 1))) % len(out)
+                out[i, y0:y0 + h, x0:x0 + w] = src[j, y0:y0 + h, x0:x0 + w]
     if aug:
         out = colour_jitter(out, rng, aug)
     return out, pts, warps
