@@ -56,7 +56,9 @@ TRAIN_VERSION = 2
 # fine-tuning also occludes half of its crops (aug `erase`, see augment.augment_batch): on
 # two fine-tuning draws from the same pre-training it raised test r_wrist PCK@0.2 from
 # 0.826 / 0.831 to 0.846 / 0.841 and left the mean at 0.949 / 0.950 (0.948 / 0.947), at
-# no cost in time.
+# no cost in time; in the one full run with it the sequence frames' right elbow and left
+# wrist were lower (Table V untracked 0.815 -> 0.790 and 0.861 -> 0.842, mean 0.892 ->
+# 0.890), which one draw cannot tell from draw noise: measure both with two draws.
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
