@@ -43,14 +43,17 @@ from .metrics import confusion_matrix, overall_accuracy, per_class_accuracy
 
 SPEC_KINDS = ("stanford40", "pedphone")
 
-# Per-profile settings of the real-photo pipeline.
+# Per-profile settings of the real-photo pipeline.  The full profile fine-tunes the pose
+# network for 16 epochs at lr 3e-3 (the synthetic fine-tuning's rate): 4 epochs at 1e-3 had
+# left it underfitting the photos.  On the 800 Stanford 40 photos (cross-fitted halves,
+# agreement with the automatic keypoints, PCK@0.2) the mean rose 0.772 -> 0.827 and the
+# elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
+# 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, a square input
+# (96 x 96) less (0.704 after 4 epochs).
 SETTINGS = {
-    "smoke": {"K": 25, "finetune_epochs": 2, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
-    "full": {"K": 100, "finetune_epochs": 4, "trim": 0.2, "crossfit": 2, "max_finetune": None},
+    "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
+    "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None},
 }
-# Learning rate of the short fine-tuning on photos with noisy automatic keypoints: kept at
-# the gentle rate whatever schedule fine-tunes the synthetic network.
-REAL_FINETUNE_LR = 1e-3
 
 
 class EvaluateError(ValueError):
@@ -280,7 +283,8 @@ class RealPhotoPipeline:
         seed: every random choice.
         upstream_profile, upstream_seed: which synthetic-trained pose and gaze networks to
             start from (None: :func:`upstream_files` picks).
-        K, finetune_epochs, trim, crossfit, max_finetune: None = :data:`SETTINGS`;
+        K, finetune_epochs, lr, trim, crossfit, max_finetune: None = :data:`SETTINGS`;
+            ``lr`` is the learning rate of the pose fine-tuning on the photos;
             ``trim`` is the fraction of worst-fitting joints the trimmed loss ignores in each
             batch; ``crossfit`` the folds of cross-fitted training-photo estimates (1 = the
             final network estimates its own training photos); ``max_finetune`` caps the
@@ -300,6 +304,7 @@ class RealPhotoPipeline:
     upstream_seed: int | None = None
     K: int | None = None
     finetune_epochs: int | None = None
+    lr: float | None = None
     trim: float | None = None
     crossfit: int | None = None
     max_finetune: int | None = -1
@@ -317,6 +322,7 @@ class RealPhotoPipeline:
         st = SETTINGS[self.profile]
         self.K = st["K"] if self.K is None else int(self.K)
         self.finetune_epochs = st["finetune_epochs"] if self.finetune_epochs is None else int(self.finetune_epochs)
+        self.lr = st["lr"] if self.lr is None else float(self.lr)
         self.trim = st["trim"] if self.trim is None else float(self.trim)
         self.crossfit = st["crossfit"] if self.crossfit is None else int(self.crossfit)
         if self.max_finetune == -1:
@@ -355,7 +361,7 @@ class RealPhotoPipeline:
         import copy
 
         st = copy.deepcopy(self.pose_synthetic_.settings)
-        st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": REAL_FINETUNE_LR}  # the epochs set the schedule
+        st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": self.lr}  # the epochs set the schedule
         if self.pose_upper is not None and "upper" in st:
             # Street pedestrians are whole bodies, so the synthetic network may look at the top
             # of the box only; a photo's box often holds just an upper body, whose hands lie at
@@ -395,7 +401,7 @@ class RealPhotoPipeline:
         if cache is not None and not final:
             key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "boxes": boxes.round(2).tolist(),
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
-                                "epochs": self.finetune_epochs, "lr": REAL_FINETUNE_LR, "trim": self.trim,
+                                "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,
                                 "crossfit": self.crossfit,
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
