@@ -88,6 +88,46 @@ def paired_comparison(y_true, pred_a, pred_b, level: float = 0.95) -> dict:
     return out
 
 
+def balanced_accuracy(y_true, y_pred, n_classes: int = N_CLASSES) -> float:
+    """Mean of the per-class accuracies (recalls) over the classes present in ``y_true``."""
+    pc = per_class_accuracy(y_true, y_pred, n_classes)
+    return float(np.nanmean(pc)) if np.isfinite(pc).any() else float("nan")
+
+
+def bootstrap_balanced_difference(y_true, pred_a, pred_b, n_boot: int = 2000, level: float = 0.95,
+                                  seed: int = 0, n_classes: int = N_CLASSES) -> dict:
+    """Paired, class-stratified bootstrap of balanced accuracy(a) - balanced accuracy(b).
+
+    Every resample draws, within each true class, as many pedestrians as it has (with
+    replacement), the same rows for both classifiers, so the interval reflects which
+    pedestrians happened to be in the test set, not a difference in class mix.
+
+    Returns ``diff`` (on the data itself), ``ci`` (low, high) percentile interval at
+    ``level``, and ``share_not_better``: the fraction of resamples with diff <= 0 (a
+    one-sided bootstrap p-value for "a is better").
+    """
+    y_true, pred_a, pred_b = (np.asarray(v, int) for v in (y_true, pred_a, pred_b))
+    if not (y_true.shape == pred_a.shape == pred_b.shape) or y_true.ndim != 1 or not len(y_true):
+        raise ValueError(f"bootstrap_balanced_difference: y_true {y_true.shape}, pred_a {pred_a.shape} and "
+                         f"pred_b {pred_b.shape} must be equal non-empty 1-d shapes")
+    if int(n_boot) < 1 or not 0 < level < 1:
+        raise ValueError(f"bootstrap_balanced_difference: need n_boot >= 1 and 0 < level < 1, "
+                         f"got {n_boot}, {level}")
+    rng = np.random.default_rng(seed)
+    ra, rb = (pred_a == y_true).astype(float), (pred_b == y_true).astype(float)
+    diffs = []
+    for c in range(n_classes):
+        rows = np.flatnonzero(y_true == c)
+        if not len(rows):
+            continue
+        pick = rows[rng.integers(0, len(rows), size=(int(n_boot), len(rows)))]
+        diffs.append(ra[pick].mean(1) - rb[pick].mean(1))
+    boot = np.mean(diffs, axis=0)
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return {"diff": balanced_accuracy(y_true, pred_a, n_classes) - balanced_accuracy(y_true, pred_b, n_classes),
+            "ci": (float(lo), float(hi)), "share_not_better": float(np.mean(boot <= 0))}
+
+
 # ------------------------------------------------------------------------- pose (IV-A)
 PCK_THRESHOLDS = tuple(np.round(np.arange(0.05, 0.5001, 0.025), 3))
 

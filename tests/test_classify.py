@@ -464,6 +464,32 @@ def test_paired_comparison_joins_the_intervals_and_the_test():
     assert r["p_value"] == pytest.approx(2 * 37 / 256)
 
 
+def test_balanced_accuracy_is_the_mean_recall_of_present_classes():
+    y = np.array([0, 0, 0, 0, 1, 1])
+    p = np.array([0, 0, 0, 1, 1, 0])
+    assert metrics.balanced_accuracy(y, p) == pytest.approx((3 / 4 + 1 / 2) / 2)
+
+
+def test_bootstrap_balanced_difference_on_hand_made_predictions():
+    y = np.repeat([0, 1, 2], [60, 20, 20])
+    same = metrics.bootstrap_balanced_difference(y, y, y, n_boot=200)
+    assert same["diff"] == 0 and same["ci"] == (0.0, 0.0) and same["share_not_better"] == 1.0
+    rng = np.random.default_rng(3)
+    chance = rng.integers(0, 3, len(y))
+    r = metrics.bootstrap_balanced_difference(y, y, chance, n_boot=500, seed=1)
+    assert r["diff"] == pytest.approx(1 - metrics.balanced_accuracy(y, chance))
+    assert 0 < r["ci"][0] < r["diff"] < r["ci"][1] and r["share_not_better"] == 0.0
+    # one wrong "texting" out of 20 against perfect: a small difference whose interval holds 0
+    a = y.copy()
+    a[60] = 0
+    r = metrics.bootstrap_balanced_difference(y, a, y, n_boot=500, seed=1)
+    assert r["diff"] == pytest.approx(-1 / 60) and r["ci"][0] < 0 <= r["ci"][1] and r["share_not_better"] == 1.0
+    assert metrics.bootstrap_balanced_difference(y, y, chance, seed=4) == \
+        metrics.bootstrap_balanced_difference(y, y, chance, seed=4)
+    with pytest.raises(ValueError, match="equal non-empty"):
+        metrics.bootstrap_balanced_difference(y, y[:-1], y)
+
+
 def test_fill_missing_joints_takes_the_estimate_only_where_the_annotation_is_missing():
     from pedphone_lib.classify.diagnosis import fill_missing_joints
 
