@@ -39,7 +39,7 @@ from . import paths
 from .constants import ACTIVITIES, N_CLASSES
 from .data.schema import DatasetError, PedestrianSet, load_dataset
 from .io import write_json, write_table
-from .metrics import confusion_matrix, overall_accuracy, per_class_accuracy
+from .metrics import balanced_accuracy, confusion_matrix, overall_accuracy, per_class_accuracy
 
 SPEC_KINDS = ("stanford40", "pedphone")
 
@@ -48,8 +48,8 @@ SPEC_KINDS = ("stanford40", "pedphone")
 # left it underfitting the photos.  On the 800 Stanford 40 photos (cross-fitted halves,
 # agreement with the automatic keypoints, PCK@0.2) the mean rose 0.772 -> 0.827 and the
 # elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
-# 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, a square input
-# (96 x 96) less (0.704 after 4 epochs).
+# 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, flips with a
+# left/right swap the same (0.824), a square 96 x 96 input less (0.808, same schedule).
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
     "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None},
@@ -124,7 +124,7 @@ def summarise(y_true, y_pred) -> dict:
     return {"n": int(len(y_true)),
             "per_class_accuracy": {a: (None if np.isnan(v) else float(v)) for a, v in zip(ACTIVITIES, pc)},
             "overall_accuracy": overall_accuracy(y_true, y_pred),
-            "balanced_accuracy": float(np.nanmean(pc)) if np.isfinite(pc).any() else float("nan"),
+            "balanced_accuracy": balanced_accuracy(y_true, y_pred, N_CLASSES),
             "confusion": confusion_matrix(y_true, y_pred, N_CLASSES).tolist()}
 
 
