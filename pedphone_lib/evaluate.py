@@ -50,9 +50,18 @@ SPEC_KINDS = ("stanford40", "pedphone")
 # elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
 # 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, flips with a
 # left/right swap the same (0.824), a square 96 x 96 input less (0.808, same schedule).
+# The fusion SVMs are linear on the photos (the synthetic data's are RBF): with RBF the
+# three-cue fusion fell below pose alone, its weak hand and gaze columns fitted as noise by
+# 640 training photos.  Balanced accuracy of fusion / pose only over the 5 folds, on two
+# draws (seed 0; seed 1): RBF 0.434 / 0.463; 0.427 / 0.427.  Linear 0.474 / 0.453;
+# 0.473 / 0.474.  The kernel chosen in every fold by cross-validation on its own training
+# score vectors ("cv", see LateFusionSVM) 0.455 / 0.467; 0.458 / 0.452: that choice is
+# noisier than the fixed linear kernel on this little data.
 SETTINGS = {
-    "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120},
-    "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None},
+    "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
+              "fusion_kernel": "linear"},
+    "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
+             "fusion_kernel": "linear"},
 }
 
 
@@ -251,10 +260,17 @@ def balance_fusion(clf, cues=None, probability: bool = True):
     ``probability`` False skips the Platt fits (``decide`` only, no ``decide_proba``)."""
     from .classify.fusion import LateFusionSVM
 
+    cues = clf.cues if cues is None else cues
+    kernel = clf.kernel
+    if kernel == "cv":
+        # repeated rows would fall on both sides of the kernel choice's CV splits and reward
+        # memorising them: choose on the distinct rows, class-weighted, by balanced accuracy
+        kernel = LateFusionSVM(cues=cues, C=clf.C, kernel="cv", gamma=clf.gamma, class_weight="balanced",
+                               seed=clf.seed, probability=False, cv_scoring="balanced"
+                               ).fit(clf.train_scores_, clf.y_).kernel_
     rows = balanced_rows(clf.y_)
-    clf.fusion_ = LateFusionSVM(cues=clf.cues if cues is None else cues, C=clf.C, kernel=clf.kernel,
-                                gamma=clf.gamma, seed=clf.seed, probability=probability
-                                ).fit(clf.train_scores_[rows], clf.y_[rows])
+    clf.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed,
+                                probability=probability).fit(clf.train_scores_[rows], clf.y_[rows])
     return clf
 
 
@@ -292,6 +308,8 @@ class RealPhotoPipeline:
         finetune_pose: fine-tune the CPM on the training keypoints (False: synthetic-trained only).
         pose_upper: fraction of the box height (from the top) the fine-tuned CPM looks at
             (None: the synthetic network's setting); 1.0 = the whole box.
+        fusion_kernel: kernel of the fusion SVMs, "cv" (chosen by cross-validation on the
+            training score vectors), "rbf" or "linear"; None = :data:`SETTINGS`.
         balance: class-balanced fusion SVMs (:func:`balance_fusion`).
         cues, method: as :class:`~pedphone_lib.classify.ActivityClassifier`.
         device: torch device (None: CUDA when available, else CPU).
@@ -308,6 +326,7 @@ class RealPhotoPipeline:
     trim: float | None = None
     crossfit: int | None = None
     max_finetune: int | None = -1
+    fusion_kernel: str | None = None
     finetune_pose: bool = True
     pose_upper: float | None = 1.0
     balance: bool = True
@@ -325,6 +344,7 @@ class RealPhotoPipeline:
         self.lr = st["lr"] if self.lr is None else float(self.lr)
         self.trim = st["trim"] if self.trim is None else float(self.trim)
         self.crossfit = st["crossfit"] if self.crossfit is None else int(self.crossfit)
+        self.fusion_kernel = st["fusion_kernel"] if self.fusion_kernel is None else str(self.fusion_kernel)
         if self.max_finetune == -1:
             self.max_finetune = st["max_finetune"]
 
@@ -488,7 +508,7 @@ class RealPhotoPipeline:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
-                                     ensemble=ens, gaze_extractor=getattr(self, "gaze_", None),
+                                     kernel=self.fusion_kernel, ensemble=ens, gaze_extractor=getattr(self, "gaze_", None),
                                      pose_estimator=getattr(self, "pose_", None))
             clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
                     hand_scores=p_train, exemplars=ens)

@@ -355,6 +355,30 @@ def test_fusion_class_weight_chosen_on_train_scores_only():
     np.testing.assert_allclose(auto.decision_function(Q), fixed.decision_function(Q))
 
 
+def test_fusion_kernel_chosen_by_cross_validation():
+    rng = np.random.default_rng(1)
+    # classes as rings round a centre: no linear boundary separates them
+    S = rng.random((150, 9))
+    r = np.hypot(S[:, 0] - 0.5, S[:, 1] - 0.5)
+    y = np.where(r < 0.2, 1, np.where(r > 0.4, 2, 0))
+    ring = LateFusionSVM(kernel="cv", probability=False).fit(S, y)
+    assert ring.kernel_ == "rbf"
+    assert ring.cv_accuracy_["rbf/None"] > ring.cv_accuracy_["linear/None"] + 0.1
+    # a noisy threshold on a sum of six scores: linear, and the RBF kernel fits the noise
+    S = rng.random((150, 9))
+    z = S[:, :6].sum(1) + rng.normal(0, 0.5, 150)
+    y = np.digitize(z, np.percentile(z, [60, 80]))
+    lin = LateFusionSVM(kernel="cv", probability=False).fit(S, y)
+    assert lin.kernel_ == "linear"
+    assert set(lin.cv_accuracy_) == {"rbf/None", "rbf/balanced", "linear/None", "linear/balanced"}
+    assert lin.cv_accuracy_[f"linear/{lin.class_weight_}"] == max(lin.cv_accuracy_.values())
+    fixed = LateFusionSVM(kernel="linear", class_weight=lin.class_weight_, probability=False).fit(S, y)
+    Q = rng.random((10, 9))
+    np.testing.assert_allclose(lin.decision_function(Q), fixed.decision_function(Q))
+    # a fixed kernel is kept as given
+    assert LateFusionSVM(kernel="linear", probability=False).fit(S, y).kernel_ == "linear"
+
+
 # ------------------------------------------------------------------------- annotated-joint diagnosis
 def _diagnosis_cues(n=300, n_test=150, seed=0):
     """Stand-in cues in the layout of ``load_stage_cues``: the clean stand-in poses play the

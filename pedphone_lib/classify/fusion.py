@@ -36,6 +36,10 @@ CUE_SETS = {
 # (-1 = none), to their scores (N, K, 2) on the query's same-side window.
 HandScores = Union[np.ndarray, Callable[[np.ndarray], np.ndarray]]
 
+# The kernels LateFusionSVM(kernel="cv") chooses between, by cross-validation on the train
+# score vectors (ties: the first).
+KERNEL_CHOICES = ("rbf", "linear")
+
 
 def cue_columns(cues) -> np.ndarray:
     """Indices into the 9-d score vector of a cue set (a :data:`CUE_SETS` name or terms)."""
@@ -239,6 +243,11 @@ class LateFusionSVM:
     "balanced" (both sides of each problem weighted equally) or "cv" (default): the one
     of the two with the higher stratified 5-fold cross-validated accuracy on the train
     score vectors themselves (ties: None); the choice is kept in ``class_weight_``.
+    ``kernel`` is an ``SVC`` kernel name ("rbf" by default, "linear", ...) or "cv": the
+    one of :data:`KERNEL_CHOICES` chosen the same way, jointly with the class weight, and
+    kept in ``kernel_`` (a small, noisy training set can fit the RBF kernel's extra
+    freedom to noise, where a linear boundary generalises better).  ``cv_scoring`` is what
+    those choices maximise: "accuracy", or "balanced" (the mean of the per-class recalls).
     ``predict_proba`` normalises each class's Platt-scaled probability (a sigmoid fitted
     on out-of-fold decision values) over classes.
     A class with no train pedestrian (or all of them) gets no SVM: its decision value
@@ -250,9 +259,11 @@ class LateFusionSVM:
     """
 
     def __init__(self, cues="pose_hands_gaze", C: float = 1.0, kernel: str = "rbf", gamma="scale",
-                 class_weight="cv", probability: bool = True, seed: int = 0):
+                 class_weight="cv", probability: bool = True, seed: int = 0, cv_scoring: str = "accuracy"):
+        if cv_scoring not in ("accuracy", "balanced"):
+            raise ValueError(f"cv_scoring must be 'accuracy' or 'balanced', got {cv_scoring!r}")
         self.cues, self.C, self.kernel, self.gamma = cues, C, kernel, gamma
-        self.class_weight = class_weight
+        self.class_weight, self.cv_scoring = class_weight, cv_scoring
         self.probability, self.seed = probability, seed
 
     def fit(self, S, y) -> "LateFusionSVM":
@@ -273,7 +284,10 @@ class LateFusionSVM:
             self.gamma_value_ = 1.0 / Z.shape[1]
         else:
             self.gamma_value_ = float(self.gamma)
-        self.class_weight_ = self._choose_class_weight(Z, y) if self.class_weight == "cv" else self.class_weight
+        if self.kernel == "cv" or self.class_weight == "cv":
+            self.kernel_, self.class_weight_ = self._choose(Z, y)
+        else:
+            self.kernel_, self.class_weight_ = self.kernel, self.class_weight
         self.svms_: list[SVC | None] = []
         self._platt: dict[int, tuple[float, float]] = {}
         self._constant: dict[int, bool] = {}
@@ -286,7 +300,7 @@ class LateFusionSVM:
                 self.svms_.append(None)
                 self._constant[c] = bool(pos.all())
                 continue
-            svm = SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_, class_weight=self.class_weight_)
+            svm = SVC(C=self.C, kernel=self.kernel_, gamma=self.gamma_value_, class_weight=self.class_weight_)
             svm.fit(Z, pos)
             self.svms_.append(svm)
             if self.probability:
@@ -294,27 +308,40 @@ class LateFusionSVM:
         self._compile()
         return self
 
-    def _choose_class_weight(self, Z, y):
-        """None or "balanced", by stratified 5-fold CV accuracy of the one-vs-all argmax."""
+    def _choose(self, Z, y) -> tuple[str, str | None]:
+        """(kernel, class weight) with the best stratified 5-fold CV score (``cv_scoring``)
+        of the one-vs-all argmax over the candidates that ``kernel`` and ``class_weight`` leave
+        open ("cv": every choice; otherwise the given one).  Ties keep the earlier
+        candidate (kernels in :data:`KERNEL_CHOICES` order, then None before "balanced")."""
+        kernels = KERNEL_CHOICES if self.kernel == "cv" else (self.kernel,)
+        weights = (None, "balanced") if self.class_weight == "cv" else (self.class_weight,)
         counts = np.bincount(y, minlength=N_CLASSES)
         n_splits = int(min(5, counts[counts > 0].min())) if (counts > 0).sum() > 1 else 0
         if n_splits < 2:
-            return None
+            return kernels[0], weights[0]
         cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=self.seed)
+        splits = list(cv.split(Z, y))
         acc = {}
-        for cw in (None, "balanced"):
-            hits = 0
-            for a, b in cv.split(Z, y):
-                dec = np.full((len(b), N_CLASSES), -np.inf)
-                for c in range(N_CLASSES):
-                    pos = y[a] == c
-                    if pos.any() and not pos.all():
-                        dec[:, c] = SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_,
-                                        class_weight=cw).fit(Z[a], pos).decision_function(Z[b])
-                hits += int((dec.argmax(axis=1) == y[b]).sum())
-            acc[cw] = hits / len(y)
-        self.class_weight_cv_accuracy_ = {str(k): v for k, v in acc.items()}
-        return "balanced" if acc["balanced"] > acc[None] else None
+        for kern in kernels:
+            for cw in weights:
+                pred = np.empty(len(y), np.int64)
+                for a, b in splits:
+                    dec = np.full((len(b), N_CLASSES), -np.inf)
+                    for c in range(N_CLASSES):
+                        pos = y[a] == c
+                        if pos.any() and not pos.all():
+                            dec[:, c] = SVC(C=self.C, kernel=kern, gamma=self.gamma_value_,
+                                            class_weight=cw).fit(Z[a], pos).decision_function(Z[b])
+                    pred[b] = dec.argmax(axis=1)
+                hit = pred == y
+                acc[(kern, cw)] = (float(hit.mean()) if self.cv_scoring == "accuracy" else
+                                   float(np.mean([hit[y == c].mean() for c in np.unique(y)])))
+        best = max(acc, key=lambda k: (acc[k], -list(acc).index(k)))
+        self.cv_accuracy_ = {f"{k}/{w}": v for (k, w), v in acc.items()}
+        if self.class_weight == "cv":
+            # the class-weight accuracies at the chosen kernel
+            self.class_weight_cv_accuracy_ = {str(w): acc[(best[0], w)] for w in weights}
+        return best
 
     def _fit_platt(self, Z, pos) -> tuple[float, float]:
         """Platt scaling of one class's SVM: a logistic fit ``P = sigmoid(a f + b)`` of the
@@ -323,7 +350,7 @@ class LateFusionSVM:
         if n_splits < 2:
             return 1.0, 0.0
         cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=self.seed)
-        f = cross_val_predict(SVC(C=self.C, kernel=self.kernel, gamma=self.gamma_value_,
+        f = cross_val_predict(SVC(C=self.C, kernel=self.kernel_, gamma=self.gamma_value_,
                                   class_weight=self.class_weight_), Z, pos, cv=cv,
                               method="decision_function")
         lr = LogisticRegression(C=1e4).fit(f[:, None], pos)
@@ -367,10 +394,11 @@ class LateFusionSVM:
     def decision_function(self, S) -> np.ndarray:
         """One-vs-all decision values (N, C) (+-inf for a class without an SVM)."""
         Z = self._z(S)
-        if self.kernel == "rbf":
+        kernel = getattr(self, "kernel_", self.kernel)  # fitted before kernel choice existed
+        if kernel == "rbf":
             d2 = (Z ** 2).sum(1)[:, None] + self.sv_sq_[None] - 2.0 * Z @ self.sv_.T
             Kz = np.exp(-self.sv_gamma_[None] * np.maximum(d2, 0.0))
-        elif self.kernel == "linear":
+        elif kernel == "linear":
             Kz = Z @ self.sv_.T
         else:
             return np.stack([svm.decision_function(Z) if svm is not None else np.full(len(Z), self.intercept_[c])
