@@ -12,8 +12,8 @@ from pedphone_lib import paths
 from pedphone_lib.baseline import HogSvmBaseline, person_hog, square_crop
 from pedphone_lib.constants import ACTIVITIES
 from pedphone_lib.data.schema import DatasetWriter, make_record
-from pedphone_lib.evaluate import (EvaluateError, balanced_rows, evaluate_cli, load_spec, parse_spec,
-                                   read_images, summarise, upstream_files, write_results)
+from pedphone_lib.evaluate import (EvaluateError, balance_fusion, balanced_rows, evaluate_cli, load_spec,
+                                   parse_spec, read_images, summarise, upstream_files, write_results)
 from pedphone_lib.io import read_table
 from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
 
@@ -59,6 +59,31 @@ def test_balanced_rows():
     assert np.bincount(y[r]).tolist() == [7, 7, 7]
     assert set(r[y[r] == 1]) == {7, 8}
     assert (balanced_rows(y) == r).all()
+
+
+def test_balance_fusion_chooses_the_kernel_on_distinct_rows():
+    from types import SimpleNamespace
+
+    from pedphone_lib.classify import LateFusionSVM
+
+    rng = np.random.default_rng(3)
+    S = rng.random((160, 9))
+    z = S[:, :6].sum(1) + rng.normal(0, 0.5, 160)
+    y = np.digitize(z, np.percentile(z, [70, 85]))
+    clf = SimpleNamespace(cues="pose_hands_gaze", C=1.0, kernel="cv", gamma="scale", seed=0,
+                          train_scores_=S, y_=y)
+    balance_fusion(clf, probability=False)
+    want = LateFusionSVM(kernel="cv", class_weight="balanced", cv_scoring="balanced",
+                         probability=False).fit(S, y)
+    assert clf.fusion_.kernel_ == want.kernel_ == "linear"
+    # chosen on the repeated rows, copies of a row on both sides of a split reward memorising
+    rows = balanced_rows(y)
+    assert LateFusionSVM(kernel="cv", probability=False).fit(S[rows], y[rows]).kernel_ == "rbf"
+    # scored by balanced accuracy, the choice's score is the mean of its per-class CV recalls
+    assert 1 / 3 < want.cv_accuracy_[f"{want.kernel_}/balanced"] <= 1
+    fixed = LateFusionSVM(kernel=want.kernel_, probability=False).fit(S[rows], y[rows])
+    Q = rng.random((8, 9))
+    np.testing.assert_allclose(clf.fusion_.decision_function(Q), fixed.decision_function(Q))
 
 
 def test_square_crop_keeps_aspect():
