@@ -646,6 +646,26 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
             "cues": cues}
 
 
+def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:
+    """The estimated joints (N, J, 2) with the joints ``names`` (all when None) taken from
+    ``keypoints`` (N, J, 2, NaN where missing) wherever those exist: the pose diagnosis's
+    "what if these joints were as good as the detector's"."""
+    from .classify.diagnosis import fill_missing_joints
+    from .constants import JOINTS
+
+    est = np.asarray(estimated, float)
+    kp_all = np.asarray(keypoints, float)
+    if est.shape != kp_all.shape:
+        raise ValueError(f"keypoint_joints: estimated {est.shape} and keypoints {kp_all.shape} differ")
+    unknown = [n for n in (names or ()) if n not in JOINTS]
+    if unknown:
+        raise ValueError(f"keypoint_joints: unknown joints {unknown}, expected names from {JOINTS}")
+    jj = list(range(len(JOINTS))) if names is None else [JOINTS.index(n) for n in names]
+    kp = np.full_like(est, np.nan)
+    kp[:, jj] = kp_all[:, jj]
+    return fill_missing_joints(kp, est)[0]
+
+
 def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray], joints: np.ndarray,
                  fold: int = 0, n_folds: int = 5) -> dict:
     """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one

@@ -363,15 +363,15 @@ def test_fusion_kernel_chosen_by_cross_validation():
     y = np.where(r < 0.2, 1, np.where(r > 0.4, 2, 0))
     ring = LateFusionSVM(kernel="cv", probability=False).fit(S, y)
     assert ring.kernel_ == "rbf"
-    assert ring.cv_accuracy_["rbf/None"] > ring.cv_accuracy_["linear/None"] + 0.1
+    assert ring.cv_score_["rbf/None"] > ring.cv_score_["linear/None"] + 0.1
     # a noisy threshold on a sum of six scores: linear, and the RBF kernel fits the noise
     S = rng.random((150, 9))
     z = S[:, :6].sum(1) + rng.normal(0, 0.5, 150)
     y = np.digitize(z, np.percentile(z, [60, 80]))
     lin = LateFusionSVM(kernel="cv", probability=False).fit(S, y)
     assert lin.kernel_ == "linear"
-    assert set(lin.cv_accuracy_) == {"rbf/None", "rbf/balanced", "linear/None", "linear/balanced"}
-    assert lin.cv_accuracy_[f"linear/{lin.class_weight_}"] == max(lin.cv_accuracy_.values())
+    assert set(lin.cv_score_) == {"rbf/None", "rbf/balanced", "linear/None", "linear/balanced"}
+    assert lin.cv_score_[f"linear/{lin.class_weight_}"] == max(lin.cv_score_.values())
     fixed = LateFusionSVM(kernel="linear", class_weight=lin.class_weight_, probability=False).fit(S, y)
     Q = rng.random((10, 9))
     np.testing.assert_allclose(lin.decision_function(Q), fixed.decision_function(Q))

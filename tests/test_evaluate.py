@@ -79,11 +79,26 @@ def test_balance_fusion_chooses_the_kernel_on_distinct_rows():
     # chosen on the repeated rows, copies of a row on both sides of a split reward memorising
     rows = balanced_rows(y)
     assert LateFusionSVM(kernel="cv", probability=False).fit(S[rows], y[rows]).kernel_ == "rbf"
-    # scored by balanced accuracy, the choice's score is the mean of its per-class CV recalls
-    assert 1 / 3 < want.cv_accuracy_[f"{want.kernel_}/balanced"] <= 1
+    # the scoring is used: on these unequal classes accuracy and balanced accuracy differ
+    plain = LateFusionSVM(kernel="cv", class_weight="balanced", probability=False).fit(S, y)
+    assert plain.cv_score_["linear/balanced"] != pytest.approx(want.cv_score_["linear/balanced"], abs=0.01)
     fixed = LateFusionSVM(kernel=want.kernel_, probability=False).fit(S[rows], y[rows])
     Q = rng.random((8, 9))
     np.testing.assert_allclose(clf.fusion_.decision_function(Q), fixed.decision_function(Q))
+
+
+def test_keypoint_joints_swaps_in_the_named_joints_where_they_exist():
+    from pedphone_lib.evaluate import keypoint_joints
+
+    est = np.zeros((2, 8, 2))
+    kp = np.ones((2, 8, 2))
+    kp[1, 4] = np.nan  # photo 1 has no right-wrist keypoint
+    out = keypoint_joints(est, kp, ("r_wrist", "head"))
+    assert (out[0, [0, 4]] == 1).all() and (out[0, [1, 2, 3, 5, 6, 7]] == 0).all()
+    assert (out[1, 4] == 0).all() and (out[1, 0] == 1).all()
+    assert (keypoint_joints(est, kp)[0] == 1).all() and (keypoint_joints(est, kp)[1, 4] == 0).all()
+    with pytest.raises(ValueError, match="unknown joints"):
+        keypoint_joints(est, kp, ("nose",))
 
 
 def test_square_crop_keeps_aspect():
