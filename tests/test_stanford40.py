@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import pickle
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -122,6 +123,11 @@ def test_plausibility_flags():
     spread[0, :5] = [[50, 20], [52, 18], [48, 18], [140, 20], [46, 20]]   # an ear on someone else
     ok2, r2 = skeleton_plausibility(g[None], spread, boxes=box[None])
     assert not ok2[0] and "face_spread" in r2[0]
+    no_face = np.full((1, 17, 2), np.nan)                                  # the detector saw no face
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                                     # and says so without a warning
+        ok3, r3 = skeleton_plausibility(g[None], no_face, boxes=box[None])
+    assert ok3[0] and r3[0] == []
 
 
 def test_derived_hand_objects_and_gaze():
