@@ -740,7 +740,7 @@ def _init_worker():
 
 
 def _run(fn, jobs: list, pool, desc: str, writer: DatasetWriter, progress: bool):
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # text bars: papermill keeps them (widget bars would need ipywidgets and lose their state)
     bar = tqdm(total=len(jobs), desc=desc, disable=not progress, leave=False)
     if pool is None:
         results = map(fn, jobs)

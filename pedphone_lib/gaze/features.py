@@ -93,7 +93,7 @@ class GazeFeatureExtractor:
         images a chunk at a time (each file once per chunk).  ``joints`` (N, 8, 2) px are
         the joints to use (the pose estimates, in the dataset's row order).
         Returns features (N, 169) float32 and valid (N,) bool."""
-        from tqdm.auto import tqdm
+        from tqdm import tqdm
 
         from ..data.schema import read_image
 

@@ -90,7 +90,7 @@ def prepare_examples(dataset, index, geometry: HeadGeometry, views: int = 1, joi
     frame coordinates, ``row (M,)`` index into ``dataset``, ``view (M,)`` (0 = annotated
     joints).
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from ..data.schema import read_image
 
@@ -203,7 +203,7 @@ def train_network(train_ex: dict, settings: dict, seed: int = 0, device=None, he
     Returns the network (eval mode, on ``device``) and a history dict with per-epoch
     ``train_loss`` and, if ``held_ex`` is given, ``held_loss`` and ``held_within1``.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     device = default_device(device)
     torch.manual_seed(int(seed))
