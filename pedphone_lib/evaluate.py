@@ -6,8 +6,10 @@
 format).  A Stanford 40 training root is read from its ``*_train.txt`` lists, a test root
 from its ``*_test.txt`` lists (each falling back to the other list when a class has only
 one).  Both the multi-cue method and the no-pose baseline (:mod:`pedphone_lib.baseline`)
-are trained on the training set and scored on the test set; per-class and overall
-accuracy and the confusion matrices are printed and written to ``--out`` as JSON and CSV.
+are trained on the training set and scored on the test set, with the method's fusion
+SVMs refit on the pose columns alone as a third row (``pose_only_fusion``: what the hand
+and gaze cues add); per-class, overall and balanced accuracy and the confusion matrices
+are printed and written to ``--out`` as JSON and CSV.
 
 :class:`RealPhotoPipeline` is the whole method as one estimator:
 
@@ -720,7 +722,12 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     res = pipe.predict_set(test, te_img)
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
     pred_base = base.predict(te_img, test.boxes)
+    # The second comparison: the same fusion SVMs on the pose columns alone (refit on
+    # the same cross-validated training score vectors, applied to the same test terms).
+    pose_only = classifier_variant(pipe.classifier_, "pose_only", "fusion", pipe.balance)
+    pred_pose = pose_only.decide(res["terms"])
     methods = {"multi_cue_fusion": summarise(test.activity, res["pred"]),
+               "pose_only_fusion": summarise(test.activity, pred_pose),
                "baseline_hog_svm": summarise(test.activity, pred_base)}
     result = {"train": train_spec, "test": test_spec, "n_train": len(train), "n_test": len(test),
               "classes": train.manifest.get("activity_map") if hasattr(train, "class_names") else None,
@@ -730,7 +737,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
               "timings": {k: round(v, 2) for k, v in pipe.timings.items()}}
     if out is None:
         out = paths.reports_dir("full") / "evaluate"
-    preds = {"multi_cue_fusion": res["pred"], "baseline_hog_svm": pred_base}
+    preds = {"multi_cue_fusion": res["pred"], "pose_only_fusion": pred_pose, "baseline_hog_svm": pred_base}
     extra = {"class": list(test.class_names)} if hasattr(test, "class_names") else None
     files = write_results(Path(out), result, preds, test.ids, test.activity, extra)
     result["files"] = {k: str(v) for k, v in files.items()}

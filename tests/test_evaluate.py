@@ -183,7 +183,7 @@ def test_whole_pipeline_on_a_drawn_layout(fake, tmp_path, monkeypatch):
     assert evaluate_cli(args) == 0
     res = json.loads((out / "evaluate.json").read_text())
     assert res["n_train"] == 24 and res["n_test"] == 12 and res["overlap"] == 0
-    assert set(res["methods"]) == {"multi_cue_fusion", "baseline_hog_svm"}
+    assert set(res["methods"]) == {"multi_cue_fusion", "pose_only_fusion", "baseline_hog_svm"}
     for s in res["methods"].values():
         assert np.sum(s["confusion"]) == 12
     print(res["timings"], res["seconds"])
