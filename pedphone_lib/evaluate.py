@@ -52,13 +52,22 @@ SPEC_KINDS = ("stanford40", "pedphone")
 # elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
 # 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, flips with a
 # left/right swap the same (0.824), a square 96 x 96 input less (0.808, same schedule).
+# The wrists are limited by the 400 photos of a half, not by the schedule: 64 epochs fit the
+# training photos' right wrists far better (0.66 -> 0.80) but held-out ones hardly (0.66 ->
+# 0.67, left 0.64 -> 0.66).  Also no better: trim 0 or 0.1 (mean 0.833 / 0.834, the
+# classification no higher), test-time flips or five scales (0.830 / 0.826), starting from
+# the pre-trained instead of the pedestrian network (0.781), 30 % of each batch from the
+# pose pre-training corpus (0.816), pose-cluster balanced sampling (0.827).
 # The fusion SVMs are linear on the photos (the synthetic data's are RBF): with RBF the
 # three-cue fusion fell below pose alone, its weak hand and gaze columns fitted as noise by
 # 640 training photos.  Balanced accuracy of fusion / pose only over the 5 folds, on two
 # draws (seed 0; seed 1): RBF 0.434 / 0.463; 0.427 / 0.427.  Linear 0.474 / 0.453;
 # 0.473 / 0.474.  The kernel chosen in every fold by cross-validation on its own training
 # score vectors ("cv", see LateFusionSVM) 0.455 / 0.467; 0.458 / 0.452: that choice is
-# noisier than the fixed linear kernel on this little data.
+# noisier than the fixed linear kernel on this little data.  K = 25 or 50 (seed 0) gives a
+# lower balanced accuracy than the paper's 100 (0.415 / 0.423 against 0.474), and so does
+# training on the automatic keypoints while testing on estimates (0.456: calls 0.61, but
+# texting 0.39), against the cross-fitted estimates for both.
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
               "fusion_kernel": "linear"},
