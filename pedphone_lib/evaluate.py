@@ -731,8 +731,8 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     res = pipe.predict_set(test, te_img)
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
     pred_base = base.predict(te_img, test.boxes)
-    # The second comparison: the same fusion SVMs on the pose columns alone (refit on
-    # the same cross-validated training score vectors, applied to the same test terms).
+    # What the hand and gaze cues add: the same fusion SVMs on the pose columns alone (refit
+    # on the same cross-validated training score vectors, applied to the same test terms).
     pose_only = classifier_variant(pipe.classifier_, "pose_only", "fusion", pipe.balance)
     pred_pose = pose_only.decide(res["terms"])
     methods = {"multi_cue_fusion": summarise(test.activity, res["pred"]),

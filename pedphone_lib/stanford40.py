@@ -343,9 +343,9 @@ def skeleton_plausibility(joints: np.ndarray, coco: np.ndarray | None = None,
         face_spread = np.zeros(n, bool)
         if coco is not None:
             f = np.asarray(coco, float)[:, list(COCO_FACE)]
-            d = np.linalg.norm(f[:, :, None] - f[:, None], axis=-1).reshape(n, -1)
+            d = np.linalg.norm(f[:, :, None] - f[:, None], axis=-1).reshape(n, len(COCO_FACE) ** 2)
             # -inf where no face point is known: the flag stays off, without nanmax's warning
-            spread = np.max(np.where(np.isfinite(d), d, -np.inf), axis=1) if n else np.zeros(0)
+            spread = np.max(np.where(np.isfinite(d), d, -np.inf), axis=1, initial=-np.inf)
             face_spread = spread > max_face_spread * s
     for flag, name in ((bad_missing, "missing"), (collapsed & ~bad_missing, "collapsed"),
                        (long_limb & ~bad_missing, "long_limb"), (face_spread & ~bad_missing, "face_spread"),

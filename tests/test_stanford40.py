@@ -128,6 +128,8 @@ def test_plausibility_flags():
         warnings.simplefilter("error")                                     # and says so without a warning
         ok3, r3 = skeleton_plausibility(g[None], no_face, boxes=box[None])
     assert ok3[0] and r3[0] == []
+    ok4, r4 = skeleton_plausibility(np.zeros((0, 8, 2)), np.zeros((0, 17, 2)), boxes=np.zeros((0, 4)))
+    assert ok4.shape == (0,) and r4 == []                                  # no photos, no error
 
 
 def test_derived_hand_objects_and_gaze():
