@@ -169,38 +169,42 @@ def _have_upstream() -> bool:
         return False
 
 
-@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
-def test_whole_pipeline_on_a_drawn_layout(fake, tmp_path, monkeypatch):
-    """The command end to end: pose fine-tuning, ESVMs, gaze, fusion, baseline, files."""
+_orig = upstream_files
+
+# The two whole-pipeline checks need the smoke profile's pose and gaze networks.  The smoke run
+# in test_notebooks.py calls them right after its notebooks have trained those networks (so a
+# clean clone runs them too); the tests below run them on networks already in data/.
+SKIP_NO_UPSTREAM = pytest.mark.skipif(not _have_upstream(),
+                                      reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
+
+
+def check_whole_pipeline(root, out):
+    """The command end to end: pose fine-tuning, ESVMs, gaze, fusion, pose-only fusion,
+    baseline, files, on the drawn layout ``root`` (8 train / 4 test photos per class)."""
     from pedphone_lib import evaluate as ev
 
-    monkeypatch.setattr(ev, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
-    monkeypatch.setitem(ev.SETTINGS, "smoke", {**ev.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2,
-                                               "K": 10})
-    out = tmp_path / "out"
-    args = argparse.Namespace(train=f"stanford40:{fake}", test=f"stanford40:{fake}", classes=None,
-                              out=str(out), seed=0)
-    assert evaluate_cli(args) == 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ev, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
+        mp.setitem(ev.SETTINGS, "smoke", {**ev.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
+        args = argparse.Namespace(train=f"stanford40:{root}", test=f"stanford40:{root}", classes=None,
+                                  out=str(out), seed=0)
+        assert evaluate_cli(args) == 0
     res = json.loads((out / "evaluate.json").read_text())
     assert res["n_train"] == 24 and res["n_test"] == 12 and res["overlap"] == 0
     assert set(res["methods"]) == {"multi_cue_fusion", "pose_only_fusion", "baseline_hog_svm"}
     for s in res["methods"].values():
         assert np.sum(s["confusion"]) == 12
-    print(res["timings"], res["seconds"])
     cols, rows = read_table(out / "predictions.csv")
     assert len(rows) == 12 and cols[-1] == "class"
+    assert {"pred_multi_cue_fusion", "pred_pose_only_fusion", "pred_baseline_hog_svm"} <= set(cols)
 
 
-_orig = upstream_files
-
-
-@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
-def test_cross_validation_keeps_each_fold_out(fake):
+def check_cross_validation_keeps_each_fold_out(root):
     """Neighbours and best-matching exemplars of a held-out row always come from other folds,
     every cue set and method predicts every row, and the baseline runs on the same folds."""
     from pedphone_lib.evaluate import RealPhotoPipeline, cross_validate
 
-    ds = load_stanford40(fake, split="train")
+    ds = load_stanford40(root, split="train")
     images = read_images(ds)
     pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
     pipe.pose_ = pipe.pose_synthetic_
@@ -217,3 +221,13 @@ def test_cross_validation_keeps_each_fold_out(fake):
     for k, p in cv["pred"].items():
         assert ((p >= 0) & (p < 3)).all(), k
     np.testing.assert_allclose(cv["proba"].sum(1), 1.0, atol=1e-6)
+
+
+@SKIP_NO_UPSTREAM
+def test_whole_pipeline_on_a_drawn_layout(fake, tmp_path):
+    check_whole_pipeline(fake, tmp_path / "out")
+
+
+@SKIP_NO_UPSTREAM
+def test_cross_validation_keeps_each_fold_out(fake):
+    check_cross_validation_keeps_each_fold_out(fake)
