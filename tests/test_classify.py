@@ -349,7 +349,8 @@ def test_fusion_class_weight_chosen_on_train_scores_only():
     y[S[:, 8] > 0.85] = 2
     auto = LateFusionSVM(probability=False).fit(S, y)
     assert auto.class_weight_ in (None, "balanced")
-    assert set(auto.class_weight_cv_accuracy_) == {"None", "balanced"}
+    assert set(auto.cv_score_) == {"rbf/None", "rbf/balanced"}
+    assert auto.cv_score_[f"rbf/{auto.class_weight_}"] == max(auto.cv_score_.values())
     fixed = LateFusionSVM(class_weight=auto.class_weight_, probability=False).fit(S, y)
     Q = rng.random((10, 9))
     np.testing.assert_allclose(auto.decision_function(Q), fixed.decision_function(Q))

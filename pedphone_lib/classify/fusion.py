@@ -246,8 +246,9 @@ class LateFusionSVM:
     score vectors themselves (ties: None); the choice is kept in ``class_weight_``.
     ``kernel`` is an ``SVC`` kernel name ("rbf" by default, "linear", ...) or "cv": the
     one of :data:`KERNEL_CHOICES` chosen the same way, jointly with the class weight, and
-    kept in ``kernel_`` (every candidate's score in ``cv_score_``; a small, noisy training set can fit the RBF kernel's extra
-    freedom to noise, where a linear boundary generalises better).  ``cv_scoring`` is what
+    kept in ``kernel_`` (every candidate's score in ``cv_score_``, keyed "kernel/weight"; a
+    small, noisy training set can fit the RBF kernel's extra freedom to noise, where a
+    linear boundary generalises better).  ``cv_scoring`` is what
     those choices maximise: "accuracy", or "balanced" (the mean of the per-class recalls).
     ``predict_proba`` normalises each class's Platt-scaled probability (a sigmoid fitted
     on out-of-fold decision values) over classes.
@@ -322,6 +323,7 @@ class LateFusionSVM:
             return kernels[0], weights[0]
         cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=self.seed)
         splits = list(cv.split(Z, y))
+        score = overall_accuracy if self.cv_scoring == "accuracy" else balanced_accuracy
         acc = {}
         for kern in kernels:
             for cw in weights:
@@ -334,13 +336,9 @@ class LateFusionSVM:
                             dec[:, c] = SVC(C=self.C, kernel=kern, gamma=self.gamma_value_,
                                             class_weight=cw).fit(Z[a], pos).decision_function(Z[b])
                     pred[b] = dec.argmax(axis=1)
-                score = overall_accuracy if self.cv_scoring == "accuracy" else balanced_accuracy
                 acc[(kern, cw)] = float(score(y, pred))
         best = max(acc, key=lambda k: (acc[k], -list(acc).index(k)))
         self.cv_score_ = {f"{k}/{w}": v for (k, w), v in acc.items()}
-        if self.class_weight == "cv":
-            # the class-weight accuracies at the chosen kernel
-            self.class_weight_cv_accuracy_ = {str(w): acc[(best[0], w)] for w in weights}
         return best
 
     def _fit_platt(self, Z, pos) -> tuple[float, float]:
