@@ -60,6 +60,15 @@ TRAIN_VERSION = 2
 # sequence frames the same three pairs of networks gave mean PCK@0.2 0.892 -> 0.890,
 # 0.920 -> 0.895 and 0.899 -> 0.908: no effect there that three draws can separate from
 # the draw-to-draw spread (these draws were made on the earlier, confuser-heavier mix).
+# The full profile's network is twice as wide in the trunk (width 32, feat 64) and 1.5 times
+# in the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
+# stage_width 32.  The narrow network fitted the phone-call arm poorly even on its own
+# training split (right wrist PCK@0.2 0.83 there), so the rest of its right-wrist error was
+# capacity.  On two training draws of the same data (training seeds 0 and 1), test PCK@0.2
+# went r_wrist 0.851 / 0.851 -> 0.914 / 0.884, phone-call right wrists 0.70 / 0.68 ->
+# 0.87 / 0.80, l_wrist 0.876 / 0.899 -> 0.907 / 0.891, mean 0.947 / 0.956 -> 0.967 / 0.958,
+# for 1.6 times the training time (280 -> 444 s on 2 cores).  Wider stages still
+# (stage_width 64, 523 k parameters) gave no more on seed 0 (r_wrist 0.909, mean 0.965).
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
@@ -70,7 +79,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
                       aug=dict(flip=0.0)),
     ),
     "full": dict(
-        input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
+        input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
         sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False,
         test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
