@@ -67,7 +67,10 @@ SPEC_KINDS = ("stanford40", "pedphone")
 # noisier than the fixed linear kernel on this little data.  K = 25 or 50 (seed 0) gives a
 # lower balanced accuracy than the paper's 100 (0.415 / 0.423 against 0.474), and so does
 # training on the automatic keypoints while testing on estimates (0.456: calls 0.61, but
-# texting 0.39), against the cross-fitted estimates for both.
+# texting 0.39), against the cross-fitted estimates for both.  All of these were measured
+# with the earlier, narrower pose network (142 k parameters, see pose.train.SETTINGS); with
+# the wider one the same settings give PCK@0.2 mean 0.85 (wrists 0.70 / 0.66) and fusion
+# 0.483 balanced (notebook 10's tables).
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
               "fusion_kernel": "linear"},

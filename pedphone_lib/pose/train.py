@@ -64,10 +64,11 @@ TRAIN_VERSION = 2
 # in the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
 # stage_width 32.  The narrow network fitted the phone-call arm poorly even on its own
 # training split (right wrist PCK@0.2 0.83 there), so the rest of its right-wrist error was
-# capacity.  On two training draws of the same data (training seeds 0 and 1), test PCK@0.2
-# went r_wrist 0.851 / 0.851 -> 0.914 / 0.884, phone-call right wrists 0.70 / 0.68 ->
-# 0.87 / 0.80, l_wrist 0.876 / 0.899 -> 0.907 / 0.891, mean 0.947 / 0.956 -> 0.967 / 0.958,
-# for 1.6 times the training time (280 -> 444 s on 2 cores).  Wider stages still
+# capacity.  On three training draws of the same data (training seeds 0, 1, 2), narrow ->
+# wide, test PCK@0.2: r_wrist 0.851 / 0.851 / 0.871 -> 0.914 / 0.884 / 0.914, phone-call
+# right wrists 0.70 / 0.68 / 0.76 -> 0.87 / 0.80 / 0.89, l_wrist 0.876 / 0.899 / 0.899 ->
+# 0.907 / 0.891 / 0.922, mean 0.947 / 0.956 / 0.958 -> 0.967 / 0.958 / 0.970, for 1.6 to
+# 1.8 times the training time (250-280 s -> 444-452 s on 2 cores).  Wider stages still
 # (stage_width 64, 523 k parameters) gave no more on seed 0 (r_wrist 0.909, mean 0.965).
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
