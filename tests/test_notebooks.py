@@ -1,6 +1,7 @@
 """Notebooks: committed without outputs, a tagged parameters cell, and a smoke run of all."""
 import json
 
+import nbformat
 import pytest
 
 from pedphone_lib import runner
@@ -17,6 +18,9 @@ def test_there_are_notebooks_and_the_report_runs_last():
 @pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_is_clean_and_parametrised(nb):
     data = json.loads(nb.read_text())
+    # valid against the notebook schema of its own version (JupyterLab and papermill are
+    # lenient, other tools are not: e.g. cell ids are only allowed from nbformat 4.5 on)
+    nbformat.validate(nbformat.from_dict(data))
     code = [c for c in data["cells"] if c["cell_type"] == "code"]
     assert all(not c.get("outputs") and not c.get("execution_count") for c in code), f"{nb.name} carries outputs"
     tagged = [c for c in code if "parameters" in c.get("metadata", {}).get("tags", [])]
