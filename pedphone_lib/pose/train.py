@@ -60,8 +60,9 @@ TRAIN_VERSION = 2
 # sequence frames the same three pairs of networks gave mean PCK@0.2 0.892 -> 0.890,
 # 0.920 -> 0.895 and 0.899 -> 0.908: no effect there that three draws can separate from
 # the draw-to-draw spread (these draws were made on the earlier, confuser-heavier mix).
-# The full profile's network is twice as wide in the trunk (width 32, feat 64) and 1.5 times
-# in the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
+# The numbers above were measured with the narrow network of earlier versions.  The full
+# profile's network is now twice as wide in the trunk (width 32, feat 64) and 1.5 times in
+# the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
 # stage_width 32.  The narrow network fitted the phone-call arm poorly even on its own
 # training split (right wrist PCK@0.2 0.83 there), so the rest of its right-wrist error was
 # capacity.  On three training draws of the same data (training seeds 0, 1, 2), narrow ->
