@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import N_CLASSES
+from .constants import ACTIVITIES, N_CLASSES
 
 
 def confusion_matrix(y_true, y_pred, n_classes: int = N_CLASSES) -> np.ndarray:
@@ -92,6 +92,34 @@ def balanced_accuracy(y_true, y_pred, n_classes: int = N_CLASSES) -> float:
     """Mean of the per-class accuracies (recalls) over the classes present in ``y_true``."""
     pc = per_class_accuracy(y_true, y_pred, n_classes)
     return float(np.nanmean(pc)) if np.isfinite(pc).any() else float("nan")
+
+
+def accuracy_summary(y_true, y_pred) -> dict:
+    """Per-class accuracy (recall), overall accuracy, balanced accuracy and confusion matrix."""
+    y_true, y_pred = np.asarray(y_true, int), np.asarray(y_pred, int)
+    pc = per_class_accuracy(y_true, y_pred, N_CLASSES)
+    return {"n": int(len(y_true)),
+            "per_class_accuracy": {a: (None if np.isnan(v) else float(v)) for a, v in zip(ACTIVITIES, pc)},
+            "overall_accuracy": overall_accuracy(y_true, y_pred),
+            "balanced_accuracy": balanced_accuracy(y_true, y_pred, N_CLASSES),
+            "confusion": confusion_matrix(y_true, y_pred, N_CLASSES).tolist()}
+
+
+def cue_auc(terms: dict[str, np.ndarray], y) -> dict[str, list[float]]:
+    """How well each evidence term separates its own class from the rest: for every term
+    (gaze, hand, prior) and class c, the ROC AUC of column c against ``y == c``
+    (0.5 = no information, 1 = perfect); NaN where a class is absent or all present."""
+    from sklearn.metrics import roc_auc_score
+
+    y = np.asarray(y, int)
+    out = {}
+    for term, v in terms.items():
+        row = []
+        for c in range(N_CLASSES):
+            pos = y == c
+            row.append(float(roc_auc_score(pos, v[:, c])) if 0 < pos.sum() < len(y) else float("nan"))
+        out[term] = row
+    return out
 
 
 def bootstrap_balanced_difference(y_true, pred_a, pred_b, n_boot: int = 2000, level: float = 0.95,

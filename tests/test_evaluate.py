@@ -12,8 +12,9 @@ from pedphone_lib import paths
 from pedphone_lib.baseline import HogSvmBaseline, person_hog, square_crop
 from pedphone_lib.constants import ACTIVITIES
 from pedphone_lib.data.schema import DatasetWriter, make_record
-from pedphone_lib.evaluate import (EvaluateError, balance_fusion, balanced_rows, evaluate_cli, load_spec,
-                                   parse_spec, read_images, summarise, upstream_files, write_results)
+from pedphone_lib.evaluate import EvaluateError, evaluate_cli, load_spec, parse_spec, write_results
+from pedphone_lib.metrics import accuracy_summary
+from pedphone_lib.realphoto import balance_fusion, balanced_rows, read_images, upstream_files
 from pedphone_lib.io import read_table
 from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
 
@@ -31,15 +32,15 @@ def test_parse_spec():
             parse_spec(bad)
 
 
-def test_summarise_and_written_files(tmp_path):
+def test_accuracy_summary_and_written_files(tmp_path):
     y = np.array([0, 0, 0, 1, 1, 2, 2, 2])
     p = np.array([0, 1, 0, 1, 1, 2, 0, 2])
-    s = summarise(y, p)
+    s = accuracy_summary(y, p)
     assert s["confusion"] == [[2, 1, 0], [0, 2, 0], [1, 0, 2]]
     assert s["per_class_accuracy"] == pytest.approx({"none": 2 / 3, "texting": 1.0, "phone_call": 2 / 3})
     assert s["overall_accuracy"] == pytest.approx(6 / 8)
     assert s["balanced_accuracy"] == pytest.approx((2 / 3 + 1 + 2 / 3) / 3)
-    result = {"train": "a", "test": "b", "methods": {"m1": s, "m2": summarise(y, y)}}
+    result = {"train": "a", "test": "b", "methods": {"m1": s, "m2": accuracy_summary(y, y)}}
     files = write_results(tmp_path, result, {"m1": p, "m2": y}, [f"id{i}" for i in range(8)], y)
     got = json.loads((tmp_path / "evaluate.json").read_text())
     assert got["methods"]["m1"]["confusion"] == s["confusion"]
@@ -88,7 +89,7 @@ def test_balance_fusion_chooses_the_kernel_on_distinct_rows():
 
 
 def test_keypoint_joints_swaps_in_the_named_joints_where_they_exist():
-    from pedphone_lib.evaluate import keypoint_joints
+    from pedphone_lib.realphoto import keypoint_joints
 
     est = np.zeros((2, 8, 2))
     kp = np.ones((2, 8, 2))
@@ -181,11 +182,11 @@ SKIP_NO_UPSTREAM = pytest.mark.skipif(not _have_upstream(),
 def check_whole_pipeline(root, out):
     """The command end to end: pose fine-tuning, ESVMs, gaze, fusion, pose-only fusion,
     baseline, files, on the drawn layout ``root`` (8 train / 4 test photos per class)."""
-    from pedphone_lib import evaluate as ev
+    from pedphone_lib.realphoto import pipeline
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ev, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
-        mp.setitem(ev.SETTINGS, "smoke", {**ev.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
+        mp.setattr(pipeline, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
+        mp.setitem(pipeline.SETTINGS, "smoke", {**pipeline.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
         args = argparse.Namespace(train=f"stanford40:{root}", test=f"stanford40:{root}", classes=None,
                                   out=str(out), seed=0)
         assert evaluate_cli(args) == 0
@@ -202,7 +203,7 @@ def check_whole_pipeline(root, out):
 def check_cross_validation_keeps_each_fold_out(root):
     """Neighbours and best-matching exemplars of a held-out row always come from other folds,
     every cue set and method predicts every row, and the baseline runs on the same folds."""
-    from pedphone_lib.evaluate import RealPhotoPipeline, cross_validate
+    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate
 
     ds = load_stanford40(root, split="train")
     images = read_images(ds)

@@ -1,0 +1,16 @@
+"""The method on real photos with noisy keypoints (paper VI on Stanford 40).
+
+- :mod:`.pipeline` :class:`RealPhotoPipeline` (pose fine-tuning with a trimmed loss and
+  cross-fitted estimates, hands, gaze, classifier) and its ``SETTINGS`` per profile;
+- :mod:`.crossval` k-fold cross-validated predictions over photos and one-fold cue AUCs;
+- :mod:`.figures` photos with their cues, confusion panels.
+"""
+from .crossval import cross_validate, fold_cue_auc, keypoint_joints
+from .figures import plot_confusions, plot_examples, show_in_image_frame
+from .pipeline import (SETTINGS, Cues, RealPhotoError, RealPhotoPipeline, balance_fusion, balanced_rows,
+                       classifier_variant, derived_objects, pose_targets, read_images, upstream_files)
+
+__all__ = ["Cues", "RealPhotoError", "RealPhotoPipeline", "SETTINGS", "balance_fusion", "balanced_rows",
+           "classifier_variant", "cross_validate", "derived_objects", "fold_cue_auc", "keypoint_joints",
+           "plot_confusions", "plot_examples", "pose_targets", "read_images", "show_in_image_frame",
+           "upstream_files"]

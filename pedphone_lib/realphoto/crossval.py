@@ -1,0 +1,131 @@
+"""Cross-validation of the real-photo method over photos, and the pose diagnosis's
+"what if these joints were the detector's"."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..constants import N_CLASSES
+from ..data.schema import PedestrianSet
+from ..metrics import accuracy_summary, cue_auc
+from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects
+
+
+def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
+                   joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
+                   methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
+                   progress=None) -> dict:
+    """K-fold cross-validated predictions of every cue set and decision method.
+
+    Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
+    by activity.  In each fold the ESVM ensemble, the pose kNN and the fusion SVMs see only
+    the training folds; ``joints`` are the (cross-fitted) estimated joints of all rows.
+
+    Returns dict: ``folds`` (N,); ``pred`` {"method/cues": (N,)} (plus
+    "fusion/pose_hands_gaze/unbalanced" with ``unbalanced``, and "baseline" with a
+    ``baseline`` estimator that has ``fit_features``/``predict_features``); ``terms`` the
+    held-out evidence terms of the full model (gaze, hand, prior (N, 3)); ``idx`` (N, K)
+    the pose neighbours as global rows; ``proba`` (N, 3) of the full model;
+    ``best_exemplar`` (N, 2) global row of the pedestrian whose hand exemplar matched each
+    hand best (-1 none), ``best_exemplar_hand`` (N, 2) which of its hands, ``best_p`` (N, 2)
+    the calibrated score; ``objects``
+    (N, 2) derived labels; ``cues`` the :class:`Cues`.
+    """
+    from ..classify.fusion import CUE_SETS
+    from ..stanford40 import stratified_folds
+
+    cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
+    y = np.asarray(ds.activity, int)
+    boxes = np.asarray(ds.boxes, float)
+    strat = ds.class_names if hasattr(ds, "class_names") else y
+    folds = stratified_folds(strat, n_folds, pipe.seed)
+    cues = pipe.compute_cues(images, boxes, joints, training=True)
+    objects = derived_objects(ds, joints)
+    n = len(ds)
+    pred = {f"{m}/{c}": np.full(n, -1) for m in methods for c in cue_sets}
+    if unbalanced:
+        pred["fusion/pose_hands_gaze/unbalanced"] = np.full(n, -1)
+    proba = np.zeros((n, N_CLASSES))
+    terms = {k: np.zeros((n, N_CLASSES)) for k in ("gaze", "hand", "prior")}
+    idx = np.zeros((n, pipe.K), np.int64)
+    best = np.full((n, 2), -1, np.int64)
+    best_hand = np.full((n, 2), -1, np.int64)
+    best_p = np.zeros((n, 2))
+    base_feats = None
+    if baseline is not None:
+        base_feats = baseline.features(images, boxes)
+        base_flip = baseline.features(images, boxes, flip=True) if getattr(baseline, "flip", False) else None
+        pred["baseline"] = np.full(n, -1)
+    for f in range(n_folds):
+        tr, te = np.flatnonzero(folds != f), np.flatnonzero(folds == f)
+        ens, clf = pipe.fit_classifier(boxes[tr], y[tr], objects[tr], cues.subset(tr))
+        t = pipe.terms(clf, ens, cues.subset(te), boxes[te])
+        for m in methods:
+            for c in cue_sets:
+                same = m == clf.method and c == clf.cues
+                pred[f"{m}/{c}"][te] = (clf if same else classifier_variant(clf, c, m, pipe.balance)).decide(t)
+        if unbalanced:
+            pred["fusion/pose_hands_gaze/unbalanced"][te] = classifier_variant(
+                clf, "pose_hands_gaze", "fusion", balance=False).decide(t)
+        proba[te] = clf.decide_proba(t)
+        for k in terms:
+            terms[k][te] = t[k]
+        kk = t["idx"].shape[1]
+        idx[te, :kk] = tr[t["idx"]]
+        p = ens.score_features(cues.hand.subset(te))
+        ex, pb, _ = ens.best_match(p)
+        exs = np.maximum(ex, 0)
+        best[te] = np.where(ex >= 0, tr[ens.exemplar_ped[exs]], -1)
+        best_hand[te] = np.where(ex >= 0, ens.exemplar_hand[exs], -1)
+        best_p[te] = pb
+        if baseline is not None:
+            bl = baseline.fit_features(base_feats[tr], y[tr], None if base_flip is None else base_flip[tr])
+            pred["baseline"][te] = bl.predict_features(base_feats[te])
+        if progress is not None:
+            progress(f + 1, n_folds)
+    return {"folds": folds, "pred": pred, "proba": proba, "terms": terms, "idx": idx,
+            "best_exemplar": best, "best_exemplar_hand": best_hand, "best_p": best_p, "objects": objects,
+            "cues": cues}
+
+
+def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:
+    """The estimated joints (N, J, 2) with the joints ``names`` (all when None) taken from
+    ``keypoints`` (N, J, 2, NaN where missing) wherever those exist: the pose diagnosis's
+    "what if these joints were as good as the detector's"."""
+    from ..classify.diagnosis import fill_missing_joints
+    from ..constants import JOINTS
+
+    est = np.asarray(estimated, float)
+    kp_all = np.asarray(keypoints, float)
+    if est.shape != kp_all.shape:
+        raise ValueError(f"keypoint_joints: estimated {est.shape} and keypoints {kp_all.shape} differ")
+    unknown = [n for n in (names or ()) if n not in JOINTS]
+    if unknown:
+        raise ValueError(f"keypoint_joints: unknown joints {unknown}, expected names from {JOINTS}")
+    jj = list(range(len(JOINTS))) if names is None else [JOINTS.index(n) for n in names]
+    kp = np.full_like(est, np.nan)
+    kp[:, jj] = kp_all[:, jj]
+    return fill_missing_joints(kp, est)[0]
+
+
+def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray], joints: np.ndarray,
+                 fold: int = 0, n_folds: int = 5) -> dict:
+    """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
+    fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
+    cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
+    from ..stanford40 import stratified_folds
+
+    y = np.asarray(ds.activity, int)
+    strat = ds.class_names if hasattr(ds, "class_names") else y
+    folds = stratified_folds(strat, n_folds, pipe.seed)
+    tr, te = np.flatnonzero(folds != fold), np.flatnonzero(folds == fold)
+    sub = [images[i] for i in np.concatenate([tr, te])]
+    boxes = np.asarray(ds.boxes, float)
+    cues = pipe.compute_cues(sub, np.concatenate([boxes[tr], boxes[te]]), np.concatenate([joints[tr], joints[te]]),
+                             training=True)
+    ctr, cte = cues.subset(np.arange(len(tr))), cues.subset(np.arange(len(tr), len(tr) + len(te)))
+    ens, clf = pipe.fit_classifier(boxes[tr], y[tr], derived_objects(ds.subset(tr), joints[tr]), ctr)
+    t = pipe.terms(clf, ens, cte, boxes[te])
+    return {"auc": cue_auc({k: t[k] for k in ("gaze", "hand", "prior")}, y[te]),
+            "summary": accuracy_summary(y[te], clf.decide(t)), "rows": te}

@@ -1,0 +1,98 @@
+"""Figures of the real-photo method: photos with their cues, confusion matrices."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..classify.viz import pedestrian_crop
+from ..constants import N_CLASSES
+from ..data.schema import PedestrianSet
+from ..metrics import confusion_matrix, overall_accuracy
+
+
+def show_in_image_frame(ax, image, box, pad: float = 0.08):
+    """Show the person box (padded) of ``image`` on ``ax`` in image coordinates, so joints
+    and boxes in image px can be drawn over it unchanged."""
+    crop, (x0, y0) = pedestrian_crop(image, box, pad)
+    x1, y1 = x0 + crop.shape[1], y0 + crop.shape[0]
+    ax.imshow(crop, extent=(x0, x1, y1, y0))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y1, y0)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_examples(ds: PedestrianSet, images: Sequence[np.ndarray], rows: Sequence[int], pred: np.ndarray,
+                  cv: dict, gaze_maps: np.ndarray | None = None, frame_scale: float = 1.0):
+    """Right and wrong predictions with their cues, one column per photo.
+
+    Top: the photo with the estimated skeleton, the two hand windows (the colour says how
+    strongly the best hand exemplar matched: yellow weak, red strong) and a green (right)
+    or red (wrong) frame with the predicted and true class.  Middle: the gaze map over the
+    person (when ``gaze_maps`` (N, 13, 13) is given).  Bottom: the held-out evidence terms
+    (gaze eq. 7, hand eq. 8, pose prior eq. 9) for each class.
+    """
+    import matplotlib.pyplot as plt
+
+    from ..plotting import draw_skeleton
+
+    rows = list(rows)
+    n_r = 3 if gaze_maps is not None else 2
+    fig, axes = plt.subplots(n_r, len(rows), figsize=(2.1 * len(rows), 2.3 * n_r),
+                             gridspec_kw={"height_ratios": [1.6] + [1.0] * (n_r - 1)}, squeeze=False)
+    y = np.asarray(ds.activity)
+    short = {0: "none", 1: "texting", 2: "call"}
+    cmap = plt.get_cmap("autumn_r")
+    for k, i in enumerate(rows):
+        ax = axes[0, k]
+        show_in_image_frame(ax, images[i], ds.boxes[i])
+        draw_skeleton(ax, cv["cues"].joints[i], lw=1.2, ms=2.5)
+        for h in range(2):
+            wdw = cv["cues"].hand.windows[i, h]
+            if np.isfinite(wdw).all():
+                ax.add_patch(plt.Rectangle(wdw[:2], wdw[2], wdw[3], fill=False, lw=1.4,
+                                           color=cmap(float(cv["best_p"][i, h]))))
+        ok = pred[i] == y[i]
+        for s in ax.spines.values():
+            s.set_color("#2ca02c" if ok else "#d62728")
+            s.set_linewidth(3)
+        cls = f"{ds.class_names[i]}\n" if hasattr(ds, "class_names") else ""
+        ax.set_title(f"{cls}pred {short[int(pred[i])]} / true {short[int(y[i])]}", fontsize=7,
+                     color="#2ca02c" if ok else "#d62728")
+        if gaze_maps is not None:
+            from ..gaze.plots import show_gaze
+
+            show_gaze(axes[1, k], images[i], ds.boxes[i], gaze_maps[i], frame_scale)
+            axes[1, k].set_xticks([])
+            axes[1, k].set_yticks([])
+            if k == 0:
+                axes[1, k].set_ylabel("gaze map", fontsize=7)
+        ax = axes[-1, k]
+        xs = np.arange(N_CLASSES)
+        for j, (term, col) in enumerate((("gaze", "#5e5ce6"), ("hand", "#ff9f0a"), ("prior", "#30b0c7"))):
+            ax.bar(xs + (j - 1) * 0.27, cv["terms"][term][i], 0.27, color=col, label=term if k == 0 else None)
+        ax.set_xticks(xs)
+        ax.set_xticklabels(["none", "text", "call"], fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.tick_params(axis="y", labelsize=6)
+        if k == 0:
+            ax.legend(fontsize=6, loc="upper left", frameon=False)
+            ax.set_ylabel("evidence", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_confusions(y_true, preds: dict[str, np.ndarray], titles: dict[str, str] | None = None):
+    """One confusion-matrix panel per method (rows true, columns predicted, counts)."""
+    import matplotlib.pyplot as plt
+
+    from ..classify.viz import confusion_panel
+
+    fig, axes = plt.subplots(1, len(preds), figsize=(2.6 * len(preds), 2.7), squeeze=False)
+    for ax, (name, p) in zip(axes[0], preds.items()):
+        cm = confusion_matrix(y_true, p, N_CLASSES)
+        acc = overall_accuracy(y_true, p)
+        confusion_panel(ax, cm, f"{(titles or {}).get(name, name)}\noverall {acc:.3f}")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,460 @@
+"""The whole single-frame method on real photos, as one estimator.
+
+:class:`RealPhotoPipeline` is the whole method as one estimator:
+
+1. pose: the synthetic-trained CPM (``01_pose/cpm_finetuned.pt``) fine-tuned on the
+   training photos' keypoints (automatic keypoints for Stanford 40: implausible skeletons
+   dropped, then a trimmed loss that ignores the worst-fitting fraction of joints in every
+   batch, since the keypoints carry no confidence); the joints of every photo, train and
+   test, are then *estimated* by a network that did not see that photo's keypoints
+   (training photos: two-fold cross-fitting), so that train and test poses are equally noisy;
+2. hands: the exemplar-SVM ensemble on hand windows from those estimated joints, with
+   object labels derived from the class where the data has none (:func:`stanford40.derive_objects`);
+3. gaze: the frozen gaze network (``04_gaze/gaze_net.pt``) on head crops at the estimated head;
+4. classification: the pose kNN, evidence terms and late-fusion SVM of
+   :class:`~pedphone_lib.classify.ActivityClassifier`, with the fusion SVM trained on
+   class-balanced score vectors (each class's rows repeated to the size of the largest).
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .. import paths
+from ..constants import N_CLASSES
+from ..data.schema import PedestrianSet
+
+# Per-profile settings of the real-photo pipeline.  The full profile fine-tunes the pose
+# network for 16 epochs at lr 3e-3 (the synthetic fine-tuning's rate): 4 epochs at 1e-3 had
+# left it underfitting the photos.  On the 800 Stanford 40 photos (cross-fitted halves,
+# agreement with the automatic keypoints, PCK@0.2) the mean rose 0.772 -> 0.827 and the
+# elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
+# 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, flips with a
+# left/right swap the same (0.824), a square 96 x 96 input less (0.808, same schedule).
+# The wrists are limited by the 400 photos of a half, not by the schedule: 64 epochs fit the
+# training photos' right wrists far better (0.66 -> 0.80) but held-out ones hardly (0.66 ->
+# 0.67, left 0.64 -> 0.66).  Also no better: trim 0 or 0.1 (mean 0.833 / 0.834, the
+# classification no higher), test-time flips or five scales (0.830 / 0.826), starting from
+# the pre-trained instead of the pedestrian network (0.781), 30 % of each batch from the
+# pose pre-training corpus (0.816), pose-cluster balanced sampling (0.827).
+# The fusion SVMs are linear on the photos (the synthetic data's are RBF): with RBF the
+# three-cue fusion fell below pose alone, its weak hand and gaze columns fitted as noise by
+# 640 training photos.  Balanced accuracy of fusion / pose only over the 5 folds, on two
+# draws (seed 0; seed 1): RBF 0.434 / 0.463; 0.427 / 0.427.  Linear 0.474 / 0.453;
+# 0.473 / 0.474.  The kernel chosen in every fold by cross-validation on its own training
+# score vectors ("cv", see LateFusionSVM) 0.455 / 0.467; 0.458 / 0.452: that choice is
+# noisier than the fixed linear kernel on this little data.  K = 25 or 50 (seed 0) gives a
+# lower balanced accuracy than the paper's 100 (0.415 / 0.423 against 0.474), and so does
+# training on the automatic keypoints while testing on estimates (0.456: calls 0.61, but
+# texting 0.39), against the cross-fitted estimates for both.  All of these were measured
+# with the earlier, narrower pose network (142 k parameters, see pose.settings.SETTINGS); with
+# the wider one the same settings give PCK@0.2 mean 0.85 (wrists 0.70 / 0.66) and fusion
+# 0.483 balanced (notebook 10's tables).
+SETTINGS = {
+    "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
+              "fusion_kernel": "linear"},
+    "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
+             "fusion_kernel": "linear"},
+}
+
+
+class RealPhotoError(ValueError):
+    """Photos the real-photo method cannot be trained on; the message says why."""
+
+
+def read_images(ds: PedestrianSet) -> list[np.ndarray]:
+    """Every row's RGB image, read once (rows sharing a file share the array)."""
+    from ..data.schema import read_image
+
+    cache: dict[str, np.ndarray] = {}
+    out = []
+    for p in ds.image_paths:
+        if p not in cache:
+            cache[p] = read_image(p)
+        out.append(cache[p])
+    return out
+
+
+def upstream_files(profile: str | None = None, seed: int = 0) -> tuple[str, int, Path, Path]:
+    """(profile, seed, pose checkpoint, gaze checkpoint) of the synthetic-trained stages.
+
+    ``profile`` None: the ``full`` artefacts if they exist, else ``smoke``; a missing file
+    raises :class:`~pedphone_lib.paths.MissingStageOutput` naming the notebook to run.
+    """
+    from ..classify.pipeline import stage_notebook
+
+    def files(p, s):
+        return (paths.work_dir(p, s, "01_pose") / "cpm_finetuned.pt",
+                paths.work_dir(p, s, "04_gaze") / "gaze_net.pt")
+
+    if profile is None:
+        for p in ("full", "smoke"):
+            if all(f.is_file() for f in files(p, seed)):
+                profile = p
+                break
+        else:
+            profile = "full"
+    pose, gaze = files(profile, seed)
+    paths.require(pose, stage_notebook("01"), "the synthetic-trained pose network")
+    paths.require(gaze, stage_notebook("04"), "the gaze network")
+    return profile, seed, pose, gaze
+
+
+def pose_targets(ds: PedestrianSet) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoint targets for pose fine-tuning: (joints (N, 8, 2) px with NaN where unusable,
+    usable (N,) bool rows).  A Stanford 40 set keeps only its plausible skeletons
+    (:func:`stanford40.skeleton_plausibility`); a pedphone set its labelled joints."""
+    j = np.array(ds.joints, float)
+    j[np.asarray(ds.joint_vis) == 0] = np.nan
+    usable = np.isfinite(j).all(-1).sum(1) >= 4
+    if hasattr(ds, "plausible"):
+        usable &= np.asarray(ds.plausible, bool)
+    j[~usable] = np.nan
+    return j, usable
+
+
+def derived_objects(ds: PedestrianSet, joints: np.ndarray) -> np.ndarray:
+    """Object in each hand (N, 2): derived from the class and ``joints`` for a Stanford 40 set
+    (the photos carry no per-hand label), the dataset's own labels otherwise."""
+    if hasattr(ds, "class_names"):
+        from ..stanford40 import derive_objects
+
+        return derive_objects(joints, ds.class_names)[0]
+    return np.asarray(ds.objects, np.int64)
+
+
+def balanced_rows(y: np.ndarray) -> np.ndarray:
+    """Row indices repeating each class's rows (whole copies plus a seeded remainder)
+    until every present class has as many rows as the largest one."""
+    y = np.asarray(y, int)
+    counts = np.bincount(y, minlength=N_CLASSES)
+    top = counts.max()
+    rng = np.random.default_rng(0)
+    out = []
+    for c in np.flatnonzero(counts):
+        rows = np.flatnonzero(y == c)
+        reps, rem = divmod(top, len(rows))
+        out.append(np.tile(rows, reps))
+        if rem:
+            out.append(np.sort(rng.choice(rows, rem, replace=False)))
+    return np.sort(np.concatenate(out))
+
+
+def balance_fusion(clf, cues=None, probability: bool = True):
+    """Refit ``clf``'s fusion SVMs on class-balanced copies of its cross-validated train
+    score vectors (the SVC equivalent of class weights inversely proportional to frequency).
+    ``probability`` False skips the Platt fits (``decide`` only, no ``decide_proba``)."""
+    from ..classify.fusion import LateFusionSVM
+
+    cues = clf.cues if cues is None else cues
+    kernel = clf.kernel
+    if kernel == "cv":
+        # repeated rows would fall on both sides of the kernel choice's CV splits and reward
+        # memorising them: choose on the distinct rows, class-weighted, by balanced accuracy
+        kernel = LateFusionSVM(cues=cues, C=clf.C, kernel="cv", gamma=clf.gamma, class_weight="balanced",
+                               seed=clf.seed, probability=False, cv_scoring="balanced"
+                               ).fit(clf.train_scores_, clf.y_).kernel_
+    rows = balanced_rows(clf.y_)
+    clf.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed,
+                                probability=probability).fit(clf.train_scores_[rows], clf.y_[rows])
+    return clf
+
+
+@dataclass
+class Cues:
+    """The per-pedestrian cues of a set of photos: estimated ``joints`` (N, 8, 2) px, the
+    ``hand`` features (``HandFeatures``, training windows included when ``training``), the
+    ``gaze`` features (N, 169) and ``gaze_valid`` (N,)."""
+
+    joints: np.ndarray
+    hand: object
+    gaze: np.ndarray
+    gaze_valid: np.ndarray
+
+    def subset(self, rows) -> "Cues":
+        rows = np.asarray(rows)
+        return Cues(self.joints[rows], self.hand.subset(rows), self.gaze[rows], self.gaze_valid[rows])
+
+
+@dataclass
+class RealPhotoPipeline:
+    """The whole single-frame method, trained on photos with noisy keypoints.
+
+    Args:
+        profile: settings profile of this pipeline and of the ESVM ensemble ("smoke"/"full").
+        seed: every random choice.
+        upstream_profile, upstream_seed: which synthetic-trained pose and gaze networks to
+            start from (None: :func:`upstream_files` picks).
+        K, finetune_epochs, lr, trim, crossfit, max_finetune: None = :data:`SETTINGS`;
+            ``lr`` is the learning rate of the pose fine-tuning on the photos;
+            ``trim`` is the fraction of worst-fitting joints the trimmed loss ignores in each
+            batch; ``crossfit`` the folds of cross-fitted training-photo estimates (1 = the
+            final network estimates its own training photos); ``max_finetune`` caps the
+            photos used for fine-tuning (None = all).
+        finetune_pose: fine-tune the CPM on the training keypoints (False: synthetic-trained only).
+        pose_upper: fraction of the box height (from the top) the fine-tuned CPM looks at
+            (None: the synthetic network's setting); 1.0 = the whole box.
+        fusion_kernel: kernel of the fusion SVMs, "cv" (chosen by cross-validation on the
+            training score vectors), "rbf" or "linear"; None = :data:`SETTINGS`.
+        balance: class-balanced fusion SVMs (:func:`balance_fusion`).
+        cues, method: as :class:`~pedphone_lib.classify.ActivityClassifier`.
+        device: torch device (None: CUDA when available, else CPU).
+        log: a print-like function for progress messages.
+    """
+
+    profile: str = "full"
+    seed: int = 0
+    upstream_profile: str | None = None
+    upstream_seed: int | None = None
+    K: int | None = None
+    finetune_epochs: int | None = None
+    lr: float | None = None
+    trim: float | None = None
+    crossfit: int | None = None
+    max_finetune: int | None = -1
+    fusion_kernel: str | None = None
+    finetune_pose: bool = True
+    pose_upper: float | None = 1.0
+    balance: bool = True
+    cues: str = "pose_hands_gaze"
+    method: str = "fusion"
+    device: str | None = None
+    log: object = print
+    timings: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        paths.check_profile(self.profile)
+        st = SETTINGS[self.profile]
+        self.K = st["K"] if self.K is None else int(self.K)
+        self.finetune_epochs = st["finetune_epochs"] if self.finetune_epochs is None else int(self.finetune_epochs)
+        self.lr = st["lr"] if self.lr is None else float(self.lr)
+        self.trim = st["trim"] if self.trim is None else float(self.trim)
+        self.crossfit = st["crossfit"] if self.crossfit is None else int(self.crossfit)
+        self.fusion_kernel = st["fusion_kernel"] if self.fusion_kernel is None else str(self.fusion_kernel)
+        if self.max_finetune == -1:
+            self.max_finetune = st["max_finetune"]
+
+    # ------------------------------------------------------------------ upstream models
+    def load_upstream(self) -> "RealPhotoPipeline":
+        from ..gaze import GazeFeatureExtractor
+        from ..pose import PoseEstimator
+
+        p, s, pose, gaze = upstream_files(self.upstream_profile, self.seed if self.upstream_seed is None
+                                          else self.upstream_seed)
+        self.upstream_ = {"profile": p, "seed": s, "pose": str(pose), "gaze": str(gaze)}
+        self.pose_synthetic_ = PoseEstimator.load(pose, device=self.device)
+        self.gaze_ = GazeFeatureExtractor.load(gaze, device=self.device)
+        return self
+
+    def _need_upstream(self):
+        if not hasattr(self, "pose_synthetic_"):
+            self.load_upstream()
+
+    # ------------------------------------------------------------------ pose
+    def finetune(self, images: Sequence[np.ndarray], boxes: np.ndarray, targets: np.ndarray,
+                 rows: np.ndarray | None = None, desc: str = "fine-tune"):
+        """A copy of the synthetic-trained CPM fine-tuned on ``targets`` (N, 8, 2) px (NaN =
+        unusable) of the photos ``rows``, with the trimmed loss."""
+        from ..pose import PoseEstimator
+
+        self._need_upstream()
+        rows = np.arange(len(boxes)) if rows is None else np.asarray(rows)
+        rows = rows[np.isfinite(targets[rows]).all(-1).any(-1)]
+        if self.max_finetune is not None and len(rows) > self.max_finetune:
+            rows = np.sort(np.random.default_rng(self.seed).choice(rows, self.max_finetune, replace=False))
+        if len(rows) < 2:
+            raise RealPhotoError(f"pose fine-tuning needs at least 2 photos with usable keypoints, got {len(rows)}")
+        import copy
+
+        st = copy.deepcopy(self.pose_synthetic_.settings)
+        st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": self.lr}  # the epochs set the schedule
+        if self.pose_upper is not None and "upper" in st:
+            # Street pedestrians are whole bodies, so the synthetic network may look at the top
+            # of the box only; a photo's box often holds just an upper body, whose hands lie at
+            # its bottom, so the fine-tuned network sees the whole box.
+            st["upper"] = float(self.pose_upper)
+        model = copy.deepcopy(self.pose_synthetic_.model)
+        est = PoseEstimator(model, settings=st, device=self.device)
+        data = {"images": [images[i] for i in rows], "boxes": np.asarray(boxes)[rows], "joints": targets[rows]}
+        loss = "trimmed" if self.trim > 0 else "mse"
+        return est.fit(data, phase="finetune", epochs=self.finetune_epochs, loss=loss, trim=self.trim,
+                       seed=self.seed, progress=False, desc=desc)
+
+    def estimate_joints(self, ds: PedestrianSet, images: Sequence[np.ndarray], final: bool = True,
+                        cache: str | Path | None = None) -> dict:
+        """Fine-tune on ``ds`` (if it has keypoints) and estimate the joints of its photos.
+
+        Returns dict: ``joints`` (N, 8, 2) px, each photo's joints from a network that did
+        not train on it when ``crossfit`` >= 2 (else from the final network); ``joints_synthetic``
+        from the synthetic-trained network; ``fold`` (N,) the cross-fitting fold; ``usable``
+        (N,) rows whose keypoints were training targets; ``histories`` the training logs.
+        With ``final`` also fine-tunes on all of ``ds`` and sets ``self.pose_`` to it (the
+        network that :meth:`predict_set` uses).  With ``cache`` (an .npz path, only when
+        ``final`` is False) the arrays are stored there with a key of the photos, targets,
+        settings and starting network, and reused while that key is unchanged.
+        """
+        import json
+
+        from ..io import load_npz, save_npz
+        from ..pose.train import settings_key
+        from ..stanford40 import stratified_folds
+
+        self._need_upstream()
+        t0 = time.perf_counter()
+        boxes = np.asarray(ds.boxes, float)
+        targets, usable = pose_targets(ds)
+        key = None
+        if cache is not None and not final:
+            key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "boxes": boxes.round(2).tolist(),
+                                "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
+                                "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,
+                                "crossfit": self.crossfit,
+                                "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
+                                "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
+                                "test_scales": list(self.pose_synthetic_.test_scales()),
+                                "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
+            cache = Path(cache)
+            if cache.is_file():
+                try:
+                    z = load_npz(cache)
+                except (OSError, ValueError):
+                    z = {}
+                if str(z.get("key", "")) == key:
+                    self.log(f"pose: photos, keypoints and settings unchanged; reusing {cache}")
+                    self.timings["pose"] = time.perf_counter() - t0
+                    return {"joints": z["joints"], "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
+                            "usable": z["usable"], "histories": json.loads(str(z["histories"]))}
+        out = {"joints_synthetic": self.pose_synthetic_.predict(images, boxes)["joints"],
+               "fold": np.zeros(len(ds), np.int64), "usable": usable, "histories": {}}
+        if not self.finetune_pose or usable.sum() < 2:
+            if self.finetune_pose:
+                self.log(f"pose: only {int(usable.sum())} photos have usable keypoints; keeping the "
+                         "synthetic-trained network")
+            self.pose_ = self.pose_synthetic_
+            out["joints"] = out["joints_synthetic"]
+            self.timings["pose"] = time.perf_counter() - t0
+            return out
+        self.log(f"pose: fine-tuning on {int(usable.sum())} of {len(ds)} photos "
+                 f"(trimmed loss, trim {self.trim})")
+        out["histories"] = {}
+        if final or self.crossfit < 2:
+            self.pose_ = self.finetune(images, boxes, targets)
+            out["histories"]["all"] = self.pose_.history
+        if self.crossfit >= 2 and len(ds) >= 2 * self.crossfit:
+            fold = stratified_folds(np.asarray(ds.activity), self.crossfit, self.seed) \
+                if np.bincount(ds.activity).min() >= self.crossfit else np.arange(len(ds)) % self.crossfit
+            joints = np.full((len(ds), 8, 2), np.nan)
+            for f in range(self.crossfit):
+                te = np.flatnonzero(fold == f)
+                est = self.finetune(images, boxes, targets, rows=np.flatnonzero(fold != f), desc=f"fold {f}")
+                joints[te] = est.predict([images[i] for i in te], boxes[te])["joints"]
+                out["histories"][f"fold{f}"] = est.history
+            out["fold"] = fold
+        else:
+            joints = self.pose_.predict(images, boxes)["joints"]
+        out["joints"] = joints
+        self.timings["pose"] = time.perf_counter() - t0
+        if key is not None:
+            hist = {k: {"iterations": int(h["iterations"]), "seconds": float(h["seconds"]),
+                        "loss": [float(v) for v in h["loss"]], "epoch_loss": [float(v) for v in h["epoch_loss"]]}
+                    for k, h in out["histories"].items()}
+            save_npz(cache, key=np.array(key), joints=joints, joints_synthetic=out["joints_synthetic"],
+                     fold=out["fold"], usable=out["usable"], histories=np.array(json.dumps(hist)))
+        return out
+
+    # ------------------------------------------------------------------ hands + gaze
+    def new_ensemble(self):
+        from ..hands import ExemplarSVMEnsemble
+
+        return ExemplarSVMEnsemble.for_profile(self.profile, seed=self.seed, device=self.device)
+
+    def compute_cues(self, images: Sequence[np.ndarray], boxes: np.ndarray, joints: np.ndarray,
+                     training: bool = False) -> Cues:
+        """Hand-window HOG (with exemplar training windows when ``training``) and gaze
+        features of photos from their estimated joints."""
+        self._need_upstream()
+        t0 = time.perf_counter()
+        boxes = np.asarray(boxes, float)
+        hand = self.new_ensemble().features(list(images), joints, boxes, training=training)
+        t1 = time.perf_counter()
+        gaze, valid = self.gaze_.transform_with_flags(list(images), joints, boxes)
+        self.timings["hand_features"] = self.timings.get("hand_features", 0.0) + t1 - t0
+        self.timings["gaze"] = self.timings.get("gaze", 0.0) + time.perf_counter() - t1
+        return Cues(np.asarray(joints, float), hand, np.asarray(gaze, float), np.asarray(valid, bool))
+
+    # ------------------------------------------------------------------ classifier
+    def fit_classifier(self, boxes: np.ndarray, y: np.ndarray, objects: np.ndarray, cues: Cues):
+        """The ESVM ensemble and the activity classifier on training cues; returns (ensemble, classifier)."""
+        from ..classify import ActivityClassifier
+
+        t0 = time.perf_counter()
+        ens = self.new_ensemble().fit_features(cues.hand, objects)
+        p_train = ens.score_features(cues.hand)
+        t1 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
+                                     kernel=self.fusion_kernel, ensemble=ens, gaze_extractor=getattr(self, "gaze_", None),
+                                     pose_estimator=getattr(self, "pose_", None))
+            clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
+                    hand_scores=p_train, exemplars=ens)
+            if self.balance:
+                balance_fusion(clf)
+        self.timings["esvm_fit"] = self.timings.get("esvm_fit", 0.0) + t1 - t0
+        self.timings["classifier_fit"] = self.timings.get("classifier_fit", 0.0) + time.perf_counter() - t1
+        return ens, clf
+
+    def fit(self, train: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> "RealPhotoPipeline":
+        """Fit every stage on a training set (pose fine-tuning, ESVMs, classifier)."""
+        images = read_images(train) if images is None else list(images)
+        est = self.estimate_joints(train, images)
+        self.train_joints_ = est
+        cues = self.compute_cues(images, train.boxes, est["joints"], training=True)
+        self.objects_ = derived_objects(train, est["joints"])
+        self.ensemble_, self.classifier_ = self.fit_classifier(train.boxes, train.activity, self.objects_, cues)
+        self.train_cues_ = cues
+        return self
+
+    def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
+        """Evidence terms (gaze, hand, prior, scores, idx, ...) of query cues."""
+        p = ens.score_features(cues.hand)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            return clf.cue_terms(cues.joints, np.asarray(boxes, float), cues.gaze, hand_scores=p)
+
+    def predict_set(self, test: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> dict:
+        """Predictions for a test set from its pixels and boxes only: dict with ``pred`` (N,),
+        ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``."""
+        if not hasattr(self, "classifier_"):
+            raise RuntimeError("RealPhotoPipeline is not fitted: call fit() first")
+        images = read_images(test) if images is None else list(images)
+        boxes = np.asarray(test.boxes, float)
+        joints = self.pose_.predict(images, boxes)["joints"]
+        cues = self.compute_cues(images, boxes, joints)
+        t = self.terms(self.classifier_, self.ensemble_, cues, boxes)
+        return {"pred": self.classifier_.decide(t), "proba": self.classifier_.decide_proba(t),
+                "joints": joints, "terms": t, "cues": cues}
+
+
+def classifier_variant(clf, cues: str, method: str, balance: bool = True, probability: bool = False):
+    """A copy of a fitted classifier deciding by ``method`` ("fusion"/"map") from the cue
+    set ``cues``; its fusion SVMs are refit on the same cross-validated score vectors
+    (with Platt probabilities only when ``probability``)."""
+    import copy
+
+    other = copy.copy(clf)
+    other.cues, other.method = cues, method
+    if method == "fusion":
+        if balance:
+            balance_fusion(other, cues, probability)
+        else:
+            from ..classify.fusion import LateFusionSVM
+
+            other.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=clf.kernel, gamma=clf.gamma,
+                                          seed=clf.seed, probability=probability).fit(clf.train_scores_, clf.y_)
+    return other
