@@ -12,7 +12,8 @@ from pedphone_lib.pose.augment import (DEFAULT_AUG, augment_batch, colour_jitter
 from pedphone_lib.pose.heatmaps import (apply_affine, box_to_crop, compose, crop_to_heatmap, gaussian_maps, limb_maps,
                                          heatmap_to_image, invert)
 from pedphone_lib.pose.stage import _key
-from pedphone_lib.pose.train import crop_all, resolve_settings
+from pedphone_lib.pose.crops import crop_all
+from pedphone_lib.pose.settings import resolve_settings
 
 torch.set_num_threads(1)  # small tensors: one thread is faster on a busy 2-core machine
 
@@ -266,7 +267,7 @@ def test_facing_reads_the_context_head_as_a_yaw_in_degrees():
     yaw = est.facing(imgs, boxes)
     assert yaw.shape == (3,) and np.all((yaw >= 0) & (yaw < 360))
     from pedphone_lib.pose.cpm import normalise
-    from pedphone_lib.pose.train import crop_inputs
+    from pedphone_lib.pose.crops import crop_inputs
 
     crops, _ = crop_inputs(imgs, boxes, st)
     with torch.inference_mode():

@@ -8,7 +8,7 @@ from pedphone_lib import paths
 from pedphone_lib.constants import N_JOINTS
 from pedphone_lib.data import DatasetWriter, make_record
 from pedphone_lib.pose import stage
-from pedphone_lib.pose.train import resolve_settings
+from pedphone_lib.pose.settings import resolve_settings
 
 from test_pose import stick_figures
 

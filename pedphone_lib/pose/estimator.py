@@ -8,13 +8,13 @@ import cv2
 import numpy as np
 import torch
 
-from ..io import save_torch
 from .augment import flip_heatmaps
+from .checkpoint import read_checkpoint, write_checkpoint
 from .cpm import CPM, STRIDE, build, normalise
+from .crops import crop_inputs
 from .heatmaps import compose, crop_to_heatmap, decode_peaks, heatmap_to_image, invert
-from .train import crop_inputs, default_device, model_config, resolve_settings, train_cpm
-
-CHECKPOINT_FORMAT = "pedphone-cpm/1"
+from .settings import default_device, model_config, resolve_settings
+from .train import train_cpm
 
 
 class PoseEstimator:
@@ -38,28 +38,12 @@ class PoseEstimator:
     @classmethod
     def load(cls, path: str | Path, device=None) -> "PoseEstimator":
         """Read a checkpoint written by :meth:`save`."""
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"pose checkpoint {path} does not exist")
-        try:
-            ck = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as e:  # noqa: BLE001 - torch raises many kinds here
-            raise ValueError(f"pose checkpoint {path} is unreadable: {e}") from None
-        if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a pedphone CPM checkpoint (format {CHECKPOINT_FORMAT})")
-        model = build(ck["config"])
-        model.load_state_dict(ck["state_dict"])
-        # the stored network fixes the architecture: a setting added since (with a new
-        # default) must describe this network, not the new default, or fine-tuning it fails
-        settings = dict(ck["settings"], context_pool=ck["config"].get("pool", "mean"))
-        return cls(model, settings, device=device, history=ck.get("history"), key=ck.get("key"))
+        model, settings, history, key = read_checkpoint(path)
+        return cls(model, settings, device=device, history=history, key=key)
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write the model, settings, history and ``key`` (the data+settings hash) atomically."""
-        ck = {"format": CHECKPOINT_FORMAT, "config": dict(self.model.config),
-              "state_dict": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
-              "settings": self.settings, "history": self.history, "key": self.key, **meta}
-        return save_torch(path, ck)
+        return write_checkpoint(path, self.model, self.settings, self.history, self.key, **meta)
 
     # ------------------------------------------------------------------ training
     def fit(self, data, phase: str = "finetune", from_scratch: bool = False, **kw) -> "PoseEstimator":

@@ -26,7 +26,8 @@ from .. import paths
 from ..data import load_dataset
 from ..io import load_npz, save_npz
 from .estimator import PoseEstimator
-from .train import TRAIN_VERSION, model_config, resolve_settings, settings_key
+from .settings import model_config, resolve_settings, settings_key
+from .train import TRAIN_VERSION
 
 STAGE = "01_pose"
 NOTEBOOK = "01_pose_finetuning.ipynb"

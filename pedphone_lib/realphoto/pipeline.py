@@ -301,7 +301,7 @@ class RealPhotoPipeline:
         import json
 
         from ..io import load_npz, save_npz
-        from ..pose.train import settings_key
+        from ..pose.settings import settings_key
         from ..stanford40 import stratified_folds
 
         self._need_upstream()

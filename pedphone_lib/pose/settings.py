@@ -1,0 +1,139 @@
+"""Pose settings per profile and what is derived from them: the network's configuration,
+the context margin of training crops, the torch device, a stable hash of settings.
+
+Nothing here imports the training loop or the estimator, so both can import it.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from typing import Any
+
+import torch
+
+from ..constants import N_JOINTS, SKELETON_EDGES
+from .augment import DEFAULT_AUG
+
+# Per-profile settings.  input_size (H, W) is the network input (the person box enlarged by
+# `pad` fits inside, aspect kept); `context` is the extra fraction of the input kept around
+# each training crop so that scale/rotation augmentation sees real image content; sigma is
+# the std of the target Gaussians in heatmap pixels (heatmaps are input_size / 4); `upper`
+# is the fraction of the box height, from its top, that is cropped: the upper-body joints
+# of a standing person lie in its top ~55%, so cropping that part alone gives the arms
+# more pixels at the same cost (use 1.0 for boxes that hold only an upper body);
+# `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps);
+# `context_pool` is how the global-context vector pools the trunk (see cpm.CPM); a phase's
+# `balance` > 0 draws rare poses more often (see train.pose_balance_weights).  The full profile
+# fine-tunes for 48 epochs at lr 3e-3: after 24 epochs at 1e-3 the network still underfit
+# its own training split (the raised elbow of a phone call was within 0.1 box of the truth
+# for 40 % of the training calls), and the longer, faster schedule fits it better and
+# raised test PCK@0.1 from 0.84 to 0.89.  Fine-tuning mines hard keypoints (loss "ohkm":
+# the hard_k = 4 worst of the 8 joints of every crop, half of them as in Chen et al. 2018,
+# weigh three times the others, easy_weight = 0.5, i.e. the mean of the plain loss and the
+# mined one): the errors left after plain MSE were raised arms (phone calls, waves, a hand
+# in the hair) that the network drew hanging down, their gradient outvoted by the head,
+# neck and shoulders it already finds (test PCK@0.2 r_elbow 0.89 -> 0.92, r_wrist 0.81 ->
+# 0.84).  Mining alone (easy_weight 0) did as well on the single pedestrians but let the
+# shoulders and elbows of the sequence frames slip; pre-training keeps MSE, since mining
+# there left the shoulders worse.  `test_scales` are the framings averaged at test time
+# (factors of `pad`, see PoseEstimator.predict): the full profile's three, inside the
+# training zoom range, raised test r_wrist PCK@0.2 by 0.003 to 0.021 over one framing on
+# three trained networks, for three forward passes per person.  The full profile's
+# fine-tuning also occludes half of its crops (aug `erase`, see augment.augment_batch): on
+# two fine-tuning draws from the same pre-training it raised test r_wrist PCK@0.2 from
+# 0.826 / 0.831 to 0.846 / 0.841 and left the mean at 0.949 / 0.950 (0.948 / 0.947), at
+# no cost in time (a third draw: 0.828 -> 0.846, mean 0.948 -> 0.949).  On the test
+# sequence frames the same three pairs of networks gave mean PCK@0.2 0.892 -> 0.890,
+# 0.920 -> 0.895 and 0.899 -> 0.908: no effect there that three draws can separate from
+# the draw-to-draw spread (these draws were made on the earlier, confuser-heavier mix).
+# The numbers above were measured with the narrow network of earlier versions.  The full
+# profile's network is now twice as wide in the trunk (width 32, feat 64) and 1.5 times in
+# the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
+# stage_width 32.  The narrow network fitted the phone-call arm poorly even on its own
+# training split (right wrist PCK@0.2 0.83 there), so the rest of its right-wrist error was
+# capacity.  On three training draws of the same data (training seeds 0, 1, 2), narrow ->
+# wide, test PCK@0.2: r_wrist 0.851 / 0.851 / 0.871 -> 0.914 / 0.884 / 0.914, phone-call
+# right wrists 0.70 / 0.68 / 0.76 -> 0.87 / 0.80 / 0.89, l_wrist 0.876 / 0.899 / 0.899 ->
+# 0.907 / 0.891 / 0.922, mean 0.947 / 0.956 / 0.958 -> 0.967 / 0.958 / 0.970, for 1.6 to
+# 1.8 times the training time (250-280 s -> 444-452 s on 2 cores).  Wider stages still
+# (stage_width 64, 523 k parameters) gave no more on seed 0 (r_wrist 0.909, mean 0.965).
+SETTINGS: dict[str, dict[str, Any]] = {
+    "smoke": dict(
+        input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, test_scales=(1.0,),
+        batch_size=16, aug=dict(DEFAULT_AUG),
+        pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
+        finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
+                      aug=dict(flip=0.0)),
+    ),
+    "full": dict(
+        input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False,
+        test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
+        pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
+        finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
+                      aug=dict(flip=0.0, erase=0.5)),
+    ),
+}
+PHASES = ("pretrain", "finetune")
+MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim", "context_pool")
+
+
+def resolve_settings(settings: str | dict | None = "full", **overrides) -> dict:
+    """A complete settings dict: a profile name, or a dict laid over the profile named by its
+    ``"profile"`` key (default ``"full"``); keyword overrides are applied last (a phase
+    block, e.g. ``finetune=dict(epochs=3)``, is merged key by key)."""
+    if settings is None:
+        settings = "full"
+    if isinstance(settings, str):
+        if settings not in SETTINGS:
+            raise ValueError(f"unknown pose settings {settings!r}: expected one of {tuple(SETTINGS)}")
+        base, extra = copy.deepcopy(SETTINGS[settings]), {}
+    elif isinstance(settings, dict):
+        name = settings.get("profile", "full")
+        if name not in SETTINGS:
+            raise ValueError(f"settings['profile'] = {name!r}: expected one of {tuple(SETTINGS)}")
+        base, extra = copy.deepcopy(SETTINGS[name]), copy.deepcopy(settings)
+    else:
+        raise TypeError(f"settings must be a profile name or a dict, got {type(settings).__name__}")
+    for src in (extra, overrides):
+        for k, v in src.items():
+            if k == "profile":
+                continue
+            if k in PHASES + ("aug",) and isinstance(v, dict) and isinstance(base.get(k), dict):
+                base[k] = {**base[k], **v}
+            else:
+                base[k] = v
+    base["input_size"] = tuple(int(v) for v in base["input_size"])
+    return base
+
+
+def margin_of(st: dict) -> tuple[int, int]:
+    """Context margin (my, mx) in input pixels."""
+    h, w = st["input_size"]
+    return int(round(st["context"] * h)), int(round(st["context"] * w))
+
+
+def model_config(st: dict) -> dict:
+    cfg = {k: st.get(k, 0) for k in MODEL_KEYS if k not in ("context_dim", "context_pool")}
+    cfg = cfg | {"n_joints": N_JOINTS, "context": int(st.get("context_dim", 0))}
+    if st.get("context_pool", "mean") != "mean":
+        cfg["pool"] = st["context_pool"]
+    if float(st.get("limb_sigma", 0.0)) > 0:
+        cfg["limbs"] = len(SKELETON_EDGES)
+    return cfg
+
+
+def default_device(device=None) -> torch.device:
+    if device is None:
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(device)
+
+
+def settings_key(obj) -> str:
+    """Stable short hash of a JSON-able object (settings, fingerprints)."""
+    txt = json.dumps(obj, sort_keys=True, default=lambda o: list(o) if isinstance(o, tuple) else str(o))
+    return hashlib.sha256(txt.encode()).hexdigest()[:16]
+
+
