@@ -126,8 +126,9 @@ def main(argv=None) -> int:
     t_batch = time.perf_counter() - t0
     E = len(ens.muted)
     print(f"batched training, whole ensemble ({E} exemplars, pool {ens.pool_size}, "
-          f"{len(ens.mining_log)} mining rounds): {t_batch:.1f} s wall, {ens.fit_seconds['train_cpu']:.1f} s CPU "
-          f"(mining + SVMs {ens.fit_seconds['mining_and_svm']:.1f} s, calibration {ens.fit_seconds['calibration']:.1f} s)")
+          f"{len(ens.mining_log)} mining rounds): {t_batch:.1f} s wall, "
+          f"{ens.fit_seconds['train_cpu']:.1f} s CPU (mining + SVMs {ens.fit_seconds['mining_and_svm']:.1f} s, "
+          f"calibration {ens.fit_seconds['calibration']:.1f} s)")
 
     rng = np.random.default_rng(args.seed)
     live = np.flatnonzero(ens.mute_reason != "missing hand window")
@@ -136,7 +137,8 @@ def main(argv=None) -> int:
     t_loop_sub, W_loop = loop_train(ens, F, ds.objects[train], sub)
     c_loop = (time.process_time() - c0) / len(sub) * E
     t_loop = t_loop_sub / len(sub) * E
-    cos = np.sum(W_loop * ens.weights[sub], 1) / (np.linalg.norm(W_loop, axis=1) * np.linalg.norm(ens.weights[sub], axis=1) + 1e-12)
+    cos = np.sum(W_loop * ens.weights[sub],
+                 1) / (np.linalg.norm(W_loop, axis=1) * np.linalg.norm(ens.weights[sub], axis=1) + 1e-12)
     print(f"LinearSVC loop: {t_loop_sub:.1f} s for {len(sub)} exemplars -> {t_loop:.0f} s extrapolated to {E} "
           f"(SVMs only, no calibration); template cosine loop vs batched: median {np.median(cos):.3f}")
     print(f"TRAINING  batched {t_batch:.1f} s vs loop {t_loop:.0f} s wall: ratio {t_loop / t_batch:.1f}x; CPU time "
@@ -147,7 +149,8 @@ def main(argv=None) -> int:
     p_b = ens.score_features(Ft)
     t_sb = time.perf_counter() - t0
     t_sl, p_l = loop_score(ens, Ft)
-    print(f"SCORING   {len(test)} test pedestrians x {E} exemplars: batched {1e3 * t_sb / len(test):.2f} ms/pedestrian, "
+    print(f"SCORING   {len(test)} test pedestrians x {E} exemplars: "
+          f"batched {1e3 * t_sb / len(test):.2f} ms/pedestrian, "
           f"loop over exemplars {1e3 * t_sl / len(test):.2f} ms/pedestrian: ratio {t_sl / t_sb:.1f}x; "
           f"max |difference| {np.abs(p_b - p_l).max():.1e}")
     return 0

@@ -44,7 +44,8 @@ def main() -> None:
         print(f"{name:14s} {ms:16.1f} {n_full:10d} {ms * n_full / 1000:15.1f}")
     budget = 180.0
     est = total / args.workers
-    print(f"projected full generation on {args.workers} cores: {est:.0f} s (budget {budget:.0f} s, ratio {est / budget:.2f})")
+    print(f"projected full generation on {args.workers} cores: {est:.0f} s "
+          f"(budget {budget:.0f} s, ratio {est / budget:.2f})")
     if args.write:
         with tempfile.TemporaryDirectory() as d:
             t = time.time()

@@ -16,7 +16,8 @@ import torch
 
 from pedphone_lib.data import cmu
 from pedphone_lib.tracking.gpdm import GPDM
-from pedphone_lib.tracking.particle_filter import GPDMParticleFilter, blas_threads, simulate_measurements, tracking_features
+from pedphone_lib.tracking.particle_filter import (GPDMParticleFilter, blas_threads, simulate_measurements,
+                                                  tracking_features)
 
 
 def training_sequences(n_frames: int, profile: str, seed: int):

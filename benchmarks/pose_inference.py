@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from pedphone_lib import paths
-from pedphone_lib.pose import PoseEstimator, resolve_settings
+from pedphone_lib.pose import PoseEstimator
 from pedphone_lib.pose.stage import stage_dir
 
 

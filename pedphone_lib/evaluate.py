@@ -147,7 +147,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if overlap:
         log(f"warning: {overlap} test photos are also training photos; their scores are not held-out")
     for name, ds in (("train", train), ("test", test)):
-        present = np.unique(ds.activity)
         log(f"{name}: {len(ds)} pedestrians; " + ", ".join(
             f"{ACTIVITIES[c]} {int((ds.activity == c).sum())}" for c in range(N_CLASSES)))
     if len(np.unique(train.activity)) < 2:

@@ -34,7 +34,8 @@ def draw_skeleton(ax, joints: np.ndarray, vis: np.ndarray | None = None, lw: flo
     for i in np.flatnonzero(ok):
         c = colour or JOINT_COLOURS[i]
         face = c if vis[i] == 2 else "none"
-        ax.plot(joints[i, 0], joints[i, 1], "o", ms=ms, mfc=face, mec=c if vis[i] == 1 else "black", mew=0.8, alpha=alpha,
+        ax.plot(joints[i, 0], joints[i, 1], "o", ms=ms, mfc=face, mec=c if vis[i] == 1 else "black", mew=0.8,
+                alpha=alpha,
                 label=label if first else None)
         first = False
 

@@ -28,7 +28,8 @@ class Section:
 
 
 SECTIONS = (
-    Section("00_dataset.ipynb", "Dataset (paper III, Fig. 2)", figures=("fig2_", "dataset_"), tables=("fig2_", "dataset_")),
+    Section("00_dataset.ipynb", "Dataset (paper III, Fig. 2)", figures=("fig2_", "dataset_"),
+            tables=("fig2_", "dataset_")),
     Section("01_pose_finetuning.ipynb", "Pose: CPM before and after fine-tuning (IV-A, Table II)",
             paper_tables={"table2_pose_pck": (C.PAPER_TABLE2, "PCK@0.2 per joint")},
             figures=("fig_pose_",), tables=("pose_",)),

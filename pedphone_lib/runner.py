@@ -6,8 +6,6 @@ stops the run with a message naming it and the failing cell.
 """
 from __future__ import annotations
 
-import os
-import re
 import subprocess
 import time
 from pathlib import Path

@@ -400,7 +400,8 @@ def derive_objects(joints: np.ndarray, class_names: Sequence[str], pair_ratio: f
             else:
                 mid_x = neck[0] if np.isfinite(neck).all() else np.nanmean(wr[:, 0])
                 top = neck[1] if np.isfinite(neck).all() else -np.inf
-                cost = np.abs(wr[:, 0] - mid_x) + np.where(wr[:, 1] < top, 10.0 * max(sw, 1.0) if np.isfinite(sw) else 1e6, 0)
+                cost = np.abs(wr[:, 0] - mid_x) + np.where(wr[:, 1] < top,
+                                                           10.0 * max(sw, 1.0) if np.isfinite(sw) else 1e6, 0)
                 pick = [int(np.argmin(np.where(have, cost, np.inf)))]
         elif rule == "highest":
             pick = [int(np.argmin(np.where(have, wr[:, 1], np.inf)))]

@@ -1,5 +1,3 @@
-import os
-
 import pytest
 
 # Tests never write into the repository's data/ or reports/.

@@ -61,7 +61,8 @@ def test_predict_from_images_runs_the_whole_pipeline():
     n, nt = 60, 6
     d = standin_cues(n, nt, seed=3)
     ens = _random_ensemble(2 * n, rng)
-    ens.exemplar_ped, ens.exemplar_hand, ens.exemplar_object = d["exemplar_ped"], d["exemplar_hand"], d["exemplar_object"]
+    ens.exemplar_ped, ens.exemplar_hand, ens.exemplar_object = (d["exemplar_ped"], d["exemplar_hand"],
+                                                                d["exemplar_object"])
     te = slice(n, n + nt)
     images = [(rng.random((int(y + h) + 3, int(x + w) + 3, 3)) * 255).astype(np.uint8) for x, y, w, h in d["boxes"][te]]
     clf = ActivityClassifier(K=20, pose_estimator=_Pose(d["joints"][te]), gaze_extractor=_Gaze(d["gaze"][te]),

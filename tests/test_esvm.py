@@ -32,11 +32,13 @@ def _toys(n, seed, H=120, W=110):
             if o == 0:
                 cv2.circle(img, (int(x), int(y)), int(s * 0.2), (200, 150, 120), -1)
             elif o == 1:
-                cv2.rectangle(img, (int(x - s * .12), int(y - s * .25)), (int(x + s * .12), int(y + s * .25)), (20, 20, 30), -1)
+                cv2.rectangle(img, (int(x - s * .12), int(y - s * .25)), (int(x + s * .12), int(y + s * .25)),
+                              (20, 20, 30), -1)
             elif o == 2:
                 cv2.rectangle(img, (int(x - s * .4), int(y)), (int(x + s * .4), int(y + s * .45)), col, -1)
             elif o == 3:
-                cv2.rectangle(img, (int(x - s * .12), int(y - s * .3)), (int(x + s * .12), int(y + s * .3)), (240, 240, 240), -1)
+                cv2.rectangle(img, (int(x - s * .12), int(y - s * .3)), (int(x + s * .12), int(y + s * .3)),
+                              (240, 240, 240), -1)
             elif o == 4:
                 cv2.circle(img, (int(x), int(y)), int(s * .3), (180, 120, 40), -1)
             else:

@@ -186,7 +186,8 @@ def check_whole_pipeline(root, out):
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(pipeline, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
-        mp.setitem(pipeline.SETTINGS, "smoke", {**pipeline.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
+        mp.setitem(pipeline.SETTINGS, "smoke",
+                   {**pipeline.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
         args = argparse.Namespace(train=f"stanford40:{root}", test=f"stanford40:{root}", classes=None,
                                   out=str(out), seed=0)
         assert evaluate_cli(args) == 0
@@ -218,7 +219,8 @@ def check_cross_validation_keeps_each_fold_out(root):
         assert (f[cv["idx"][i]] != f[i]).all()
         used = cv["best_exemplar"][i][cv["best_exemplar"][i] >= 0]
         assert (f[used] != f[i]).all()
-    assert {"fusion/pose_only", "map/pose_hands_gaze", "baseline", "fusion/pose_hands_gaze/unbalanced"} <= set(cv["pred"])
+    assert {"fusion/pose_only", "map/pose_hands_gaze", "baseline",
+            "fusion/pose_hands_gaze/unbalanced"} <= set(cv["pred"])
     for k, p in cv["pred"].items():
         assert ((p >= 0) & (p < 3)).all(), k
     np.testing.assert_allclose(cv["proba"].sum(1), 1.0, atol=1e-6)

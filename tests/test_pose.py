@@ -273,7 +273,8 @@ def test_facing_reads_the_context_head_as_a_yaw_in_degrees():
     with torch.inference_mode():
         v = est.model.forward_all(normalise(torch.from_numpy(crops)))[1].numpy()
     assert np.allclose(yaw, np.degrees(np.arctan2(v[:, 1], v[:, 0])) % 360, atol=1e-4)
-    no_ctx = PoseEstimator(CPM(input_size=st["input_size"], width=8, feat=16, stage_width=16), settings=st, device="cpu")
+    no_ctx = PoseEstimator(CPM(input_size=st["input_size"], width=8, feat=16, stage_width=16), settings=st,
+                           device="cpu")
     assert np.isnan(no_ctx.facing(imgs, boxes)).all()
 
 
@@ -282,7 +283,8 @@ def test_pose_balance_weights_draw_rare_poses_more_often():
 
     rng = np.random.default_rng(0)
     n = 120
-    joints = np.tile(np.array([[10, 5], [10, 12], [6, 14], [5, 22], [5, 30], [14, 14], [15, 22], [15, 30]], float), (n, 1, 1))
+    joints = np.tile(np.array([[10, 5], [10, 12], [6, 14], [5, 22], [5, 30], [14, 14], [15, 22], [15, 30]], float),
+                     (n, 1, 1))
     joints += rng.normal(0, 0.3, joints.shape)
     rare = np.arange(n) < 12                       # 10 %: the right arm raised to the head
     joints[rare, 3] = [2, 10]
@@ -345,7 +347,8 @@ def test_ohkm_loss_keeps_only_the_hardest_joints_of_each_crop():
     # easy joints at weight 0.5: the mean of the mined and the plain loss
     half, _ = cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=0.5)
     assert float(half) == pytest.approx(0.5 * (float(hard) + float(plain)), rel=1e-5)
-    assert float(cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=1.0)[0]) == pytest.approx(float(plain), rel=1e-5)
+    assert float(cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=1.0)[0]) == pytest.approx(float(plain),
+                                                                                                    rel=1e-5)
     with pytest.raises(ValueError, match="easy_weight"):
         cpm_loss([out], t, w, mode="ohkm", hard_k=2, easy_weight=1.5)
     # k >= J is the plain loss

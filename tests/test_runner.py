@@ -22,7 +22,8 @@ def test_failure_names_notebook_and_cell(tmp_path, monkeypatch, isolated_dirs):
     _nb(nbdir / "01_bad.ipynb", "raise ValueError('broken stage')")
     _nb(nbdir / "02_never.ipynb", "x = 2")
     monkeypatch.setattr(runner, "NOTEBOOK_DIR", nbdir)
-    with pytest.raises(runner.NotebookFailed, match=r"01_bad.ipynb failed in cell 3 \(.raise ValueError.*ValueError: broken stage"):
+    with pytest.raises(runner.NotebookFailed,
+                       match=r"01_bad.ipynb failed in cell 3 \(.raise ValueError.*ValueError: broken stage"):
         runner.reproduce(profile="smoke", seed=3, kernel="pedphone")
     _, reports = isolated_dirs
     rec = json.loads((reports / "run.json").read_text())

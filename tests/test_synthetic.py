@@ -36,7 +36,7 @@ def test_all_corpora_load(tiny):
     assert seq.kind == "sequences" and len(seq.sequences()) == 2
     assert {s["split"] for s in seq.manifest["sequences"]} == {"train", "test"}
     assert all(s["fps"] == 30.0 for s in seq.manifest["sequences"])
-    for sid, rows in seq.sequences().items():
+    for rows in seq.sequences().values():
         assert seq.frame[rows].tolist() == list(range(len(rows)))      # contiguous frames
         assert len(set(seq.activity[rows].tolist())) >= 2               # the activity changes
         assert (seq.image_size[rows] == seq.image_size[rows[0]]).all()  # fixed scene size
@@ -163,7 +163,8 @@ def test_ensure_synthetic_regenerates_only_when_stale(isolated_dirs, monkeypatch
     for c in syn.CORPORA:
         (root / c).mkdir(parents=True, exist_ok=True)
         (root / c / "manifest.json").write_text(
-            '{"generator_version": "%s", "settings_hash": "%s"}' % (syn.GENERATOR_VERSION, syn.settings_hash(syn.SETTINGS["smoke"])))
+            '{"generator_version": "%s", "settings_hash": "%s"}' % (syn.GENERATOR_VERSION,
+                                                                    syn.settings_hash(syn.SETTINGS["smoke"])))
     syn.ensure_synthetic("smoke", 0, progress=False)
     assert len(calls) == 1
     (root / "singles" / "manifest.json").write_text('{"generator_version": "0.0", "settings_hash": "x"}')

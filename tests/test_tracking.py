@@ -4,7 +4,8 @@ import pytest
 
 from pedphone_lib.classify.features import pose_features
 from pedphone_lib.tracking.gpdm import GPDM
-from pedphone_lib.tracking.particle_filter import (GPDMParticleFilter, features_to_joints, log_likelihood, tracking_features,
+from pedphone_lib.tracking.particle_filter import (GPDMParticleFilter, features_to_joints, log_likelihood,
+                                                   tracking_features,
                                                     simulate_measurements, systematic_resample, track_sequence)
 
 PERIOD = 24

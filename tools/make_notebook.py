@@ -25,7 +25,8 @@ def build(source: str) -> nbformat.NotebookNode:
     for line in source.splitlines():
         m = HEADER.match(line)
         if m:
-            cur = {"md": bool(m.group("md")), "tags": json.loads(m.group("tags")) if m.group("tags") else [], "lines": []}
+            cur = {"md": bool(m.group("md")), "tags": json.loads(m.group("tags")) if m.group("tags") else [],
+                   "lines": []}
             cells.append(cur)
         elif cur is not None:
             cur["lines"].append(line)

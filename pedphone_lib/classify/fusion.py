@@ -73,7 +73,8 @@ class ExemplarIndex:
         obj = np.asarray(exemplar_object, dtype=np.int64)
         E = len(ped)
         if hand.shape != (E,) or obj.shape != (E,):
-            raise ValueError(f"exemplar arrays differ in length: ped {ped.shape}, hand {hand.shape}, object {obj.shape}")
+            raise ValueError(f"exemplar arrays differ in length: ped {ped.shape}, hand {hand.shape}, "
+                             f"object {obj.shape}")
         muted = np.zeros(E, bool) if muted is None else np.asarray(muted, bool)
         if E and (ped.min() < 0 or ped.max() >= n_train):
             raise ValueError(f"exemplar_ped must index the {n_train} train pedestrians, got {ped.min()}..{ped.max()}")
@@ -105,7 +106,8 @@ class ExemplarIndex:
         else:
             p = np.asarray(hand_scores)
             if p.ndim != 3 or p.shape[0] != ex.shape[0] or p.shape[1] != 2 or p.shape[2] != self.n_exemplars:
-                raise ValueError(f"hand scores must be (N, 2, E) = ({ex.shape[0]}, 2, {self.n_exemplars}), got {p.shape}")
+                raise ValueError(f"hand scores must be (N, 2, E) = ({ex.shape[0]}, 2, {self.n_exemplars}), "
+                                 f"got {p.shape}")
             n = np.arange(ex.shape[0])[:, None]
             s = np.stack([p[n, 0, np.maximum(ex[..., 0], 0)], p[n, 1, np.maximum(ex[..., 1], 0)]], axis=-1)
         s = np.where(have, np.nan_to_num(s, nan=0.0), 0.0)

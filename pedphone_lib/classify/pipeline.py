@@ -424,7 +424,8 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
         exemplars["exemplar_ped"] = join_by_ids(ens["exemplar_ids"], train_ids, "03_esvm/ensemble.npz exemplar_ids "
                                                 "(train split)")
     if p.shape[2] != len(exemplars["exemplar_ped"]):
-        raise ValueError(f"scores_singles.npz has {p.shape[2]} exemplars, ensemble.npz {len(exemplars['exemplar_ped'])}: "
+        raise ValueError(f"scores_singles.npz has {p.shape[2]} exemplars, "
+                         f"ensemble.npz {len(exemplars['exemplar_ped'])}: "
                          f"re-run {stage_notebook('03')}")
     return {"ids": ids, "split": ds.split, "boxes": ds.boxes, "activity": ds.activity, "objects": ds.objects,
             "heights": ds.heights, "meta": ds.meta, "image_paths": ds.image_paths, "joints": joints,

@@ -139,7 +139,8 @@ def _time_after_pose(clf: ActivityClassifier, images, joints, boxes, n_single: i
         "gaze_features_single")
     for mode in ("batched", "single"):
         out[f"total_{mode}"] = out[f"hand_features_{mode}"] + out[f"gaze_features_{mode}"] + out[f"classify_{mode}"]
-        CPU_TIMES[f"total_{mode}"] = sum(CPU_TIMES[f"{p}_{mode}"] for p in ("hand_features", "gaze_features", "classify"))
+        CPU_TIMES[f"total_{mode}"] = sum(CPU_TIMES[f"{p}_{mode}"] for p in ("hand_features", "gaze_features",
+                                                                            "classify"))
     if nl:
         agree = []
 

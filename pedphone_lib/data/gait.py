@@ -81,7 +81,8 @@ def gait_pose(phi: float, g: GaitParams, amount: float = 1.0) -> PoseSpec:
     for side in (0, 1):
         ph = phi + (np.pi if side else 0.0)
         frac = (ph / (2 * np.pi)) % 1.0
-        hips.append((amount * (g.hip_mean + g.hip_amp * np.cos(ph)), amount * knee_flexion(frac, g) + (1 - amount) * 0.05))
+        hips.append((amount * (g.hip_mean + g.hip_amp * np.cos(ph)),
+                     amount * knee_flexion(frac, g) + (1 - amount) * 0.05))
     return PoseSpec(
         arms=(arm_swing(phi, 0, g, amount), arm_swing(phi, 1, g, amount)),
         lean=g.lean * (0.5 + 0.5 * amount), twist=-amount * g.twist * np.cos(phi),

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .body import Body, Look, cross, face_points, neckline_depth, rot_x, unit
+from .body import Body, Look, cross, face_points, neckline_depth, unit
 
 SHIFT = 4
 SCALE = float(1 << SHIFT)
@@ -135,9 +135,11 @@ def draw_prim(img: np.ndarray, p: Prim, light2d: np.ndarray, amb: float = 0.62) 
                 n = -n
             cv2.line(img, tuple(_ip(a)), tuple(_ip(b)), _c(dark), t, cv2.LINE_AA, SHIFT)
             o1 = n * p.r * 0.22
-            cv2.line(img, tuple(_ip(a + o1)), tuple(_ip(b + o1)), _c(mid), max(1, int(round(t * 0.62))), cv2.LINE_AA, SHIFT)
+            cv2.line(img, tuple(_ip(a + o1)), tuple(_ip(b + o1)), _c(mid), max(1, int(round(t * 0.62))), cv2.LINE_AA,
+                     SHIFT)
             o2 = n * p.r * 0.45
-            cv2.line(img, tuple(_ip(a + o2)), tuple(_ip(b + o2)), _c(lite), max(1, int(round(t * 0.25))), cv2.LINE_AA, SHIFT)
+            cv2.line(img, tuple(_ip(a + o2)), tuple(_ip(b + o2)), _c(lite), max(1, int(round(t * 0.25))), cv2.LINE_AA,
+                     SHIFT)
         else:
             cv2.line(img, tuple(_ip(a)), tuple(_ip(b)), _c(mid if p.shade else col), t, cv2.LINE_AA, SHIFT)
     elif p.kind == "tcap":
@@ -148,7 +150,8 @@ def draw_prim(img: np.ndarray, p: Prim, light2d: np.ndarray, amb: float = 0.62) 
         n = np.array([-d[1], d[0]]) / nn if nn > 1e-6 else np.array([1.0, 0.0])
         if np.dot(n, light2d) < 0:
             n = -n
-        tones = ((1.0, 0.0, dark), (0.7, 0.2, mid), (0.28, 0.42, lite)) if p.shade and max(ra, rb) >= 1.6 else ((1.0, 0.0, mid if p.shade else col),)
+        tones = (((1.0, 0.0, dark), (0.7, 0.2, mid), (0.28, 0.42, lite)) if p.shade and max(ra, rb) >= 1.6
+                 else ((1.0, 0.0, mid if p.shade else col),))
         for k, (sc, off, cc) in enumerate(tones):
             if k == 2:
                 cc = mid * 0.5 + lite * 0.5
@@ -164,8 +167,10 @@ def draw_prim(img: np.ndarray, p: Prim, light2d: np.ndarray, amb: float = 0.62) 
         r = max(p.r, 0.5)
         if p.shade and r >= 2:
             cv2.circle(img, tuple(_ip(c)), int(round(r * SCALE)), _c(dark), -1, cv2.LINE_AA, SHIFT)
-            cv2.circle(img, tuple(_ip(c + light2d * r * 0.18)), int(round(r * 0.78 * SCALE)), _c(mid), -1, cv2.LINE_AA, SHIFT)
-            cv2.circle(img, tuple(_ip(c + light2d * r * 0.42)), int(round(r * 0.35 * SCALE)), _c(lite), -1, cv2.LINE_AA, SHIFT)
+            cv2.circle(img, tuple(_ip(c + light2d * r * 0.18)), int(round(r * 0.78 * SCALE)), _c(mid), -1, cv2.LINE_AA,
+                       SHIFT)
+            cv2.circle(img, tuple(_ip(c + light2d * r * 0.42)), int(round(r * 0.35 * SCALE)), _c(lite), -1, cv2.LINE_AA,
+                       SHIFT)
         else:
             cv2.circle(img, tuple(_ip(c)), int(round(r * SCALE)), _c(mid if p.shade else col), -1, cv2.LINE_AA, SHIFT)
     elif p.kind == "ell":
@@ -173,11 +178,14 @@ def draw_prim(img: np.ndarray, p: Prim, light2d: np.ndarray, amb: float = 0.62) 
         a1, a2, ang = p.ax
         a1, a2 = max(a1, 0.5), max(a2, 0.5)
         if p.shade and min(a1, a2) >= 2:
-            cv2.ellipse(img, tuple(_ip(c)), (int(a1 * SCALE), int(a2 * SCALE)), ang, 0, 360, _c(dark), -1, cv2.LINE_AA, SHIFT)
-            cv2.ellipse(img, tuple(_ip(c + light2d * min(a1, a2) * 0.18)), (int(a1 * 0.8 * SCALE), int(a2 * 0.8 * SCALE)),
+            cv2.ellipse(img, tuple(_ip(c)), (int(a1 * SCALE), int(a2 * SCALE)), ang, 0, 360, _c(dark), -1, cv2.LINE_AA,
+                        SHIFT)
+            cv2.ellipse(img, tuple(_ip(c + light2d * min(a1, a2) * 0.18)),
+                        (int(a1 * 0.8 * SCALE), int(a2 * 0.8 * SCALE)),
                         ang, 0, 360, _c(mid), -1, cv2.LINE_AA, SHIFT)
         else:
-            cv2.ellipse(img, tuple(_ip(c)), (int(a1 * SCALE), int(a2 * SCALE)), ang, 0, 360, _c(mid if p.shade else col), -1, cv2.LINE_AA, SHIFT)
+            cv2.ellipse(img, tuple(_ip(c)), (int(a1 * SCALE), int(a2 * SCALE)), ang, 0, 360,
+                        _c(mid if p.shade else col), -1, cv2.LINE_AA, SHIFT)
     elif p.kind == "poly":
         pts = p.pts
         if len(pts) < 3:
@@ -315,7 +323,8 @@ class PersonView:
         pa, pb = self.c(a), self.c(b)
         z = 0.5 * (pa[2] + pb[2])
         pts = self.cam.project_cam(np.stack([pa, pb]))
-        return Part(z, [Prim("tcap", pts, np.asarray(col, float), r=self.rpx(ra_m, pa[2]), ax=(self.rpx(rb_m, pb[2]), 0.0, 0.0),
+        return Part(z, [Prim("tcap", pts, np.asarray(col, float), r=self.rpx(ra_m, pa[2]),
+                             ax=(self.rpx(rb_m, pb[2]), 0.0, 0.0),
                              shade=shade)], tag, bias)
 
     def hull(self, pts3, col, tag, shade=1, bias=0.0) -> Part:
@@ -348,11 +357,14 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
     for s in ("r", "l"):
         shin_col = skin if L.bottom_style == "shorts" else L.bottom
         loose = 1.12 if L.bottom_style == "trousers" else 1.0
-        parts.append(v.tcap(sk[f"hip_{s}"], sk[f"knee_{s}"], b.thigh_r * 1.2 * loose, b.shin_r * 1.1 * loose, L.bottom, f"leg_{s}"))
+        parts.append(v.tcap(sk[f"hip_{s}"], sk[f"knee_{s}"], b.thigh_r * 1.2 * loose, b.shin_r * 1.1 * loose, L.bottom,
+                            f"leg_{s}"))
         if L.bottom_style == "shorts":
-            parts.append(v.tcap(sk[f"knee_{s}"], sk[f"ankle_{s}"], b.shin_r * 0.95, b.shin_r * 0.62, shin_col, f"leg_{s}"))
+            parts.append(v.tcap(sk[f"knee_{s}"], sk[f"ankle_{s}"], b.shin_r * 0.95, b.shin_r * 0.62, shin_col,
+                                f"leg_{s}"))
         else:
-            parts.append(v.tcap(sk[f"knee_{s}"], sk[f"ankle_{s}"], b.shin_r * 1.1 * loose, b.shin_r * 0.85 * loose, shin_col, f"leg_{s}"))
+            parts.append(v.tcap(sk[f"knee_{s}"], sk[f"ankle_{s}"], b.shin_r * 1.1 * loose, b.shin_r * 0.85 * loose,
+                                shin_col, f"leg_{s}"))
         parts.append(v.cap(sk[f"ankle_{s}"], sk[f"toe_{s}"], 0.9 * b.shin_r, L.shoes, f"leg_{s}"))
     # pelvis / skirt
     pel = sk["pelvis"]
@@ -363,11 +375,13 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
         ring_k = v.ring(kn, b.hip_w * 1.35, b.waist_d * 1.3, Rp)
         parts.append(v.hull(np.concatenate([ring_w, ring_k]), L.bottom, "pelvis", shade=2))
     else:
-        thighs = np.stack([sk["hip_r"] + 0.35 * (sk["knee_r"] - sk["hip_r"]), sk["hip_l"] + 0.35 * (sk["knee_l"] - sk["hip_l"])])
+        thighs = np.stack([sk["hip_r"] + 0.35 * (sk["knee_r"] - sk["hip_r"]),
+                           sk["hip_l"] + 0.35 * (sk["knee_l"] - sk["hip_l"])])
         parts.append(v.hull(np.concatenate([ring_w, ring_h, thighs]), L.bottom, "pelvis", shade=2))
     # torso
     neck = sk["neck"]
-    ring_s = v.ring(neck + Rt @ np.array([0, -0.02 * b.height, -0.1 * b.chest_d]), b.shoulder_half * 1.08, b.chest_d * 0.8, Rt)
+    ring_s = v.ring(neck + Rt @ np.array([0, -0.02 * b.height, -0.1 * b.chest_d]), b.shoulder_half * 1.08,
+                    b.chest_d * 0.8, Rt)
     ring_c = v.ring(sk["chest"], b.chest_w, b.chest_d, Rt)
     ring_w2 = v.ring(sk["waist"] - Rt @ np.array([0, 0.02 * b.height, 0]), b.waist_w * 1.02, b.waist_d * 1.02, Rt)
     torso = v.hull(np.concatenate([ring_s, ring_c, ring_w2]), top, "torso", shade=2)
@@ -390,23 +404,28 @@ def body_parts(v: PersonView, detail: float = 1.0) -> list:
         half = (0.45 + 0.25 * neck_cut) * b.neck_r
         pts = [neck + Rt @ np.array([sx * half, 0.01 * b.height, 0.55 * b.chest_d]) for sx in (-1, 1)]
         pts.append(neck + Rt @ np.array([0.0, -neck_cut * 0.075 * b.height, 0.97 * b.chest_d]))
-        pts += [neck + Rt @ np.array([sx * 0.6 * half, -0.5 * neck_cut * 0.075 * b.height, 0.9 * b.chest_d]) for sx in (-1, 1)]
+        pts += [neck + Rt @ np.array([sx * 0.6 * half, -0.5 * neck_cut * 0.075 * b.height,
+                                      0.9 * b.chest_d]) for sx in (-1, 1)]
         nl = v.hull(np.array(pts), skin, "torso_neckline", shade=0)
         nl.depth = torso.depth - 0.001
         nl.prims[0].occludes = False
         parts.append(nl)
     if L.stripe is not None:
-        h0, h1 = sk["chest"] - Rt @ np.array([0, 0.015 * b.height, 0]), sk["chest"] + Rt @ np.array([0, 0.015 * b.height, 0])
-        band = np.concatenate([v.ring(h0, b.chest_w * 1.01, b.chest_d * 1.01, Rt), v.ring(h1, b.chest_w * 1.01, b.chest_d * 1.01, Rt)])
+        h0, h1 = (sk["chest"] - Rt @ np.array([0, 0.015 * b.height, 0]),
+                  sk["chest"] + Rt @ np.array([0, 0.015 * b.height, 0]))
+        band = np.concatenate([v.ring(h0, b.chest_w * 1.01, b.chest_d * 1.01, Rt),
+                               v.ring(h1, b.chest_w * 1.01, b.chest_d * 1.01, Rt)])
         pc = v.c(band)
         vis = pc[:, 2] <= np.median(pc[:, 2]) + 1e-9
         if vis.sum() >= 3:
             p2 = v.cam.project_cam(pc[vis]).astype(np.float32)
             h = cv2.convexHull(p2).reshape(-1, 2).astype(float)
-            parts.append(Part(torso.depth - 0.002, [Prim("poly", h, L.stripe, shade=0, occludes=False)], "torso_stripe"))
+            parts.append(Part(torso.depth - 0.002, [Prim("poly", h, L.stripe, shade=0, occludes=False)],
+                              "torso_stripe"))
     if L.backpack is not None:
         bk = sk["chest"] + Rt @ np.array([0, -0.03 * b.height, -b.chest_d - 0.07])
-        corners = [bk + Rt @ np.array([sx * 0.15, sy * 0.2, sz * 0.07]) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        corners = [bk + Rt @ np.array([sx * 0.15, sy * 0.2, sz * 0.07])
+                   for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
         parts.append(v.hull(np.array(corners), L.backpack, "backpack", shade=2))
         if front > 0.2:
             # its straps run over the shoulders and down the chest
@@ -462,7 +481,8 @@ def head_parts(v: PersonView, detail: float = 1.0) -> list:
     hair_col = L.hair if L.hair_style != "bald" else L.skin
     prims = [Prim("ell", c2[None], hair_col, ax=(r, 1.1 * r, ang), shade=1)]
     dirs = _sphere_dirs()
-    zmin, hairline = {"long": (0.25, 0.45), "bun": (0.05, 0.5), "short": (-0.05, 0.58), "bald": (-1.1, 0.95)}[L.hair_style]
+    zmin, hairline = {"long": (0.25, 0.45), "bun": (0.05, 0.5), "short": (-0.05, 0.58),
+                      "bald": (-1.1, 0.95)}[L.hair_style]
     scale = np.array([1.0, 1.1, 1.0])
     face = dirs[(dirs[:, 2] > zmin) & (dirs[:, 1] < hairline) & (dirs[:, 1] > -0.98)]
     fp = sk["head"] + (face * scale * b.head_r) @ Rh.T
@@ -483,9 +503,10 @@ def head_parts(v: PersonView, detail: float = 1.0) -> list:
         if vv.sum() >= 3:
             h = cv2.convexHull(v.cam.project_cam(cp[vv]).astype(np.float32)).reshape(-1, 2).astype(float)
             prims.append(Prim("poly", h, L.hat, shade=1))
-        brim = [sk["head"] + Rh @ (np.array([x, 0.32, zz]) * b.head_r) for x, zz in ((-0.8, 0.6), (0.8, 0.6), (0.7, 1.55), (-0.7, 1.55))]
-        prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(v.c(np.array(brim))).astype(np.float32)).reshape(-1, 2).astype(float),
-                          L.hat * 0.8, shade=0))
+        brim = [sk["head"] + Rh @ (np.array([x, 0.32, zz]) * b.head_r)
+                for x, zz in ((-0.8, 0.6), (0.8, 0.6), (0.7, 1.55), (-0.7, 1.55))]
+        prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(v.c(np.array(brim))).astype(np.float32))
+                          .reshape(-1, 2).astype(float), L.hat * 0.8, shade=0))
     if L.hair_style == "bun":
         bp = v.c(sk["head"] + Rh @ (np.array([0, 0.75, -0.75]) * b.head_r))
         prims.insert(0, Prim("disc", v.cam.project_cam(bp)[None], L.hair, r=0.45 * r))
@@ -514,17 +535,20 @@ def head_parts(v: PersonView, detail: float = 1.0) -> list:
                 feats.append(Prim("ell", q, L.skin * 0.9, ax=(0.18 * r, 0.3 * r, ang), shade=0))
             elif name.startswith("eye"):
                 if r > 9:
-                    feats.append(Prim("ell", q, (235, 235, 230), ax=(0.16 * r * max(cosv, 0.3), 0.08 * r, ang), shade=0))
+                    feats.append(Prim("ell", q, (235, 235, 230), ax=(0.16 * r * max(cosv, 0.3), 0.08 * r, ang),
+                                      shade=0))
                 feats.append(Prim("disc", q, (25, 20, 20), r=max(0.07 * r, 0.55), shade=0))
             elif name.startswith("brow"):
                 if r > 6:
                     d = v.cam.project_cam(v.c(pw + Rh @ np.array([0.12 * b.head_r, 0, 0]))) - q[0]
-                    feats.append(Prim("line", np.stack([q[0] - d, q[0] + d]), L.hair * 0.8, r=max(1, 0.05 * r), shade=0, occludes=False))
+                    feats.append(Prim("line", np.stack([q[0] - d, q[0] + d]), L.hair * 0.8, r=max(1, 0.05 * r), shade=0,
+                                      occludes=False))
             elif name == "nose":
                 feats.append(Prim("disc", q, L.skin * 0.78, r=max(0.07 * r, 0.5), shade=0))
             elif name == "mouth":
                 d = v.cam.project_cam(v.c(pw + Rh @ np.array([0.16 * b.head_r, 0, 0]))) - q[0]
-                feats.append(Prim("line", np.stack([q[0] - d, q[0] + d]), (120, 50, 50), r=max(1, 0.06 * r), shade=0, occludes=False))
+                feats.append(Prim("line", np.stack([q[0] - d, q[0] + d]), (120, 50, 50), r=max(1, 0.06 * r), shade=0,
+                                  occludes=False))
         for f_ in feats:
             f_.occludes = False
         parts[0].prims.extend(feats)
@@ -553,13 +577,16 @@ def object_parts(v: PersonView, obj: dict, tag: str) -> list:
             fc = c + n * T / 2
             scr = [fc + su * 0.44 * L * u + sw * 0.4 * W * w for su, sw in ((-1, -1), (-1, 1), (1, 1), (1, -1))]
             p2 = v.cam.project_cam(v.c(np.array(scr)))
-            lit = np.asarray(obj["screen"], float) * (0.6 + 0.4 * cos) if obj.get("on", True) else np.array([18, 20, 26.0])
+            lit = (np.asarray(obj["screen"], float) * (0.6 + 0.4 * cos) if obj.get("on", True)
+                   else np.array([18, 20, 26.0]))
             prims.append(Prim("poly", p2, lit, shade=0, occludes=False))
             if obj.get("on", True) and v.rpx(L, base.depth) > 14:
                 for k in range(3):
                     y0 = -0.3 + 0.22 * k
-                    bar = [fc + (y0 + d1) * L * u + sw * 0.3 * W * w for d1, sw in ((0, -1), (0, 1), (0.08, 1), (0.08, -1))]
-                    prims.append(Prim("poly", v.cam.project_cam(v.c(np.array(bar))), obj["screen"] * 0.55, shade=0, occludes=False))
+                    bar = [fc + (y0 + d1) * L * u + sw * 0.3 * W * w
+                           for d1, sw in ((0, -1), (0, 1), (0.08, 1), (0.08, -1))]
+                    prims.append(Prim("poly", v.cam.project_cam(v.c(np.array(bar))), obj["screen"] * 0.55, shade=0,
+                                      occludes=False))
         return [base]
     if kind == "drink":
         c, a = obj["c"], obj["axis"]
@@ -574,13 +601,15 @@ def object_parts(v: PersonView, obj: dict, tag: str) -> list:
         pc = v.c(topc + r * ring)
         p2 = v.cam.project_cam(pc)
         if v.facing(a, topc) > 0.1:
-            part.prims.append(Prim("poly", cv2.convexHull(p2.astype(np.float32)).reshape(-1, 2).astype(float), obj["lid"], shade=0, occludes=False))
+            part.prims.append(Prim("poly", cv2.convexHull(p2.astype(np.float32)).reshape(-1, 2).astype(float),
+                                   obj["lid"], shade=0, occludes=False))
         if obj.get("sleeve") is not None:
             band = np.concatenate([c + a * 0.05 * h + 0.93 * r * ring, c - a * 0.3 * h + 0.88 * r * ring])
             bc = v.c(band)
             keep = bc[:, 2] <= np.median(bc[:, 2]) + 1e-9
             if keep.sum() >= 3:
-                part.prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(bc[keep]).astype(np.float32)).reshape(-1, 2).astype(float),
+                part.prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(bc[keep]).astype(np.float32))
+                                       .reshape(-1, 2).astype(float),
                                        obj["sleeve"], shade=0, occludes=False))
         return [part]
     if kind == "bag":
@@ -590,7 +619,8 @@ def object_parts(v: PersonView, obj: dict, tag: str) -> list:
         part = v.hull(corners, obj["col"], tag, shade=2)
         topl, topr = c + u * L / 2 - w * W * 0.25, c + u * L / 2 + w * W * 0.25
         hp = v.cam.project_cam(v.c(np.stack([topl, hand, topr])))
-        part.prims.insert(0, Prim("line", hp, obj["col"] * 0.6, r=max(1.0, v.rpx(0.012, part.depth)), shade=0, occludes=False))
+        part.prims.insert(0, Prim("line", hp, obj["col"] * 0.6, r=max(1.0, v.rpx(0.012, part.depth)), shade=0,
+                                  occludes=False))
         if obj.get("logo") is not None and v.rpx(W, part.depth) > 12:
             face_n = n if v.facing(n, c) > 0 else -n
             fc = c + face_n * T / 2
@@ -604,7 +634,8 @@ def object_parts(v: PersonView, obj: dict, tag: str) -> list:
         if sub == "sandwich":
             part = v.hull(box_corners(c, u, w, n, L, W, T), obj["col"], tag, shade=2)
             mid = box_corners(c, u, w, n, L * 1.02, W * 1.02, T * 0.3)
-            part.prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(v.c(mid)).astype(np.float32)).reshape(-1, 2).astype(float),
+            part.prims.append(Prim("poly", cv2.convexHull(v.cam.project_cam(v.c(mid)).astype(np.float32))
+                                   .reshape(-1, 2).astype(float),
                                    obj["col2"], shade=0))
             return [part]
         pc = v.c(c)
@@ -617,7 +648,8 @@ def object_parts(v: PersonView, obj: dict, tag: str) -> list:
             perp = np.array([-d[1], d[0]])
             prims.insert(0, Prim("poly", np.array([q + perp * r, q - perp * r, tip]), obj["col2"], shade=0))
         else:
-            prims.append(Prim("disc", v.cam.project_cam(pc)[None] + [0, r * 0.1], obj["col2"], r=0.3 * r, shade=0, occludes=False))
+            prims.append(Prim("disc", v.cam.project_cam(pc)[None] + [0, r * 0.1], obj["col2"], r=0.3 * r, shade=0,
+                              occludes=False))
         return [Part(float(pc[2]), prims, tag)]
     if kind == "other":
         sub = obj["sub"]
@@ -669,14 +701,16 @@ def draw_car(img, x, ground_y, s, rng, facing_right=True):
     wr = 0.33 * s
     body_top = ground_y - 0.95 * s * H / (1.45 * s)
     cv2.rectangle(img, (int(x), int(body_top)), (int(x + L), int(ground_y - wr * 0.6)), _c(col), -1, cv2.LINE_AA)
-    cab = np.array([[x + 0.22 * L, body_top], [x + 0.32 * L, ground_y - H], [x + 0.72 * L, ground_y - H], [x + 0.85 * L, body_top]])
+    cab = np.array([[x + 0.22 * L, body_top], [x + 0.32 * L, ground_y - H], [x + 0.72 * L, ground_y - H],
+                    [x + 0.85 * L, body_top]])
     cv2.fillConvexPoly(img, _ip(cab), _c(col * 0.95), cv2.LINE_AA, SHIFT)
     win = cab.copy()
     win[:, 1] = np.where(win[:, 1] < body_top - 1, win[:, 1] + 0.08 * s, win[:, 1] - 0.03 * s)
     win[0, 0] += 0.06 * s
     win[3, 0] -= 0.06 * s
     cv2.fillConvexPoly(img, _ip(win), _c((40 + rng.uniform(0, 60),) * 3), cv2.LINE_AA, SHIFT)
-    cv2.line(img, (int(x + 0.55 * L), int(ground_y - H)), (int(x + 0.55 * L), int(body_top)), _c(col * 0.9), max(1, int(0.05 * s)))
+    cv2.line(img, (int(x + 0.55 * L), int(ground_y - H)), (int(x + 0.55 * L), int(body_top)), _c(col * 0.9),
+             max(1, int(0.05 * s)))
     for wx in (x + 0.18 * L, x + 0.8 * L):
         cv2.circle(img, (int(wx), int(ground_y - wr)), int(wr), (20, 20, 22), -1, cv2.LINE_AA)
         cv2.circle(img, (int(wx), int(ground_y - wr)), max(1, int(wr * 0.5)), (140, 140, 140), -1, cv2.LINE_AA)
@@ -689,12 +723,14 @@ def draw_car(img, x, ground_y, s, rng, facing_right=True):
 
 def draw_tree(img, x, ground_y, s, rng):
     th = rng.uniform(2.5, 4.5) * s
-    cv2.line(img, (int(x), int(ground_y)), (int(x), int(ground_y - th)), _c(_jit(rng, (80, 60, 45))), max(1, int(0.22 * s)))
+    cv2.line(img, (int(x), int(ground_y)), (int(x), int(ground_y - th)), _c(_jit(rng, (80, 60, 45))),
+             max(1, int(0.22 * s)))
     g = _jit(rng, (70, 110, 60), 20)
     for _ in range(9):
         cx = x + rng.normal(0, 0.9 * s)
         cy = ground_y - th - rng.normal(0.6, 0.7) * s
-        cv2.circle(img, (int(cx), int(cy)), max(2, int(rng.uniform(0.6, 1.3) * s)), _c(g * rng.uniform(0.7, 1.2)), -1, cv2.LINE_AA)
+        cv2.circle(img, (int(cx), int(cy)), max(2, int(rng.uniform(0.6, 1.3) * s)), _c(g * rng.uniform(0.7, 1.2)), -1,
+                   cv2.LINE_AA)
 
 
 def draw_pole(img, x, ground_y, s, rng):
@@ -714,7 +750,8 @@ def draw_pole(img, x, ground_y, s, rng):
         _rect(img, x - 0.18 * s, y, x + 0.18 * s, y + 0.9 * s, (25, 25, 25))
         for k, cc in enumerate(((200, 40, 30), (210, 160, 30), (40, 170, 80))):
             on = rng.random() < 0.35
-            cv2.circle(img, (int(x), int(y + (0.15 + 0.3 * k) * s)), max(1, int(0.1 * s)), cc if on else (50, 50, 50), -1)
+            cv2.circle(img, (int(x), int(y + (0.15 + 0.3 * k) * s)), max(1, int(0.1 * s)), cc if on else (50, 50, 50),
+                       -1)
 
 
 def draw_bench_or_bin(img, x, ground_y, s, rng):
@@ -751,13 +788,15 @@ def facade(img, y0, y1, s, rng, x0=0, x1=None):
         for k in range(int((x1 - x0) / max(0.7 * s, 2))):
             if rng.random() < 0.5:
                 xx = x0 + k * 0.7 * s + 0.1 * s
-                _rect(img, xx, sy + 0.18 * s, xx + 0.4 * s, sy + 0.42 * s, (245, 245, 240) if rng.random() < 0.5 else (20, 20, 20))
+                _rect(img, xx, sy + 0.18 * s, xx + 0.4 * s, sy + 0.42 * s,
+                      (245, 245, 240) if rng.random() < 0.5 else (20, 20, 20))
         gx = x0 + rng.uniform(0, 1) * s
         while gx < x1:
             gw_ = rng.uniform(1.5, 3.0) * s
             g = glass * rng.uniform(0.7, 1.3)
             _rect(img, gx, sy + 0.7 * s, gx + gw_, y1 - 0.15 * s, g)
-            cv2.line(img, (int(gx), int(sy + 0.7 * s)), (int(gx + gw_ * 0.6), int(y1)), _c(np.minimum(g + 50, 255)), max(1, int(0.15 * s)))
+            cv2.line(img, (int(gx), int(sy + 0.7 * s)), (int(gx + gw_ * 0.6), int(y1)), _c(np.minimum(g + 50, 255)),
+                     max(1, int(0.15 * s)))
             gx += gw_ + rng.uniform(0.2, 0.6) * s
     y = ystart - gap_y
     while y + win_h > y0 - win_h:
@@ -767,7 +806,8 @@ def facade(img, y0, y1, s, rng, x0=0, x1=None):
             _rect(img, x - 0.08 * s, y - 0.08 * s, x + win_w + 0.08 * s, y + win_h + 0.08 * s, frame)
             _rect(img, x, y, x + win_w, y + win_h, g)
             if rng.random() < 0.5:
-                cv2.line(img, (int(x), int(y + win_h)), (int(x + win_w), int(y)), _c(np.minimum(g + 40, 255)), max(1, int(0.1 * s)))
+                cv2.line(img, (int(x), int(y + win_h)), (int(x + win_w), int(y)), _c(np.minimum(g + 40, 255)),
+                         max(1, int(0.1 * s)))
             x += win_w + gap_x
         y -= win_h + gap_y
     if brick and s > 6:
@@ -856,7 +896,8 @@ def indoor_background(w: int, h: int, rng: np.random.Generator, s: float, feet_y
     """A room or park backdrop (the pose pre-training corpus has its own look)."""
     img = np.zeros((h, w, 3), np.uint8)
     if rng.random() < 0.5:   # room: wall, floor, furniture, posters
-        wall = _jit(rng, [(225, 215, 190), (180, 200, 210), (200, 180, 190), (235, 235, 230), (160, 170, 150)][rng.integers(5)], 15)
+        wall = _jit(rng, [(225, 215, 190), (180, 200, 210), (200, 180, 190), (235, 235, 230),
+                          (160, 170, 150)][rng.integers(5)], 15)
         img[:] = _c(wall)
         fy = int(feet_y - rng.uniform(0.3, 1.2) * s)
         floor = _jit(rng, [(150, 110, 70), (120, 120, 125), (190, 170, 140), (90, 60, 50)][rng.integers(4)])

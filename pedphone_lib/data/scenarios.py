@@ -99,7 +99,8 @@ def _frame_from(n, hint):
 def phone_object(rng, c, u_hint, n, on=True) -> dict:
     L = rng.uniform(0.125, 0.165)
     u, w, n = _frame_from(n, u_hint)
-    return {"kind": "cellphone", "c": c, "u": u, "w": w, "n": n, "size": (L, L * rng.uniform(0.46, 0.52), rng.uniform(0.007, 0.011)),
+    return {"kind": "cellphone", "c": c, "u": u, "w": w, "n": n,
+            "size": (L, L * rng.uniform(0.46, 0.52), rng.uniform(0.007, 0.011)),
             "case": PHONE_CASES[rng.integers(len(PHONE_CASES))], "screen": SCREENS[rng.integers(len(SCREENS))],
             "on": on, "sub": "phone"}
 
@@ -137,27 +138,33 @@ def held_object(rng, kind: str, sk: dict, side: int, b: Body, mode: str = "carry
                 "bottle": (0.032, rng.uniform(0.18, 0.24))}[sub]
         col = {"coffee": np.array([240, 238, 230.0]), "soda": np.array([190, 30, 30.0]) * rng.uniform(0.6, 1.1),
                "bottle": np.array([150, 190, 220.0]) * rng.uniform(0.8, 1.1)}[sub]
-        lid = {"coffee": np.array([60, 45, 35.0]), "soda": np.array([170, 170, 175.0]), "bottle": np.array([30, 80, 160.0])}[sub]
+        lid = {"coffee": np.array([60, 45, 35.0]), "soda": np.array([170, 170, 175.0]),
+               "bottle": np.array([30, 80, 160.0])}[sub]
         axis = UP.copy()
         if mode == "mouth":
             mouth = landmark(sk, b, "mouth")
             axis = unit(UP + 1.2 * unit(mouth - palm))
         return {"kind": "drink", "c": palm + 0.5 * 0.04 * hdir + np.array([0, 0.01, 0]), "axis": axis, "r": r, "h": h,
-                "col": col, "lid": lid, "sleeve": np.array([150, 110, 70.0]) if sub == "coffee" and rng.random() < 0.7 else None,
+                "col": col, "lid": lid,
+                "sleeve": np.array([150, 110, 70.0]) if sub == "coffee" and rng.random() < 0.7 else None,
                 "sub": sub}
     if kind == "food":
         sub = str(rng.choice(["sandwich", "burger", "fruit", "cone"]))
         u, w, n = _frame_from(UP + 0.3 * FWD, FWD)
-        size = {"sandwich": (0.13, 0.09, 0.045), "burger": (0.11, 0.11, 0.07), "fruit": (0.08, 0.08, 0.08), "cone": (0.07, 0.07, 0.07)}[sub]
-        col = {"sandwich": (215, 180, 120), "burger": (190, 130, 60), "fruit": [(200, 30, 30), (240, 200, 40), (120, 180, 50)][rng.integers(3)],
+        size = {"sandwich": (0.13, 0.09, 0.045), "burger": (0.11, 0.11, 0.07), "fruit": (0.08, 0.08, 0.08),
+                "cone": (0.07, 0.07, 0.07)}[sub]
+        col = {"sandwich": (215, 180, 120), "burger": (190, 130, 60),
+               "fruit": [(200, 30, 30), (240, 200, 40), (120, 180, 50)][rng.integers(3)],
                "cone": [(250, 240, 230), (120, 70, 40), (240, 170, 190)][rng.integers(3)]}[sub]
         col2 = {"sandwich": (90, 150, 60), "burger": (100, 50, 30), "fruit": (90, 60, 30), "cone": (200, 150, 90)}[sub]
         return {"kind": "food", "c": palm + 0.03 * hdir + np.array([0, 0.02, 0]), "u": u if sub != "cone" else -UP,
                 "w": w, "n": n, "size": size, "col": np.array(col, float), "col2": np.array(col2, float), "sub": sub}
     if kind == "other":
-        sub = str(rng.choice(["book", "card", "wallet", "umbrella", "tablet", "box"], p=[0.25, 0.2, 0.15, 0.15, 0.1, 0.15]))
+        sub = str(rng.choice(["book", "card", "wallet", "umbrella", "tablet", "box"],
+                             p=[0.25, 0.2, 0.15, 0.15, 0.1, 0.15]))
         if sub == "umbrella" and mode == "carry":
-            return {"kind": "other", "sub": "umbrella", "a": palm + np.array([0, 0.08, 0]), "b": palm + np.array([0, -0.75, 0.1]),
+            return {"kind": "other", "sub": "umbrella", "a": palm + np.array([0, 0.08, 0]),
+                    "b": palm + np.array([0, -0.75, 0.1]),
                     "r": 0.028, "col": BAG_COLS[rng.integers(len(BAG_COLS))] * 0.6}
         if sub == "umbrella":
             sub = "book"
@@ -197,7 +204,8 @@ def pose_for(rng, b: Body, activity: int, variant: str, side: int, gait: GaitPar
     """Pose specification and the hands' object kinds/modes for one activity."""
     amount = (0.75 if activity == 1 else 1.0) if walking else 0.0
     base = gait_pose(phi, gait, amount)
-    arms = [_free_arm(rng, phi, 0, gait, walking, carry[0] == "bag"), _free_arm(rng, phi, 1, gait, walking, carry[1] == "bag")]
+    arms = [_free_arm(rng, phi, 0, gait, walking, carry[0] == "bag"),
+            _free_arm(rng, phi, 1, gait, walking, carry[1] == "bag")]
     head = head_ahead(rng, walking)
     base.head = head
     base.arms = tuple(arms)
@@ -214,7 +222,8 @@ def pose_for(rng, b: Body, activity: int, variant: str, side: int, gait: GaitPar
         chest = sk0["chest"]
         tgt = chest + np.array([sgn * rng.uniform(0.0, 0.08), rng.uniform(-0.1, 0.1), rng.uniform(0.22, 0.34)])
         if variant == "phone_front":
-            tgt = sk0["waist"] + np.array([sgn * rng.uniform(0.02, 0.12), rng.uniform(0.0, 0.12), rng.uniform(0.18, 0.3)])
+            tgt = sk0["waist"] + np.array([sgn * rng.uniform(0.02, 0.12), rng.uniform(0.0, 0.12),
+                                           rng.uniform(0.18, 0.3)])
         if activity == 1 and two_hand:
             tgt[0] = rng.normal(0, 0.02)
             arms[side] = ArmIK(tgt + np.array([sgn * 0.035, -0.01, 0]), np.array([0.35, -1.0, -0.35]))
@@ -244,18 +253,21 @@ def pose_for(rng, b: Body, activity: int, variant: str, side: int, gait: GaitPar
         objs[side] = ("drink", "mouth")
     elif variant == "hand_hair":
         sk0 = skeleton(b, base)
-        tgt = sk0["head"] + sk0["R_head"] @ (np.array([sgn * rng.uniform(0.6, 1.0), rng.uniform(0.4, 0.9), rng.uniform(-0.5, 0.2)]) * b.head_r * 1.3)
+        tgt = sk0["head"] + sk0["R_head"] @ (np.array([sgn * rng.uniform(0.6, 1.0), rng.uniform(0.4, 0.9),
+                                                       rng.uniform(-0.5, 0.2)]) * b.head_r * 1.3)
         arms[side] = ArmIK(tgt, np.array([1.0, -0.4, 0.0]))
         objs[side] = ("none", "carry")
     elif variant == "hand_face":
         sk0 = skeleton(b, base)
         m = landmark(sk0, b, "mouth")
-        tgt = m + sk0["R_head"] @ np.array([sgn * rng.uniform(0.0, 0.06), rng.uniform(-0.08, 0.0), rng.uniform(0.04, 0.08)])
+        tgt = m + sk0["R_head"] @ np.array([sgn * rng.uniform(0.0, 0.06), rng.uniform(-0.08, 0.0),
+                                            rng.uniform(0.04, 0.08)])
         arms[side] = ArmIK(tgt, np.array([0.5, -1.0, 0.0]))
         objs[side] = (("food", "carry") if rng.random() < 0.4 else ("none", "carry"))
     elif variant == "arm_raised":
         sk0 = skeleton(b, base)
-        tgt = sk0[f"shoulder_{'rl'[side]}"] + np.array([sgn * rng.uniform(0.1, 0.4), rng.uniform(0.15, 0.5), rng.uniform(0.0, 0.4)])
+        tgt = sk0[f"shoulder_{'rl'[side]}"] + np.array([sgn * rng.uniform(0.1, 0.4), rng.uniform(0.15, 0.5),
+                                                        rng.uniform(0.0, 0.4)])
         arms[side] = ArmIK(tgt, np.array([1.0, -0.5, -0.2]))
         objs[side] = ("none", "carry")
     elif variant == "phone_side":
@@ -314,14 +326,16 @@ def make_person(rng: np.random.Generator, activity: int, variant: str = "plain",
     if two_hand and phone is not None:
         mid = 0.5 * (sk["palm_r"] + sk["palm_l"])
         eye = 0.5 * (landmark(sk, b, "eye_r") + landmark(sk, b, "eye_l"))
-        phone.update(phone_object(rng, mid + 0.02 * unit(eye - mid) + np.array([0, 0.03, 0]), FWD + 0.6 * UP, eye - mid))
+        phone.update(phone_object(rng, mid + 0.02 * unit(eye - mid) + np.array([0, 0.03, 0]), FWD + 0.6 * UP,
+                                  eye - mid))
         objects = [phone if (o is not None and o.get("kind") == "cellphone") else o for o in objects]
         objects[1 - side] = {"kind": "cellphone", "shared": True}
     gaze_point = None
     if gaze == "object":
         o = objects[side]
         gaze_point = o["c"] if o is not None and "c" in o else sk[f"palm_{'rl'[side]}"]
-    info = {"walking": walking, "two_hand": two_hand, "hand": "rl"[side], "head_yaw_deg": float(np.degrees(spec.head[0])),
+    info = {"walking": walking, "two_hand": two_hand, "hand": "rl"[side],
+            "head_yaw_deg": float(np.degrees(spec.head[0])),
             "head_pitch_deg": float(np.degrees(spec.head[1]))}
     return Person(b, L, spec, sk, objects, activity, variant, gaze_point, info)
 

@@ -65,7 +65,8 @@ def variant_evidence_table(ds: PedestrianSet) -> list[list]:
     return rows
 
 
-def sample_rows(ds: PedestrianSet, split: str, per_activity=(3, 3, 2), seed: int = 0, min_height: float = 0.0) -> np.ndarray:
+def sample_rows(ds: PedestrianSet, split: str, per_activity=(3, 3, 2), seed: int = 0,
+                min_height: float = 0.0) -> np.ndarray:
     """Random pedestrians of a split, a fixed number per activity (taller than ``min_height``
     when enough are), ordered by activity."""
     rng = np.random.default_rng(seed)

@@ -33,7 +33,8 @@ from .. import paths
 from ..constants import ACTIVITIES
 from .body import FWD, UP, landmark, sample_body, sample_look, unit
 from .gait import sample_gait
-from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_effects, draw_parts, draw_prim, indoor_background,
+from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_effects, draw_parts, draw_prim,
+                     indoor_background,
                      object_parts, parts_extent, shadow_band, shift_parts, street_background, visibility)
 from .scenarios import CARRY_P, NONE_VARIANTS, Person, _pick, look_ahead_point, make_person, object_names
 from .schema import DatasetWriter, encode_image, load_dataset, make_record
@@ -121,7 +122,8 @@ def annotate(p: Person, v: PersonView, parts: list, occ_mask: np.ndarray | None 
         return xy, vis
     j = [one(k) for k in JOINT_KEYS]
     h = [one(k) for k in ("palm_r", "palm_l")]
-    return (np.array([a for a, _ in j]), np.array([b for _, b in j]), np.array([a for a, _ in h]), np.array([b for _, b in h]))
+    return (np.array([a for a, _ in j]), np.array([b for _, b in j]), np.array([a for a, _ in h]),
+            np.array([b for _, b in h]))
 
 
 def gaze_pixel(p: Person, v: PersonView, rng, w: int, h: int) -> tuple[np.ndarray, bool]:
@@ -158,7 +160,8 @@ def _mask_parts(mask: np.ndarray, parts: list) -> None:
         for q in part.prims:
             if not q.occludes:
                 continue
-            draw_prim(mask, Prim(q.kind, q.pts, np.array([255.0, 255, 255]), r=q.r, ax=q.ax, shade=0), np.array([0.0, -1.0]))
+            draw_prim(mask, Prim(q.kind, q.pts, np.array([255.0, 255, 255]), r=q.r, ax=q.ax, shade=0),
+                      np.array([0.0, -1.0]))
 
 
 def background_person_painter(rng: np.random.Generator, cam_pitch: float):
@@ -190,7 +193,8 @@ def render_street_person(rng: np.random.Generator, activity: int, variant: str, 
     cs = CAMERAS[cam_id]
     dist = rng.uniform(4.0, 22.0)
     f = height_px * dist / p.body.height
-    cam = Camera(f=f, cx=0.0, cy=0.0, height=cs["height"] + rng.normal(0, 0.05), pitch=np.radians(cs["pitch_deg"] + rng.normal(0, 1.5)))
+    cam = Camera(f=f, cx=0.0, cy=0.0, height=cs["height"] + rng.normal(0, 0.05),
+                 pitch=np.radians(cs["pitch_deg"] + rng.normal(0, 1.5)))
     lateral = rng.uniform(-0.4, 0.4) * dist
     place = Placement(np.array([lateral, 0.0, dist]), rng.uniform(0, 360))
     parts, v = person_parts(p, place, cam)
@@ -229,16 +233,22 @@ def render_street_person(rng: np.random.Generator, activity: int, variant: str, 
     if light["shadow"]:
         shadow_band(img, rng, rng.uniform(0.25, 0.45))
     blur = rng.uniform(0.0, 0.9) + (0.4 if height_px > 300 and rng.random() < 0.3 else 0.0)
-    img = camera_effects(img, rng, blur=blur, noise=cs["noise"] * rng.uniform(0.5, 1.5), gain=light["gain"], gamma=light["gamma"],
-                         tint=tuple(np.array(light["tint"]) * np.array(cs["tint"])), motion=rng.uniform(1.5, 4.5) if rng.random() < 0.12 else 0,
+    img = camera_effects(img, rng, blur=blur, noise=cs["noise"] * rng.uniform(0.5, 1.5), gain=light["gain"],
+                         gamma=light["gamma"],
+                         tint=tuple(np.array(light["tint"]) * np.array(cs["tint"])),
+                         motion=rng.uniform(1.5, 4.5) if rng.random() < 0.12 else 0,
                          vignette=rng.uniform(0, 0.25))
     labels = {"box": box, "joints": j, "joint_vis": jv, "hands": hands, "hand_vis": hv, "objects": object_names(p),
               "activity": activity, "gaze_target": gz, "viewpoint": _viewpoint(place), "image_size": (W, H),
-              "meta": {"variant": variant if activity == 0 else ACTIVITIES[activity], "confuser": variant if variant not in ("plain",) and activity == 0 else "",
-                       "occluded": bool(occlude), "occluder": occluder, "height_px": round(float(bh), 1), "camera": int(cam_id),
-                       "distance_m": round(float(dist), 2), "person_height_m": round(p.body.height, 3), "illumination": light["kind"],
+              "meta": {"variant": variant if activity == 0 else ACTIVITIES[activity],
+                       "confuser": variant if variant not in ("plain",) and activity == 0 else "",
+                       "occluded": bool(occlude), "occluder": occluder, "height_px": round(float(bh), 1),
+                       "camera": int(cam_id),
+                       "distance_m": round(float(dist), 2), "person_height_m": round(p.body.height, 3),
+                       "illumination": light["kind"],
                        "gaze_on_object": bool(on_obj), "walking": p.info["walking"], "two_hand": p.info["two_hand"],
-                       "head_yaw_deg": round(p.info["head_yaw_deg"], 1), "head_pitch_deg": round(p.info["head_pitch_deg"], 1),
+                       "head_yaw_deg": round(p.info["head_yaw_deg"], 1),
+                       "head_pitch_deg": round(p.info["head_pitch_deg"], 1),
                        "object_types": [o.get("sub", o["kind"]) if o is not None else "none" for o in p.objects]}}
     return img, labels
 
@@ -317,7 +327,8 @@ def render_single(args) -> tuple[dict, bytes]:
     img, lab = render_street_person(rng, int(activity), variant, height, occlude, cam_id)
     q = int(rng.integers(55, 93))
     rid = f"s{index:05d}"
-    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=lab["image_size"], box=lab["box"], joints=lab["joints"],
+    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=lab["image_size"], box=lab["box"],
+                      joints=lab["joints"],
                       joint_vis=lab["joint_vis"], hands=lab["hands"], hand_vis=lab["hand_vis"], objects=lab["objects"],
                       activity=lab["activity"], gaze_target=lab["gaze_target"], viewpoint=lab["viewpoint"], split=split,
                       meta={**lab["meta"], "jpeg_quality": q})
@@ -325,7 +336,8 @@ def render_single(args) -> tuple[dict, bytes]:
 
 
 # ------------------------------------------------------------------------ sequences
-SEQ_VIEWS = ("towards", "sideways_left", "away", "sideways_right", "towards_diagonal", "away_diagonal", "sideways_right")
+SEQ_VIEWS = ("towards", "sideways_left", "away", "sideways_right", "towards_diagonal", "away_diagonal",
+             "sideways_right")
 SEQ_PATTERNS = ((0, 1, 2), (1, 0, 2), (0, 2, 0, 1), (2, 0, 1), (0, 1, 0, 2), (1, 2, 0), (0, 2, 1))
 
 
@@ -406,9 +418,12 @@ def sequence_plan(seed: int, s: int, n_frames: int, n_train: int, scene_size: tu
     cam_id = int(s % len(CAMERAS))
     cam_height = CAMERAS[cam_id]["height"]
     pitch = np.radians(CAMERAS[cam_id]["pitch_deg"])
-    return {"id": f"seq{s:02d}", "view": view, "T": T, "fps": fps, "acts": acts, "wt": wt, "body": body, "look": look, "gait": gait,
-            "side": side, "other_carry": other_carry, "pos": pos, "heading": heading, "f": f, "phi": phi, "amount": walking_amount,
-            "light": light, "cam_id": cam_id, "cam_height": cam_height, "pitch": pitch, "split": "train" if s < n_train else "test",
+    return {"id": f"seq{s:02d}", "view": view, "T": T, "fps": fps, "acts": acts, "wt": wt, "body": body, "look": look,
+            "gait": gait,
+            "side": side, "other_carry": other_carry, "pos": pos, "heading": heading, "f": f, "phi": phi,
+            "amount": walking_amount,
+            "light": light, "cam_id": cam_id, "cam_height": cam_height, "pitch": pitch,
+            "split": "train" if s < n_train else "test",
             "pattern": pattern, "stop": stop, "seed": int(rng.integers(1 << 30)),
             "wrist_flex": tuple((min(abs(rng.normal(0, 0.5)), 1.0), rng.uniform(0, 2 * np.pi)) for _ in range(2))}
 
@@ -418,7 +433,6 @@ def sequence_person(plan: dict, t: int) -> Person:
     from .body import ArmIK, skeleton
     from .scenarios import held_object, phone_object
     from .gait import gait_pose
-    rng = np.random.default_rng([plan["seed"], t])
     b, g, side = plan["body"], plan["gait"], plan["side"]
     sgn = 1.0 if side == 0 else -1.0
     wt = plan["wt"][t]
@@ -428,7 +442,8 @@ def sequence_person(plan: dict, t: int) -> Person:
     # slow head wander (deterministic per sequence)
     tt = t / plan["fps"]
     yaw_free = 0.25 * np.sin(0.7 * tt + plan["seed"] % 7) + 0.1 * np.sin(1.9 * tt)
-    spec.head = (yaw_free * (1 - wt[1]) + wt[1] * sgn * 0.08, 0.05 + wt[1] * 0.55 + 0.05 * np.sin(1.3 * tt), wt[2] * sgn * 0.08)
+    spec.head = (yaw_free * (1 - wt[1]) + wt[1] * sgn * 0.08, 0.05 + wt[1] * 0.55 + 0.05 * np.sin(1.3 * tt),
+                 wt[2] * sgn * 0.08)
     carry = plan["other_carry"]
     if carry == "bag":
         a = spec.arms[1 - side]
@@ -443,7 +458,8 @@ def sequence_person(plan: dict, t: int) -> Person:
     w_use = wt[1] + wt[2]
     if w_use > 0.01:
         tgt = (1 - w_use) * palm_free + wt[1] * text_t + wt[2] * call_t
-        pole = unit((1 - w_use) * np.array([0.3, -1, -0.2]) + wt[1] * np.array([0.35, -1.0, -0.3]) + wt[2] * np.array([0.45, -1.0, 0.45]))
+        pole = unit((1 - w_use) * np.array([0.3, -1, -0.2]) + wt[1] * np.array([0.35, -1.0, -0.3])
+                    + wt[2] * np.array([0.45, -1.0, 0.45]))
         arms = list(spec.arms)
         arms[side] = ArmIK(tgt, pole)
         spec.arms = tuple(arms)
@@ -460,7 +476,8 @@ def sequence_person(plan: dict, t: int) -> Person:
         n_call = sk["R_head"] @ np.array([-sgn, 0, 0])
         n_side = unit(np.array([sgn * 0.3, 0, 1.0]))
         n = unit(wt[1] * n_text + wt[2] * n_call + wt[0] * n_side + 1e-3 * FWD)
-        u_hint = unit(wt[1] * (FWD + 0.6 * UP) + wt[2] * (sk["R_head"] @ np.array([0, -0.6, 1.0])) + wt[0] * hdir + 1e-3 * UP)
+        u_hint = unit(wt[1] * (FWD + 0.6 * UP) + wt[2] * (sk["R_head"] @ np.array([0, -0.6, 1.0])) + wt[0] * hdir
+                      + 1e-3 * UP)
         c = sk[f"palm_{s}"] + 0.018 * n + (wt[1] * 0.025) * FWD
         if wt[2] > 0.5:
             c = c + 0.5 * (ear - c) * wt[2]
@@ -493,7 +510,8 @@ def sequence_scene(seed: int, s: int, n_frames: int, n_train: int, scene_size: t
     rng = item_rng(seed, "sequences", 200000 + s)
     jitter = np.cumsum(rng.normal(0, 0.6, (len(smooth), 2)), 0)
     jitter -= np.linspace(0, 1, len(smooth))[:, None] * jitter[-1]
-    origin = np.round(smooth + np.clip(jitter, -20, 20) - np.array([W / 2, H / 2]) + np.array([rng.uniform(-60, 60), 10])).astype(int)
+    origin = np.round(smooth + np.clip(jitter, -20, 20) - np.array([W / 2, H / 2])
+                      + np.array([rng.uniform(-60, 60), 10])).astype(int)
     lo = origin.min(0) - 2
     hi = origin.max(0) + np.array([W, H]) + 2
     pw, ph = int(hi[0] - lo[0]), int(hi[1] - lo[1])
@@ -531,12 +549,15 @@ def render_frame(args) -> tuple[dict, bytes]:
     x0, y0 = max(box[0], 0.0), max(box[1], 0.0)
     x1, y1 = min(box[2], W - 1.0), min(box[3], H - 1.0)
     rid = f"{plan['id']}_f{t:04d}"
-    rec = make_record(id=rid, image=f"images/{plan['id']}/{t:04d}.jpg", image_size=(W, H), box=(x0, y0, x1 - x0, y1 - y0),
+    rec = make_record(id=rid, image=f"images/{plan['id']}/{t:04d}.jpg", image_size=(W, H),
+                      box=(x0, y0, x1 - x0, y1 - y0),
                       joints=j, joint_vis=jv, hands=hands, hand_vis=hv, objects=object_names(p), activity=p.activity,
                       gaze_target=gz, viewpoint=_viewpoint(place), split=plan["split"], sequence=plan["id"], frame=t,
                       meta={"view": plan["view"], "height_px": round(float(y1 - y0), 1), "camera": plan["cam_id"],
-                            "walking_speed": round(float(np.linalg.norm(plan["pos"][min(t + 1, plan["T"] - 1)] - plan["pos"][t]) * plan["fps"]), 3),
-                            "gaze_on_object": bool(on_obj), "distance_m": round(float(np.hypot(*plan["pos"][t][[0, 2]])), 2)})
+                            "walking_speed": round(float(np.linalg.norm(plan["pos"][min(t + 1, plan["T"] - 1)]
+                                                                        - plan["pos"][t]) * plan["fps"]), 3),
+                            "gaze_on_object": bool(on_obj),
+                            "distance_m": round(float(np.hypot(*plan["pos"][t][[0, 2]])), 2)})
     return rec, encode_image(img, ".jpg", 88)
 
 
@@ -556,21 +577,25 @@ def pretrain_person(rng: np.random.Generator, family: str) -> Person:
         S = sk0[f"shoulder_{'rl'[side]}"]
         both = rng.random() < 0.5
         if family == "reach_up" and (side == 0 or both):
-            arms[side] = ArmIK(sk0["head_top"] + np.array([sgn * rng.uniform(0.05, 0.35), rng.uniform(0.05, 0.35), rng.uniform(-0.1, 0.3)]),
+            arms[side] = ArmIK(sk0["head_top"] + np.array([sgn * rng.uniform(0.05, 0.35), rng.uniform(0.05, 0.35),
+                                                           rng.uniform(-0.1, 0.3)]),
                                np.array([1.0, -0.3, -0.2]))
         elif family == "wave" and side == 0:
-            arms[side] = ArmIK(S + np.array([sgn * rng.uniform(0.25, 0.45), rng.uniform(0.1, 0.4), rng.uniform(-0.05, 0.2)]), np.array([0.6, -1.0, 0.0]))
+            arms[side] = ArmIK(S + np.array([sgn * rng.uniform(0.25, 0.45), rng.uniform(0.1, 0.4),
+                                             rng.uniform(-0.05, 0.2)]), np.array([0.6, -1.0, 0.0]))
         elif family == "arms_out":
             arms[side] = ArmFK(flex=rng.uniform(-0.2, 0.6), abd=rng.uniform(1.1, 1.7), elbow=rng.uniform(0, 0.5))
         elif family == "hips":
-            arms[side] = ArmIK(sk0["waist"] + np.array([sgn * b.waist_w * 1.25, 0.02, -0.02]), np.array([1.0, 0.0, -0.4]))
+            arms[side] = ArmIK(sk0["waist"] + np.array([sgn * b.waist_w * 1.25, 0.02, -0.02]),
+                               np.array([1.0, 0.0, -0.4]))
         elif family == "crossed":
             arms[side] = ArmIK(sk0["chest"] + np.array([-sgn * 0.12, -0.08 + 0.04 * side, 0.16]),
                                np.array([0.5, -1.0, 0.3]))
         elif family == "point" and (side == 0 or both):
             arms[side] = ArmFK(flex=rng.uniform(1.2, 1.7), abd=rng.uniform(0.0, 0.7), elbow=rng.uniform(0, 0.2))
         elif family in ("random", "sit", "bend"):
-            arms[side] = ArmFK(flex=rng.uniform(-0.6, 2.8), abd=rng.uniform(0.0, 1.6), elbow=rng.uniform(0.0, 2.3), twist=rng.uniform(-0.5, 0.8))
+            arms[side] = ArmFK(flex=rng.uniform(-0.6, 2.8), abd=rng.uniform(0.0, 1.6), elbow=rng.uniform(0.0, 2.3),
+                               twist=rng.uniform(-0.5, 0.8))
         elif family == "carry_box":
             arms[side] = ArmIK(sk0["waist"] + np.array([sgn * 0.17, 0.05, 0.3]), np.array([0.6, -1.0, -0.2]))
     spec.arms = tuple(arms)
@@ -583,7 +608,8 @@ def pretrain_person(rng: np.random.Generator, family: str) -> Person:
     objs = [None, None]
     if family == "carry_box":
         mid = 0.5 * (sk["palm_r"] + sk["palm_l"])
-        objs[0] = {"kind": "other", "sub": "box", "c": mid + np.array([0, 0.0, 0.05]), "u": FWD, "w": np.array([1.0, 0, 0]), "n": UP,
+        objs[0] = {"kind": "other", "sub": "box", "c": mid + np.array([0, 0.0, 0.05]), "u": FWD,
+                   "w": np.array([1.0, 0, 0]), "n": UP,
                    "size": (0.3, 0.32, 0.25), "col": np.array([185, 150, 100.0]) * rng.uniform(0.8, 1.1), "col2": None}
         objs[1] = {"kind": "other", "shared": True}
     return Person(b, p.look, spec, sk, objs, 0, family, None, p.info)
@@ -624,7 +650,8 @@ def render_pose_item(args) -> tuple[dict, bytes]:
                          gamma=rng.uniform(0.8, 1.2), tint=tuple(rng.uniform(0.9, 1.1, 3)))
     rid = f"p{index:05d}"
     q = int(rng.integers(70, 95))
-    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=(W, H), box=(m[0], m[2], bw, bh), joints=j, joint_vis=jv,
+    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=(W, H), box=(m[0], m[2], bw, bh), joints=j,
+                      joint_vis=jv,
                       hands=hands, hand_vis=hv, objects=object_names(p), activity=0, gaze_target=None,
                       viewpoint=_viewpoint(place), split="val" if rng.random() < 0.1 else "train",
                       meta={"pose_family": family, "height_px": round(float(bh), 1)})
@@ -706,8 +733,10 @@ def render_gaze_item(args) -> tuple[dict, bytes]:
     img = camera_effects(img, rng, blur=rng.uniform(0, 0.8), noise=rng.uniform(1, 5), gain=rng.uniform(0.8, 1.15),
                          gamma=rng.uniform(0.85, 1.15))
     rid = f"g{index:05d}"
-    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=(S, S), box=(box[0], box[1], box[2] - box[0], box[3] - box[1]),
-                      joints=j, joint_vis=jv, hands=hands, hand_vis=hv, objects=object_names(p), activity=0, gaze_target=gz,
+    rec = make_record(id=rid, image=f"images/{rid}.jpg", image_size=(S, S),
+                      box=(box[0], box[1], box[2] - box[0], box[3] - box[1]),
+                      joints=j, joint_vis=jv, hands=hands, hand_vis=hv, objects=object_names(p), activity=0,
+                      gaze_target=gz,
                       viewpoint=_viewpoint(place), split="val" if rng.random() < 0.1 else "train",
                       meta={"target": target_kind, "head_yaw_deg": round(float(np.degrees(p.pose.head[0])), 1),
                             "head_pitch_deg": round(float(np.degrees(p.pose.head[1])), 1)})
@@ -719,16 +748,19 @@ def draw_target(img, pt, kind, rng, size):
     col = tuple(int(c) for c in rng.uniform(30, 240, 3))
     sz = max(3, int(size))
     if kind in ("screen", "poster", "box"):
-        cv2.rectangle(img, (int(x - sz), int(y - 0.7 * sz)), (int(x + sz), int(y + 0.7 * sz)), (25, 25, 25) if kind == "screen" else col, -1)
+        cv2.rectangle(img, (int(x - sz), int(y - 0.7 * sz)), (int(x + sz), int(y + 0.7 * sz)),
+                      (25, 25, 25) if kind == "screen" else col, -1)
         inner = (200, 220, 250) if kind == "screen" else tuple(int(c * 0.6) for c in col)
-        cv2.rectangle(img, (int(x - 0.85 * sz), int(y - 0.55 * sz)), (int(x + 0.85 * sz), int(y + 0.55 * sz)), inner, -1)
+        cv2.rectangle(img, (int(x - 0.85 * sz), int(y - 0.55 * sz)), (int(x + 0.85 * sz), int(y + 0.55 * sz)), inner,
+                      -1)
     elif kind == "ball":
         cv2.circle(img, (int(x), int(y)), int(0.6 * sz), col, -1, cv2.LINE_AA)
         cv2.circle(img, (int(x - 0.2 * sz), int(y - 0.2 * sz)), max(1, int(0.2 * sz)), (250, 250, 250), -1, cv2.LINE_AA)
     elif kind == "plant":
         cv2.rectangle(img, (int(x - 0.3 * sz), int(y)), (int(x + 0.3 * sz), int(y + 0.7 * sz)), (150, 80, 50), -1)
         for _ in range(5):
-            cv2.circle(img, (int(x + rng.normal(0, 0.3 * sz)), int(y - rng.uniform(0, 0.6) * sz)), max(1, int(0.35 * sz)), (50, 130, 50), -1, cv2.LINE_AA)
+            cv2.circle(img, (int(x + rng.normal(0, 0.3 * sz)), int(y - rng.uniform(0, 0.6) * sz)),
+                       max(1, int(0.35 * sz)), (50, 130, 50), -1, cv2.LINE_AA)
     else:
         cv2.line(img, (int(x), int(y)), (int(x), int(y + 2 * sz)), (60, 60, 60), max(1, sz // 6))
         cv2.circle(img, (int(x), int(y)), max(2, int(0.45 * sz)), (250, 240, 180), -1, cv2.LINE_AA)
@@ -813,7 +845,8 @@ def _generate(root: Path, st: dict, seed: int, common: dict, corpora, pool, prog
     if "sequences" in corpora:
         t = time.time()
         jobs, seqs = _sequence_jobs(seed, st)
-        with DatasetWriter(root / "sequences", "sequences", {**common, "description": "walkers whose activity changes"}) as w:
+        with DatasetWriter(root / "sequences", "sequences",
+                           {**common, "description": "walkers whose activity changes"}) as w:
             for plan in seqs:
                 w.add_sequence(plan["id"], plan["fps"], plan["split"], n_frames=int(plan["T"]), view=plan["view"],
                                activities=[int(a) for a in plan["pattern"]])
@@ -822,13 +855,15 @@ def _generate(root: Path, st: dict, seed: int, common: dict, corpora, pool, prog
     if "pose_pretrain" in corpora:
         t = time.time()
         jobs = [(seed, i, st) for i in range(st["n_pose_pretrain"])]
-        with DatasetWriter(root / "pose_pretrain", "singles", {**common, "description": "pose pre-training stand-in (MPII-like)"}) as w:
+        with DatasetWriter(root / "pose_pretrain", "singles",
+                           {**common, "description": "pose pre-training stand-in (MPII-like)"}) as w:
             _run(render_pose_item, jobs, pool, "pose_pretrain", w, progress)
         timings["pose_pretrain"] = time.time() - t
     if "gaze_pretrain" in corpora:
         t = time.time()
         jobs = [(seed, i, st) for i in range(st["n_gaze_pretrain"])]
-        with DatasetWriter(root / "gaze_pretrain", "singles", {**common, "description": "gaze pre-training stand-in (GazeFollow-like)"}) as w:
+        with DatasetWriter(root / "gaze_pretrain", "singles",
+                           {**common, "description": "gaze pre-training stand-in (GazeFollow-like)"}) as w:
             _run(render_gaze_item, jobs, pool, "gaze_pretrain", w, progress)
         timings["gaze_pretrain"] = time.time() - t
 

@@ -14,8 +14,6 @@ NaN or infinite features are an error naming the row.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import torch
 import torch.nn.functional as F

@@ -12,10 +12,11 @@ the head and neck joints (image px, NaN when missing):
   which is zero after the network's input normalisation;
 * the **gaze frame**: the square image region the 13x13 grid covers.  For a pedestrian it
   is the person box made square: side ``frame_scale * max(w, h)`` (default 1.0, i.e. the box
-  height for an upright person) around the box centre, so the grid moves and scales with the person (a 80 px and a 500 px pedestrian get
-  the same grid) and the frame is mirror-symmetric about the box centre (so a horizontal
-  flip maps cell column c to 12 - c).  The same frame is used to make training targets and
-  to read features, so a cell means the same place on the body at train and use time.
+  height for an upright person) around the box centre, so the grid moves and scales with the
+  person (a 80 px and a 500 px pedestrian get the same grid) and the frame is
+  mirror-symmetric about the box centre (so a horizontal flip maps cell column c to 12 - c).
+  The same frame is used to make training targets and to read features, so a cell means the
+  same place on the body at train and use time.
   Gaze targets outside the frame are clamped onto its border: the border cell then says
   "in that direction, further away";
 * the **head position**: the head joint's cell in that frame, one-hot over 169 cells.

@@ -96,7 +96,6 @@ def prepare_examples(dataset, index, geometry: HeadGeometry, views: int = 1, joi
 
     index = np.asarray(index, dtype=np.int64)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 4041]))
-    S = geometry.crop_px
     out = {k: [] for k in ("crops", "head_cell", "target_uv", "row", "view")}
     frames_all = gaze_frames(dataset.boxes[index], geometry.frame_scale)
     noise = rng.standard_normal((len(index), max(views - 1, 0), 2, 2))

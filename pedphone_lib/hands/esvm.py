@@ -546,7 +546,7 @@ class ExemplarSVMEnsemble:
                 reg = lam / (2.0 * Cv)
 
                 def objective(bt, f):
-                    viol = torch.clamp(1 - y * f, min=0) * present
+                    viol = torch.clamp(1 - y * f, min=0) * present  # noqa: B023 - called in this iteration only
                     return 0.5 * lam * (bt * f).sum(-1) + (Cv * viol ** 2).sum(-1)
 
                 f = (K * beta[:, None, :]).sum(2)
@@ -699,7 +699,8 @@ class ExemplarSVMEnsemble:
         raw = np.empty((len(feats), 2, len(self.weights)))
         cal = getattr(self, "_calibration_raw", None)
         done = np.zeros(len(feats), bool)
-        if cal is not None and len(cal) == len(self.calibration_peds) and self.calibration_peds.max(initial=-1) < len(feats):
+        if (cal is not None and len(cal) == len(self.calibration_peds)
+                and self.calibration_peds.max(initial=-1) < len(feats)):
             raw[self.calibration_peds] = cal
             done[self.calibration_peds] = True
         rest = np.flatnonzero(~done)

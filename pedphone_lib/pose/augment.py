@@ -87,7 +87,8 @@ def flip_heatmaps(maps: np.ndarray) -> np.ndarray:
     pairs = list(FLIP_PAIRS)
     if c > N_JOINTS + 1:
         if c != N_JOINTS + 1 + len(SKELETON_EDGES):
-            raise ValueError(f"{c} channels: expected {N_JOINTS}, {N_JOINTS + 1} or {N_JOINTS + 1 + len(SKELETON_EDGES)}")
+            raise ValueError(f"{c} channels: expected {N_JOINTS}, {N_JOINTS + 1} or "
+                             f"{N_JOINTS + 1 + len(SKELETON_EDGES)}")
         pairs += [(N_JOINTS + 1 + a, N_JOINTS + 1 + b) for a, b in EDGE_FLIP_PAIRS]
     for r, l in pairs:
         out[..., [r, l], :, :] = out[..., [l, r], :, :]

@@ -61,18 +61,22 @@ from .augment import DEFAULT_AUG
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False, test_scales=(1.0,),
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax",
+        flip_test=False, test_scales=(1.0,),
         batch_size=16, aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
+        finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
+                      view_weight=0.1,
                       aug=dict(flip=0.0)),
     ),
     "full": dict(
         input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax", flip_test=False,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
+        flip_test=False,
         test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
         pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0, view_weight=0.1,
+        finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
+                      view_weight=0.1,
                       aug=dict(flip=0.0, erase=0.5)),
     ),
 }

@@ -154,7 +154,8 @@ def cpm_loss(outputs: list[torch.Tensor], targets: torch.Tensor, weights: torch.
     if not 0.0 <= easy_weight <= 1.0:
         raise ValueError(f"easy_weight must be in [0, 1], got {easy_weight}")
     if mode == "ohkm" and 0 < hard_k < N_JOINTS:
-        joint = torch.where(w[:, :N_JOINTS] > 0, per.sum(0)[:, :N_JOINTS].detach(), torch.full_like(w[:, :N_JOINTS], -1.0))
+        joint = torch.where(w[:, :N_JOINTS] > 0, per.sum(0)[:, :N_JOINTS].detach(),
+                            torch.full_like(w[:, :N_JOINTS], -1.0))
         top = joint.topk(int(hard_k), dim=1).indices
         keep = torch.zeros_like(joint).scatter_(1, top, 1.0)
         e = float(easy_weight)

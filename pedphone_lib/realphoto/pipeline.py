@@ -399,7 +399,8 @@ class RealPhotoPipeline:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
-                                     kernel=self.fusion_kernel, ensemble=ens, gaze_extractor=getattr(self, "gaze_", None),
+                                     kernel=self.fusion_kernel, ensemble=ens,
+                                     gaze_extractor=getattr(self, "gaze_", None),
                                      pose_estimator=getattr(self, "pose_", None))
             clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
                     hand_scores=p_train, exemplars=ens)

@@ -135,7 +135,8 @@ def table_rows(result: dict, view_names=None, thr: float = 0.2):
             strict = metrics.pck(p, d["true"], vis, d["boxes"], 0.05)
             err = np.linalg.norm(p - d["true"], axis=-1) / size[:, None]
             label = "untracked" if mode == "untracked" else "tracked 30 Hz"
-            rows.append([f"{label} ({name})", *pck.tolist(), float(pck.mean()), float(strict.mean()), float(err.mean())])
+            rows.append([f"{label} ({name})", *pck.tolist(), float(pck.mean()), float(strict.mean()),
+                         float(err.mean())])
     return rows
 
 

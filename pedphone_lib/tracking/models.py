@@ -12,7 +12,6 @@ group with enough frames gets one GPDM fitted to all its runs (several sequences
 """
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 from .. import io
 from ..classify.features import pose_features
-from ..constants import ACTIVITIES, FLIP_PAIRS, N_JOINTS
+from ..constants import ACTIVITIES, FLIP_PAIRS
 from .gpdm import GPDM
 from .particle_filter import GPDMParticleFilter, smooth_boxes, track_sequence
 
@@ -130,7 +129,7 @@ def fit_bank(runs: list[Run], min_frames: int = 40, max_frames: int = 300, max_i
 def save_bank(path, bank: dict[str, GPDM]) -> Path:
     """Write every model's state into one .npz (``<i>/<key>`` members plus the names)."""
     arrays = {"names": np.array(list(bank))}
-    for i, (name, m) in enumerate(bank.items()):
+    for i, m in enumerate(bank.values()):
         for k, v in m.state().items():
             arrays[f"m{i}_{k}"] = v
     return io.save_npz(path, **arrays)

@@ -561,7 +561,6 @@ def simulate_measurements(joints, boxes, rng: np.random.Generator, noise: float 
     """
     joints = np.asarray(joints, float)
     boxes = np.asarray(boxes, float)
-    T = len(joints)
     h = boxes[:, 3][:, None, None]
     det = joints + noise * h * rng.standard_normal(joints.shape)
     out = rng.random(joints.shape[:2]) < outlier_rate
@@ -576,5 +575,6 @@ def simulate_measurements(joints, boxes, rng: np.random.Generator, noise: float 
     return {"heatmaps": maps, "crop_affine": aff, "detections": det}
 
 
-__all__ = ["blas_threads", "Measurement", "GPDMParticleFilter", "BoxTracker", "smooth_boxes", "tracking_features", "features_to_joints", "log_likelihood", "systematic_resample",
+__all__ = ["blas_threads", "Measurement", "GPDMParticleFilter", "BoxTracker", "smooth_boxes", "tracking_features",
+           "features_to_joints", "log_likelihood", "systematic_resample",
            "track_sequence", "simulate_measurements", "pose_features", "SETTINGS"]

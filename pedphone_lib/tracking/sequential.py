@@ -112,7 +112,7 @@ def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, h
                 def fn(ex, inner=inner):
                     te = time.perf_counter()
                     out = inner(ex)
-                    esvm_s[0] += time.perf_counter() - te
+                    esvm_s[0] += time.perf_counter() - te  # noqa: B023 - one accumulator for every frame
                     return out
             else:
                 fn = np.asarray(hand_scores(t), float)[None]
