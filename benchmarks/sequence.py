@@ -16,7 +16,7 @@ import torch
 
 from pedphone_lib import io, paths
 from pedphone_lib.classify import ActivityClassifier
-from pedphone_lib.classify.pipeline import stage_notebook
+from pedphone_lib.paths import stage_notebook
 from pedphone_lib.data import load_dataset
 from pedphone_lib.hands import ExemplarSVMEnsemble
 from pedphone_lib.tracking import models as tm

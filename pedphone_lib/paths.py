@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PROFILES = ("smoke", "full")
 
@@ -92,3 +94,26 @@ def require(path: Path | str, notebook: str, what: str = "") -> Path:
             f"(with the same profile and seed)"
         )
     return path
+
+
+def stage_notebook(prefix: str) -> str:
+    """The notebook file named by a stage prefix such as ``"03"`` (for error messages)."""
+    found = sorted((REPO_ROOT / "notebooks").glob(f"{prefix}_*.ipynb"))
+    return found[0].name if found else f"{prefix}_*.ipynb"
+
+
+def join_by_ids(ids, artefact_ids, what: str) -> np.ndarray:
+    """Row of each id of ``ids`` in ``artefact_ids``; raises naming the first missing id."""
+    ids = np.asarray(ids).astype(str)
+    art = np.asarray(artefact_ids).astype(str)
+    if len(np.unique(art)) != len(art):
+        raise ValueError(f"{what}: duplicate ids in the artefact")
+    order = np.argsort(art, kind="stable")
+    pos = np.searchsorted(art[order], ids)
+    pos = np.minimum(pos, len(art) - 1)
+    hit = art[order][pos] == ids
+    if not hit.all():
+        miss = ids[~hit]
+        raise KeyError(f"{what}: {len(miss)} pedestrian id(s) missing, first {miss[0]!r}: "
+                       "re-run the notebook that writes it on this dataset")
+    return order[pos]

@@ -5,12 +5,13 @@ import pytest
 from pedphone_lib import metrics
 from pedphone_lib.classify import (ActivityClassifier, ExemplarIndex, LateFusionSVM, PoseNeighbours,
                                    cv_score_vectors, ensemble_hand_scores, gaze_evidence, gaze_similarity,
-                                   hand_evidence, join_by_ids, map_decision, pose_features, prior_evidence,
+                                   hand_evidence, map_decision, pose_features, prior_evidence,
                                    stratified_folds)
 from pedphone_lib.classify.evidence import evidence_loop
 from pedphone_lib.classify.features import ANGLE_TRIPLETS, UNDEFINED_ANGLE
 from pedphone_lib.classify.standin import standin_cues
 from pedphone_lib.constants import CELLPHONE
+from pedphone_lib.paths import join_by_ids
 
 
 # ------------------------------------------------------------------------- pose feature

@@ -51,7 +51,7 @@ def load_annotated_scores(profile: str, seed: int, ids) -> np.ndarray | None:
     file is absent (then :func:`annotated_cues` computes them)."""
     from .. import paths
     from ..io import load_npz
-    from .pipeline import join_by_ids
+    from ..paths import join_by_ids
 
     path = paths.work_dir(profile, seed, "03_esvm") / "scores_singles_annotated.npz"
     if not path.is_file():

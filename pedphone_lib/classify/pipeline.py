@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from .. import paths
+from ..paths import join_by_ids, stage_notebook
 from ..constants import N_CLASSES
 from ..io import atomic_path, load_npz
 from . import evidence as ev
@@ -35,29 +36,6 @@ SETTINGS = {
     "smoke": {"n_timing": 20, "n_loop": 3, "n_examples": 8},
     "full": {"n_timing": 100, "n_loop": 10, "n_examples": 16},
 }
-
-
-def stage_notebook(prefix: str) -> str:
-    """The notebook file named by a stage prefix such as ``"03"`` (for error messages)."""
-    found = sorted((paths.REPO_ROOT / "notebooks").glob(f"{prefix}_*.ipynb"))
-    return found[0].name if found else f"{prefix}_*.ipynb"
-
-
-def join_by_ids(ids, artefact_ids, what: str) -> np.ndarray:
-    """Row of each id of ``ids`` in ``artefact_ids``; raises naming the first missing id."""
-    ids = np.asarray(ids).astype(str)
-    art = np.asarray(artefact_ids).astype(str)
-    if len(np.unique(art)) != len(art):
-        raise ValueError(f"{what}: duplicate ids in the artefact")
-    order = np.argsort(art, kind="stable")
-    pos = np.searchsorted(art[order], ids)
-    pos = np.minimum(pos, len(art) - 1)
-    hit = art[order][pos] == ids
-    if not hit.all():
-        miss = ids[~hit]
-        raise KeyError(f"{what}: {len(miss)} pedestrian id(s) missing, first {miss[0]!r}: "
-                       "re-run the notebook that writes it on this dataset")
-    return order[pos]
 
 
 def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, features=None):

@@ -86,8 +86,6 @@ def upstream_files(profile: str | None = None, seed: int = 0) -> tuple[str, int,
     ``profile`` None: the ``full`` artefacts if they exist, else ``smoke``; a missing file
     raises :class:`~pedphone_lib.paths.MissingStageOutput` naming the notebook to run.
     """
-    from ..classify.pipeline import stage_notebook
-
     def files(p, s):
         return (paths.work_dir(p, s, "01_pose") / "cpm_finetuned.pt",
                 paths.work_dir(p, s, "04_gaze") / "gaze_net.pt")
@@ -100,8 +98,8 @@ def upstream_files(profile: str | None = None, seed: int = 0) -> tuple[str, int,
         else:
             profile = "full"
     pose, gaze = files(profile, seed)
-    paths.require(pose, stage_notebook("01"), "the synthetic-trained pose network")
-    paths.require(gaze, stage_notebook("04"), "the gaze network")
+    paths.require(pose, paths.stage_notebook("01"), "the synthetic-trained pose network")
+    paths.require(gaze, paths.stage_notebook("04"), "the gaze network")
     return profile, seed, pose, gaze
 
 

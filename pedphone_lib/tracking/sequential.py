@@ -152,7 +152,7 @@ def run_sequences(clf, ensemble, ds, sequence_ids, estimates: dict, gaze: dict, 
     :func:`classify_sequence`).  Returns {sequence id: {mode: result of :func:`classify_sequence`}} with
     ``truth`` (T,) added per sequence.
     """
-    from ..classify.pipeline import join_by_ids
+    from ..paths import join_by_ids
     from .particle_filter import GPDMParticleFilter
 
     seqs = ds.sequences()
