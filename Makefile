@@ -9,7 +9,9 @@ PY := $(VENV)/bin/python
 KERNEL := pedphone
 STAMP := $(VENV)/.setup-stamp
 
-.PHONY: setup reports test lab benchmarks clean-work
+SEEDS ?= 0 1 2
+
+.PHONY: setup reports seeds test lab benchmarks clean-work
 
 # Re-running set-up when the lock file and package metadata are unchanged is a no-op.
 $(STAMP): environment.lock pyproject.toml
@@ -23,6 +25,10 @@ setup: $(STAMP)
 
 reports: $(STAMP)
 	$(PY) -m pedphone_lib reproduce --profile $(PROFILE) --seed $(SEED)
+
+# One run per seed (reports/seeds/s<N>/), then the paper's claims judged over them.
+seeds: $(STAMP)
+	$(PY) -m pedphone_lib seeds --profile $(PROFILE) --seeds $(SEEDS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

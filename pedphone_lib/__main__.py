@@ -1,4 +1,4 @@
-"""Command line: ``python -m pedphone_lib {generate,reproduce,evaluate} ...``."""
+"""Command line: ``python -m pedphone_lib {generate,reproduce,seeds,evaluate} ...``."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +21,14 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--only", nargs="*", default=None, help="notebook name prefixes, e.g. 00 01")
     r.add_argument("--kernel", default="pedphone")
 
+    sd = sub.add_parser("seeds", help="run the workbook once per seed and judge the paper's claims over them")
+    sd.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    sd.add_argument("--profile", default="full", choices=["smoke", "full"])
+    sd.add_argument("--only", nargs="*", default=None, help="notebook name prefixes, e.g. 00 01")
+    sd.add_argument("--kernel", default="pedphone")
+    sd.add_argument("--aggregate-only", action="store_true",
+                    help="judge the claims over the seeds already run, running nothing")
+
     e = sub.add_parser("evaluate", help="train the pipeline on one dataset, evaluate on another")
     e.add_argument("--train", required=True, help="DATASET spec, e.g. stanford40:ROOT or pedphone:DIR")
     e.add_argument("--test", required=True)
@@ -41,6 +49,19 @@ def main(argv: list[str] | None = None) -> int:
         except NotebookFailed as err:
             print(f"error: {err}", file=sys.stderr)
             return 1
+    elif args.cmd == "seeds":
+        from .paths import seeds_dir
+        from .runner import NotebookFailed, aggregate_seeds, reproduce_seeds
+
+        try:
+            if args.aggregate_only:
+                aggregate_seeds(seeds_dir(args.profile))
+            else:
+                reproduce_seeds(args.seeds, profile=args.profile, kernel=args.kernel, only=args.only)
+        except (NotebookFailed, FileNotFoundError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 1
+        print(f"claims over the seeds: {seeds_dir(args.profile) / 'claims.md'}")
     elif args.cmd == "evaluate":
         from .evaluate import evaluate_cli
 

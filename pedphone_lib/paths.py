@@ -84,6 +84,11 @@ def figures_dir(profile: str = "full") -> Path:
     return reports_dir(profile) / "figures"
 
 
+def seeds_dir(profile: str = "full") -> Path:
+    """Where a seeds run keeps each seed's reports (``s<N>/``) and their aggregate."""
+    return reports_dir(profile) / "seeds"
+
+
 def require(path: Path | str, notebook: str, what: str = "") -> Path:
     """Return ``path`` if it exists, else raise naming the notebook that makes it."""
     path = Path(path)

@@ -124,15 +124,16 @@ def build_report(profile: str = "full") -> Path:
         run = json.loads((rdir / "run.json").read_text())
     lines = ["# pedphone: the paper's tables and figures, regenerated", ""]
     lines.append(f"Profile `{profile}`" + (f", seed {run.get('seed')}, commit `{run.get('commit')}`" if run else "")
-                 + ". Every number below was measured by the notebooks of this run; the paper's "
-                 "numbers (Rangesh & Trivedi) stand under ours for comparison.")
+                 + ". Every number below was measured by the notebooks of this run (the claims table: over the "
+                 "seeds its note names); the paper's numbers (Rangesh & Trivedi) stand under ours for comparison.")
     lines.append("")
+    lines += _claims_section(tdir)
     if run.get("notebooks"):
         lines += ["| notebook | status | seconds |", "|---|---|---|"]
         for name, info in run["notebooks"].items():
             lines.append(f"| {name} | {info.get('status')} | {info.get('seconds', '')} |")
         lines += ["", f"Total: {run.get('total_seconds', '?')} s on this machine.", ""]
-    used_tables, used_figs = set(), set()
+    used_tables, used_figs = {"claims"}, set()
     all_tables = sorted(p.stem for p in tdir.glob("*.csv")) if tdir.is_dir() else []
     all_figs = sorted(p.name for p in fdir.glob("*.png")) if fdir.is_dir() else []
     for sec in SECTIONS:
@@ -176,6 +177,21 @@ def build_report(profile: str = "full") -> Path:
     md_path = write_text(rdir / "report.md", text)
     write_text(rdir / "report.html", _html(text))
     return md_path
+
+
+def _claims_section(tdir: Path) -> list[str]:
+    """The report's first section: the claims table (notebook 09 writes it) and a sentence per claim."""
+    from .claims import claim_sentences, read_claims
+
+    lines = ["## The paper's claims: do they hold here?", ""]
+    csv = tdir / "claims.csv"
+    if not csv.is_file():
+        return lines + ["_Not produced in this run (run `notebooks/09_report.ipynb`; `make seeds` judges the "
+                        "claims over several seeds)._", ""]
+    md = csv.with_suffix(".md")
+    lines += [md.read_text().strip() if md.is_file() else _md_table(*read_table(csv)), ""]
+    lines += [f"- {s}" for s in claim_sentences(read_claims(csv))] + [""]
+    return lines
 
 
 def _html(md: str) -> str:

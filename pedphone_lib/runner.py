@@ -6,6 +6,7 @@ stops the run with a message naming it and the failing cell.
 """
 from __future__ import annotations
 
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -107,3 +108,91 @@ def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = Non
         record["total_seconds"] = round(time.perf_counter() - total, 1)
         write_json(run_json, record)
     return record
+
+
+def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNEL,
+                    only: list[str] | None = None) -> Path:
+    """Run the workbook once per seed, each seed's reports under ``reports/seeds/s<N>/``.
+
+    A seed changes the synthetic world and every training draw; stage artefacts stay under
+    ``data/work/<profile>-s<N>/`` as in a single run, so a repeated seeds run reuses them.
+    Afterwards the per-seed tables are aggregated (:func:`aggregate_seeds`) and the paper's
+    claims judged over them (:mod:`pedphone_lib.claims`).  Returns the seeds folder.
+    """
+    paths.check_profile(profile)
+    if not seeds:
+        raise ValueError("reproduce_seeds: give at least one seed")
+    root = paths.seeds_dir(profile)
+    previous = os.environ.get("PEDPHONE_REPORTS")
+    try:
+        for s in seeds:
+            os.environ["PEDPHONE_REPORTS"] = str(root / f"s{int(s)}")
+            print(f"== seed {s}: reports in {os.environ['PEDPHONE_REPORTS']}", flush=True)
+            reproduce(profile=profile, seed=int(s), only=only, kernel=kernel)
+    finally:
+        if previous is None:
+            os.environ.pop("PEDPHONE_REPORTS", None)
+        else:
+            os.environ["PEDPHONE_REPORTS"] = previous
+    aggregate_seeds(root)
+    return root
+
+
+def aggregate_seeds(root: Path | str) -> list[dict]:
+    """Judge the claims over every ``s<N>/tables`` under ``root`` and write ``root/claims.csv|md``,
+    plus the mean and spread of every table that all seeds wrote with the same layout
+    (``root/aggregate/<table>_mean.csv`` and ``<table>_sd.csv``)."""
+    from . import claims
+    from .io import read_table, write_table
+
+    root = Path(root)
+    found = claims.seed_tables(root)
+    if not found:
+        raise FileNotFoundError(f"no seed tables (s<N>/tables) under {root}: run the seeds first")
+    rows = claims.judge_claims(found)
+    seeds = " ".join(map(str, found))
+    claims.write_claims(rows, root, note=f"Seeds {seeds}; each row's test is named in its `test` column.")
+    names = set.intersection(*({p.stem for p in d.glob("*.csv")} for d in found.values()))
+    for name in sorted(names):
+        stats = _mean_and_sd([read_table(d / f"{name}.csv") for d in found.values()])
+        if stats is None:
+            continue  # the seeds' tables differ in layout or labels: nothing to average cell by cell
+        columns, mean_rows, sd_rows = stats
+        for stat, body in (("mean", mean_rows), ("sd", sd_rows)):
+            write_table(f"{name}_{stat}", body, columns, root / "aggregate", digits=4,
+                        title=f"{name}: {stat} over seeds {seeds}")
+    return rows
+
+
+def _mean_and_sd(tables):
+    """Cell-wise mean and sample sd of same-layout tables (labels must agree), else None."""
+    import numpy as np
+
+    columns, first = tables[0]
+    if any(c != columns or len(r) != len(first) for c, r in tables):
+        return None
+    mean_rows, sd_rows = [], []
+    for i, row in enumerate(first):
+        m, sd = [], []
+        for j, cell in enumerate(row):
+            vals = [_as_float(rows[i][j]) for _, rows in tables]
+            if all(isinstance(v, float) for v in vals):
+                a = np.array(vals)
+                fin = a[np.isfinite(a)]
+                m.append(float(fin.mean()) if len(fin) else float("nan"))
+                sd.append(float(fin.std(ddof=1)) if len(fin) > 1 else float("nan"))
+            elif len({str(v) for v in vals}) == 1:
+                m.append(cell)
+                sd.append(cell)
+            else:
+                return None
+        mean_rows.append(m)
+        sd_rows.append(sd)
+    return columns, mean_rows, sd_rows
+
+
+def _as_float(v: str):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return v
