@@ -242,13 +242,17 @@ class _NumpyOnlyUnpickler(pickle.Unpickler):
 
 
 def load_keypoints(path: Path) -> np.ndarray:
-    """Load one automatic-keypoint pickle as a float64 (17, 2) array (image px)."""
+    """Load one automatic-keypoint pickle as a float64 (17, 2) array (image px); an empty
+    (0, 2) array (no person detected) gives all-NaN keypoints."""
     try:
         with open(path, "rb") as f:
             arr = _NumpyOnlyUnpickler(f).load()
     except (pickle.UnpicklingError, EOFError, ValueError, AttributeError, ImportError) as e:
         raise Stanford40Error(f"keypoints {path} cannot be read as a numpy array ({e})") from None
     arr = np.asarray(arr, dtype=np.float64)
+    if arr.shape == (0, 2):
+        # the detector found nobody in the box: no keypoints, not a malformed file
+        return np.full((17, 2), np.nan)
     if arr.shape != (17, 2):
         raise Stanford40Error(f"keypoints {path}: expected a (17, 2) COCO-17 array, got shape {arr.shape}")
     return arr

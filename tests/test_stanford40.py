@@ -197,6 +197,11 @@ def test_keypoint_pickles_are_loaded_safely(tmp_path):
         pickle.dump(np.ones((16, 2), np.float32), f)
     with pytest.raises(Stanford40Error, match=r"wrong.pkl: expected a \(17, 2\)"):
         load_keypoints(wrong)
+    nobody = tmp_path / "nobody.pkl"           # the detector found no person in the box
+    with open(nobody, "wb") as f:
+        pickle.dump(np.zeros((0, 2), np.float32), f)
+    kp = load_keypoints(nobody)
+    assert kp.shape == (17, 2) and np.isnan(kp).all()
 
     class Evil:
         def __reduce__(self):
