@@ -3,7 +3,8 @@
 - :mod:`.pipeline` :class:`RealPhotoPipeline` (pose fine-tuning with a trimmed loss and
   cross-fitted estimates, hands, gaze, classifier) and its ``SETTINGS`` per profile;
 - :mod:`.crossval` k-fold cross-validated predictions over photos and one-fold cue AUCs;
-- :mod:`.figures` photos with their cues, confusion panels.
+- :mod:`.figures` photos with their cues, confusion panels;
+- :mod:`.pretrain` pose pre-training on the real people of the photos that are not evaluated.
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame

@@ -253,6 +253,14 @@ class RealPhotoPipeline:
         if not hasattr(self, "pose_synthetic_"):
             self.load_upstream()
 
+    def pose_start(self):
+        """The network the photo fine-tuning starts from: the real-people pre-trained one
+        (``pose_pretrained_``, see :mod:`pedphone_lib.realphoto.pretrain`) when set, else
+        the synthetic-trained one."""
+        self._need_upstream()
+        pre = getattr(self, "pose_pretrained_", None)
+        return self.pose_synthetic_ if pre is None else pre
+
     # ------------------------------------------------------------------ pose
     def finetune(self, images: Sequence[np.ndarray], boxes: np.ndarray, targets: np.ndarray,
                  rows: np.ndarray | None = None, desc: str = "fine-tune"):
@@ -269,14 +277,15 @@ class RealPhotoPipeline:
             raise RealPhotoError(f"pose fine-tuning needs at least 2 photos with usable keypoints, got {len(rows)}")
         import copy
 
-        st = copy.deepcopy(self.pose_synthetic_.settings)
+        start = self.pose_start()
+        st = copy.deepcopy(start.settings)
         st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": self.lr}  # the epochs set the schedule
         if self.pose_upper is not None and "upper" in st:
             # Street pedestrians are whole bodies, so the synthetic network may look at the top
             # of the box only; a photo's box often holds just an upper body, whose hands lie at
             # its bottom, so the fine-tuned network sees the whole box.
             st["upper"] = float(self.pose_upper)
-        model = copy.deepcopy(self.pose_synthetic_.model)
+        model = copy.deepcopy(start.model)
         est = PoseEstimator(model, settings=st, device=self.device)
         data = {"images": [images[i] for i in rows], "boxes": np.asarray(boxes)[rows], "joints": targets[rows]}
         loss = "trimmed" if self.trim > 0 else "mse"
@@ -314,6 +323,7 @@ class RealPhotoPipeline:
                                 "crossfit": self.crossfit,
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
+                                "pretrained": getattr(getattr(self, "pose_pretrained_", None), "key", None),
                                 "test_scales": list(self.pose_synthetic_.test_scales()),
                                 "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
             cache = Path(cache)

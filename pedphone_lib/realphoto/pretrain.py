@@ -1,0 +1,199 @@
+"""Pose pre-training on real people: the paper's MPII step, done on photos that are not evaluated.
+
+The paper's CPM saw tens of thousands of real people before it was fine-tuned on
+pedestrians.  Ours starts from synthetic people; this module gives it real ones first: the
+people of every Stanford 40 photo that the evaluation does not score (for the workbook's
+cross-validation over the 8 phone-question classes, the 3,200 photos of the 32 other
+classes), with their automatic COCO-17 keypoints mapped to the paper's joints by
+:func:`~pedphone_lib.stanford40.coco_to_paper` as targets.  No evaluated photo's keypoints
+reach this network, so the per-fold, cross-fitted fine-tuning that follows keeps every
+evaluated estimate held-out.
+
+The targets are treated like the fine-tuning's (implausible skeletons dropped, the trimmed
+loss ignoring the worst-fitting joints of every batch), with the photo fine-tuning's
+settings (whole box, same augmentation), starting from the synthetic-trained network.
+Optionally a share of crops from the synthetic pose pre-training corpus is mixed in.
+
+The trained network is cached as a checkpoint (written atomically) whose key hashes the
+photos' bytes, boxes and keypoints, the synthetic rows mixed in, the settings, the seed and
+the starting network: a re-run with nothing changed reuses it, any change retrains.
+"""
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..pose.estimator import PoseEstimator
+from ..pose.stage import fingerprint, train_or_load
+from ..pose.settings import settings_key
+from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
+
+# Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
+# used (a seeded choice; None = all); ``synthetic_share`` adds that many synthetic crops
+# per real one from the pose pre-training corpus (0 = real people only).
+PRETRAIN_SETTINGS = {
+    "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0},
+    "full": {"epochs": 6, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
+}
+
+
+class PretrainError(ValueError):
+    """Unusable pre-training photos or settings; the message says which."""
+
+
+def pretraining_photos(root: str | Path, exclude_ids: Sequence[str] = (), classes: Sequence[str] | None = None,
+                       split: str = "train", max_photos: int | None = None, seed: int = 0):
+    """The Stanford 40 photos of ``root`` available for pose pre-training.
+
+    Args:
+        root: a Stanford 40 root (official layout).
+        exclude_ids: photo ids (file stems) that are evaluated and must not be trained on.
+        classes: classes to draw from (None: every class with a ``<class>_<split>.txt`` list).
+        split: which lists to read.
+        max_photos: keep at most this many (a seeded choice, stratified by nothing: uniform).
+    Returns:
+        a :class:`~pedphone_lib.stanford40.Stanford40Set` of the remaining photos.
+    """
+    from ..stanford40 import available_classes, load_stanford40
+
+    names = list(classes) if classes is not None else available_classes(root, split)
+    ds = load_stanford40(root, classes=names, split=split, check_images=False)
+    keep = ~np.isin(np.asarray(ds.ids).astype(str), np.asarray(list(exclude_ids), dtype=str))
+    rows = np.flatnonzero(keep)
+    if max_photos is not None and len(rows) > int(max_photos):
+        rows = np.sort(np.random.default_rng(seed).choice(rows, int(max_photos), replace=False))
+    if len(rows) == 0:
+        raise PretrainError(f"{root}: no photos left for pose pre-training once the evaluated ones are excluded")
+    return ds.subset(rows)
+
+
+def pretraining_targets(ds) -> tuple[np.ndarray, np.ndarray]:
+    """(joints (N, 8, 2) px with NaN where unusable, usable (N,) bool) of a photo set: the
+    plausible skeletons' joints with at least 4 present (as the photo fine-tuning)."""
+    j = np.array(ds.joints, float)
+    j[np.asarray(ds.joint_vis) == 0] = np.nan
+    usable = np.isfinite(j).all(-1).sum(1) >= 4
+    if hasattr(ds, "plausible"):
+        usable &= np.asarray(ds.plausible, bool)
+    j[~usable] = np.nan
+    return j, usable
+
+
+def photo_settings(init: PoseEstimator, lr: float, epochs: int, upper: float | None = 1.0) -> dict:
+    """The starting network's settings with the photo schedule: fine-tuning block at ``lr``
+    for ``epochs`` (no minimum iteration count) and the whole box (``upper``) in view."""
+    st = copy.deepcopy(init.settings)
+    st["finetune"] = {**st["finetune"], "min_iters": 0, "lr": float(lr), "epochs": int(epochs)}
+    if upper is not None:
+        st["upper"] = float(upper)
+    return st
+
+
+def synthetic_corpus(profile: str, seed: int = 0):
+    """The synthetic pose pre-training corpus (``pose_pretrain``) of a profile, for mixing in."""
+    from .. import paths
+    from ..data import load_dataset
+
+    return load_dataset(paths.dataset_dir(profile, seed) / "pose_pretrain")
+
+
+def synthetic_rows(corpus, n: int, seed: int = 0):
+    """``n`` seeded rows (all when fewer) of the synthetic corpus's non-test rows."""
+    pool = np.flatnonzero(np.asarray(corpus.split) != "test")
+    if len(pool) == 0:
+        pool = np.arange(len(corpus))
+    if n < len(pool):
+        pool = np.sort(np.random.default_rng(seed + 1).choice(pool, n, replace=False))
+    return corpus.subset(pool)
+
+
+def concat_samples(parts: Sequence[PoseSamples]) -> PoseSamples:
+    """One :class:`PoseSamples` of several (crops must share one size)."""
+    views = [p.views if p.views is not None else np.full(len(p), np.nan) for p in parts]
+    return PoseSamples(crops=np.concatenate([p.crops for p in parts]),
+                       joints=np.concatenate([p.joints for p in parts]),
+                       affines=np.concatenate([p.affines for p in parts]),
+                       ids=np.concatenate([np.asarray(p.ids).astype(str) for p in parts]),
+                       views=np.concatenate(views))
+
+
+def pretrain_key(ds, st: dict, init_key: str | None, seed: int, trim: float, synthetic_fp: str | None) -> str:
+    """Content hash of a pre-training run: photo bytes, ids, boxes, keypoints (via
+    :func:`pose.stage.fingerprint`), the usable mask, the synthetic rows, the settings that
+    shape training, the seed, the starting network and the training code's version."""
+    _, usable = pretraining_targets(ds)
+    training = {k: st.get(k) for k in ("sigma", "limb_sigma", "pad", "upper", "context", "batch_size", "aug",
+                                       "finetune", "input_size", "stages", "width", "feat", "stage_width")}
+    return settings_key({"what": "real-people pose pre-training", "version": TRAIN_VERSION,
+                         "photos": fingerprint(ds), "usable": np.flatnonzero(usable).tolist(),
+                         "synthetic": synthetic_fp, "settings": training, "trim": float(trim),
+                         "seed": int(seed), "init": init_key})
+
+
+def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim: float = 0.2, seed: int = 0,
+                       upper: float | None = 1.0, synthetic=None, synthetic_share: float = 0.0,
+                       cache: str | Path | None = None, device=None, log=print) -> PoseEstimator:
+    """A copy of ``init`` trained on the keypoints of the photos ``ds`` (trimmed loss).
+
+    Args:
+        init: the starting network (the synthetic-trained CPM); not modified.
+        ds: the pre-training photos (:func:`pretraining_photos`).
+        epochs, lr, trim: schedule and the trimmed share of joints per batch.
+        upper: the fraction of the box the network looks at (1.0: whole box, as the photo
+            fine-tuning).
+        synthetic: a synthetic PedestrianSet (the pose pre-training corpus) to mix in, with
+            ``synthetic_share`` synthetic crops per usable photo (0 = none).
+        cache: checkpoint path; reused when its key (:func:`pretrain_key`) matches.
+    Returns:
+        the trained :class:`PoseEstimator` (its ``key`` is the content hash, its
+        ``history`` the training log plus ``n_photos`` / ``n_synthetic``).
+    """
+    if epochs < 1:
+        raise PretrainError(f"pre-training epochs must be >= 1, got {epochs}")
+    if not 0.0 <= trim < 1.0:
+        raise PretrainError(f"trim must be in [0, 1), got {trim}")
+    if synthetic_share < 0:
+        raise PretrainError(f"synthetic_share must be >= 0, got {synthetic_share}")
+    st = photo_settings(init, lr, epochs, upper)
+    targets, usable = pretraining_targets(ds)
+    rows = np.flatnonzero(usable)
+    if len(rows) < 2:
+        raise PretrainError(f"pose pre-training needs at least 2 photos with usable keypoints, got {len(rows)}")
+    syn = None
+    if synthetic is not None and synthetic_share > 0:
+        syn = synthetic_rows(synthetic, int(round(synthetic_share * len(rows))), seed)
+    key = pretrain_key(ds, st, init.key, seed, trim, fingerprint(syn) if syn is not None else None)
+
+    def train() -> PoseEstimator:
+        t0 = time.perf_counter()
+        parts = [prepare_samples({"image_paths": list(np.asarray(ds.image_paths)[rows]),
+                                  "boxes": np.asarray(ds.boxes, float)[rows], "joints": targets[rows],
+                                  "ids": np.asarray(ds.ids)[rows]}, st)]
+        if syn is not None:
+            parts.append(prepare_samples(syn, st))
+        samples = concat_samples(parts)
+        log(f"pose pre-training on {len(rows)} real people" + (f" and {len(syn)} synthetic" if syn is not None else "")
+            + f": {epochs} epochs at lr {lr:g}, trimmed loss (trim {trim}); crops in {time.perf_counter() - t0:.0f} s")
+        est = PoseEstimator(copy.deepcopy(init.model), settings=st, device=device)
+        est.fit(samples, phase="finetune", loss="trimmed" if trim > 0 else "mse", trim=trim, seed=seed,
+                progress=False, desc="real pre-train")
+        est.history = {**est.history, "n_photos": int(len(rows)), "n_synthetic": 0 if syn is None else int(len(syn)),
+                       "seconds": time.perf_counter() - t0}
+        return est
+
+    if cache is None:
+        est = train()
+        est.key = key
+    else:
+        est = train_or_load(Path(cache), key, train, device=device, log=log)
+    # prediction-time settings follow the starting network's (they never retrain)
+    est.settings = {**est.settings, **{k: init.settings[k] for k in ("flip_test", "test_scales") if k in init.settings}}
+    return est
+
+
+__all__ = ["PRETRAIN_SETTINGS", "PretrainError", "concat_samples", "photo_settings", "pretrain_key",
+           "pretrain_on_photos", "pretraining_photos", "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
