@@ -158,6 +158,20 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
         pipe = RealPhotoPipeline(profile=pipe.upstream_["profile"], seed=seed, log=log)
         pipe.load_upstream()
     log(f"upstream networks: {pipe.upstream_['pose']}, {pipe.upstream_['gaze']}")
+    pretrained = None
+    if hasattr(train, "class_names") and pipe.finetune_pose:
+        # real-people pose pre-training on the training root's other photos (never a test photo)
+        from .realphoto.pretrain import PretrainError, pretrain_pipeline
+
+        try:
+            pre, photos = pretrain_pipeline(pipe, train.root, exclude_ids=np.concatenate([train.ids, test.ids]),
+                                            cache=paths.work_dir(pipe.profile, seed, "10_real") / "cpm_real_pretrained.pt",
+                                            log=log)
+            pretrained = {"n_photos": int(pre.history["n_photos"]), "n_synthetic": int(pre.history["n_synthetic"]),
+                          "classes": sorted(set(photos.class_names.tolist())), "key": pre.key}
+            log(f"pose pre-trained on {pre.history['n_photos']} real people of {len(photos)} other photos")
+        except PretrainError as e:
+            log(f"no pose pre-training on real people: {e}")
     tr_img, te_img = read_images(train), read_images(test)
     pipe.fit(train, tr_img)
     res = pipe.predict_set(test, te_img)
@@ -173,7 +187,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     result = {"train": train_spec, "test": test_spec, "n_train": len(train), "n_test": len(test),
               "classes": train.manifest.get("activity_map") if hasattr(train, "class_names") else None,
               "overlap": overlap, "seed": int(seed), "profile": pipe.profile, "upstream": pipe.upstream_,
-              "methods": methods, "baseline_C": base.C_,
+              "pose_pretrained": pretrained, "methods": methods, "baseline_C": base.C_,
               "seconds": round(time.perf_counter() - t0, 1),
               "timings": {k: round(v, 2) for k, v in pipe.timings.items()}}
     if out is None:

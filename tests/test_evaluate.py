@@ -16,12 +16,13 @@ from pedphone_lib.evaluate import EvaluateError, evaluate_cli, load_spec, parse_
 from pedphone_lib.metrics import accuracy_summary
 from pedphone_lib.realphoto import balance_fusion, balanced_rows, read_images, upstream_files
 from pedphone_lib.io import read_table
-from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
+from pedphone_lib.stanford40 import DEFAULT_CLASSES, load_stanford40, write_fake_stanford40
 
 
 @pytest.fixture(scope="module")
 def fake(tmp_path_factory):
-    return write_fake_stanford40(tmp_path_factory.mktemp("s40e") / "root", n_train=8, n_test=4, seed=2)
+    return write_fake_stanford40(tmp_path_factory.mktemp("s40e") / "root", n_train=8, n_test=4, seed=2,
+                                 classes=("texting_message", "phoning", "drinking", "applauding"))
 
 
 def test_parse_spec():
@@ -193,6 +194,12 @@ def check_whole_pipeline(root, out):
         assert evaluate_cli(args) == 0
     res = json.loads((out / "evaluate.json").read_text())
     assert res["n_train"] == 24 and res["n_test"] == 12 and res["overlap"] == 0
+    # the root's photos of a class that is not evaluated pre-train the pose network
+    extra = sorted({p.name.rsplit("_", 1)[0] for p in (root / "JPEGImages").glob("*.jpg")} - set(DEFAULT_CLASSES))
+    if extra:
+        assert res["pose_pretrained"]["classes"] == extra and res["pose_pretrained"]["n_photos"] > 0
+    else:
+        assert res["pose_pretrained"] is None
     assert set(res["methods"]) == {"multi_cue_fusion", "pose_only_fusion", "baseline_hog_svm"}
     for s in res["methods"].values():
         assert np.sum(s["confusion"]) == 12

@@ -195,5 +195,29 @@ def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim:
     return est
 
 
+def pretrain_pipeline(pipe, root: str | Path, exclude_ids: Sequence[str], *, epochs: int | None = None,
+                      synthetic_share: float | None = None, max_photos: int | None | str = "profile",
+                      seed: int | None = None, cache: str | Path | None = None, log=print):
+    """Pre-train the starting network of a :class:`~pedphone_lib.evaluate.RealPhotoPipeline`
+    on the photos of ``root`` that are not in ``exclude_ids`` and set ``pipe.pose_pretrained_``.
+
+    ``epochs``, ``synthetic_share``, ``max_photos`` ("profile": the profile's) default to
+    :data:`PRETRAIN_SETTINGS` of ``pipe.profile``; ``seed`` to the pipeline's.
+    Returns (the pre-trained :class:`PoseEstimator`, the pre-training photos).
+    """
+    pst = PRETRAIN_SETTINGS[pipe.profile]
+    seed = pipe.seed if seed is None else int(seed)
+    share = pst["synthetic_share"] if synthetic_share is None else float(synthetic_share)
+    photos = pretraining_photos(root, exclude_ids=exclude_ids, seed=seed,
+                                max_photos=pst["max_photos"] if max_photos == "profile" else max_photos)
+    pipe._need_upstream()
+    est = pretrain_on_photos(pipe.pose_synthetic_, photos, epochs=pst["epochs"] if epochs is None else int(epochs),
+                             lr=pst["lr"], trim=pst["trim"], seed=seed,
+                             synthetic=synthetic_corpus(pipe.upstream_["profile"], pipe.upstream_["seed"]) if share > 0 else None,
+                             synthetic_share=share, cache=cache, device=pipe.device, log=log)
+    pipe.pose_pretrained_ = est
+    return est, photos
+
+
 __all__ = ["PRETRAIN_SETTINGS", "PretrainError", "concat_samples", "photo_settings", "pretrain_key",
-           "pretrain_on_photos", "pretraining_photos", "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
+           "pretrain_on_photos", "pretrain_pipeline", "pretraining_photos", "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
