@@ -164,9 +164,9 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
         from .realphoto.pretrain import PretrainError, pretrain_pipeline
 
         try:
+            cache = paths.work_dir(pipe.profile, seed, "10_real") / "cpm_real_pretrained.pt"
             pre, photos = pretrain_pipeline(pipe, train.root, exclude_ids=np.concatenate([train.ids, test.ids]),
-                                            cache=paths.work_dir(pipe.profile, seed, "10_real") / "cpm_real_pretrained.pt",
-                                            log=log)
+                                            cache=cache, log=log)
             pretrained = {"n_photos": int(pre.history["n_photos"]), "n_synthetic": int(pre.history["n_synthetic"]),
                           "classes": sorted(set(photos.class_names.tolist())), "key": pre.key}
             log(f"pose pre-trained on {pre.history['n_photos']} real people of {len(photos)} other photos")

@@ -211,13 +211,68 @@ def pretrain_pipeline(pipe, root: str | Path, exclude_ids: Sequence[str], *, epo
     photos = pretraining_photos(root, exclude_ids=exclude_ids, seed=seed,
                                 max_photos=pst["max_photos"] if max_photos == "profile" else max_photos)
     pipe._need_upstream()
+    synthetic = synthetic_corpus(pipe.upstream_["profile"], pipe.upstream_["seed"]) if share > 0 else None
     est = pretrain_on_photos(pipe.pose_synthetic_, photos, epochs=pst["epochs"] if epochs is None else int(epochs),
-                             lr=pst["lr"], trim=pst["trim"], seed=seed,
-                             synthetic=synthetic_corpus(pipe.upstream_["profile"], pipe.upstream_["seed"]) if share > 0 else None,
+                             lr=pst["lr"], trim=pst["trim"], seed=seed, synthetic=synthetic,
                              synthetic_share=share, cache=cache, device=pipe.device, log=log)
     pipe.pose_pretrained_ = est
     return est, photos
 
 
-__all__ = ["PRETRAIN_SETTINGS", "PretrainError", "concat_samples", "photo_settings", "pretrain_key",
-           "pretrain_on_photos", "pretrain_pipeline", "pretraining_photos", "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
+def learning_curve(make_pipeline, ds, images, root: str | Path, sizes: Sequence[int], draws: int = 2,
+                   n_folds: int = 5, work: str | Path | None = None, log=print) -> np.ndarray:
+    """What more real people buy: for each size in ``sizes`` and each of ``draws`` seeded draws
+    of that many pre-training photos (one draw when the size covers them all), pre-train,
+    fine-tune cross-fitted on ``ds`` and cross-validate the fusion.
+
+    ``make_pipeline()`` returns a fresh :class:`~pedphone_lib.realphoto.RealPhotoPipeline`
+    (upstream loaded); ``work`` is a folder for the cached networks and estimates.
+    Returns (P, 6) rows: photos, draw, held-out PCK@0.2 mean, r_wrist, l_wrist, fusion
+    balanced accuracy.
+    """
+    from ..constants import JOINTS
+    from ..metrics import accuracy_summary, pck
+    from .crossval import cross_validate
+    from .pipeline import pose_targets
+
+    targets, usable = pose_targets(ds)
+    vis = np.isfinite(targets).all(-1) & usable[:, None]
+    n_pool = len(pretraining_photos(root, exclude_ids=ds.ids))
+    wr, wl = JOINTS.index("r_wrist"), JOINTS.index("l_wrist")
+    points = []
+    for n in sizes:
+        for d in range(draws if n < n_pool else 1):
+            pipe = make_pipeline()
+            name = f"n{min(n, n_pool)}_d{d}"
+            pretrain_pipeline(pipe, root, exclude_ids=ds.ids, max_photos=n, seed=pipe.seed + 100 * d,
+                              cache=None if work is None else Path(work) / f"cpm_real_pretrained_{name}.pt",
+                              log=lambda *a: None)
+            est = pipe.estimate_joints(ds, images, final=False,
+                                       cache=None if work is None else Path(work) / f"pose_crossfit_{name}.npz")
+            p = pck(est["joints"], targets, vis, ds.boxes, 0.2)
+            cv = cross_validate(pipe, ds, images, est["joints"], n_folds=n_folds, methods=("fusion",),
+                                cue_sets=("pose_hands_gaze",), unbalanced=False)
+            s = accuracy_summary(ds.activity, cv["pred"]["fusion/pose_hands_gaze"])
+            points.append((min(n, n_pool), d, float(np.mean(p)), float(p[wr]), float(p[wl]), s["balanced_accuracy"]))
+            log(f"{points[-1][0]:5d} photos, draw {d}: PCK@0.2 mean {points[-1][2]:.3f} wrists "
+                f"{points[-1][3]:.2f} / {points[-1][4]:.2f}, fusion balanced {points[-1][5]:.3f}")
+    return np.array(points, float).reshape(-1, 6)
+
+
+def curve_table(points: np.ndarray) -> list[list[float]]:
+    """Per size: [photos, draws, then mean and range (max - min over draws) of PCK mean,
+    r_wrist, l_wrist and fusion balanced accuracy] from :func:`learning_curve` rows."""
+    rows = []
+    for n in dict.fromkeys(points[:, 0].astype(int).tolist()):
+        m = points[points[:, 0] == n]
+        rows.append([n, len(m)] + [v for c in (2, 3, 4, 5) for v in (m[:, c].mean(), np.ptp(m[:, c]))])
+    return rows
+
+
+CURVE_COLUMNS = ["pre-training photos", "draws", "PCK mean", "PCK mean range", "PCK r_wrist", "r_wrist range",
+                 "PCK l_wrist", "l_wrist range", "fusion balanced", "balanced range"]
+
+
+__all__ = ["CURVE_COLUMNS", "PRETRAIN_SETTINGS", "PretrainError", "concat_samples", "curve_table", "learning_curve",
+           "photo_settings", "pretrain_key", "pretrain_on_photos", "pretrain_pipeline", "pretraining_photos",
+           "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
