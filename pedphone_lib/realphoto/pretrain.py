@@ -34,10 +34,18 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 
 # Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
 # used (a seeded choice; None = all); ``synthetic_share`` adds that many synthetic crops
-# per real one from the pose pre-training corpus (0 = real people only).
+# per real one from the pose pre-training corpus (0 = real people only).  Measured on the
+# 800 eight-class photos of the workbook's cross-validation (seed 0, pre-training on the
+# 3,092 plausible skeletons of the 3,200 other photos, then the usual cross-fitted
+# fine-tuning; held-out PCK@0.2 against the keypoints, fusion of the 5-fold CV), without ->
+# with 8 epochs of real people: PCK mean 0.853 -> 0.880, right wrist 0.706 -> 0.777, left
+# wrist 0.660 -> 0.714 (the pre-trained network alone, before seeing any of the 800
+# photos' keypoints: 0.862); fusion balanced accuracy 0.466 -> 0.534, texting recall
+# 0.54 -> 0.77, call 0.41 -> 0.42; pose only 0.471 -> 0.529.  The 8 epochs (1,544
+# iterations) took 530 s on a loaded 2-core machine, about 3 minutes on an idle one.
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0},
-    "full": {"epochs": 6, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
+    "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
 }
 
 
