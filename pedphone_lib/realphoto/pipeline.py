@@ -55,6 +55,15 @@ from ..data.schema import PedestrianSet
 # with the earlier, narrower pose network (142 k parameters, see pose.settings.SETTINGS); with
 # the wider one the same settings give PCK@0.2 mean 0.85 (wrists 0.70 / 0.66) and fusion
 # 0.483 balanced (notebook 10's tables).
+# With the pose pre-trained on real people (realphoto.pretrain; fusion 0.534 balanced, seed
+# 0) the hand and gaze terms were measured again.  Larger hand windows (alpha 0.10 -> 0.15 ->
+# 0.20 of the box height; photos' boxes are a median 299 px tall) move the hand term's AUC
+# for calls 0.44 -> 0.49 -> 0.55 and for texting 0.69 -> 0.65 -> 0.69, but not the fusion
+# (0.534 -> 0.535 -> 0.519), so the paper's alpha stays.  The gaze term saturates: eq. 7's
+# max over same-class neighbours puts every column near 1 (medians 0.92-0.98 for every
+# true class, a median gap of 0.10 between a photo's columns); centring the gaze features
+# before the cosine leaves its AUC where it was (texting 0.60 -> 0.61, calls 0.52) and the
+# fusion within noise (0.534 -> 0.542), so the head crops themselves say little here.
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
               "fusion_kernel": "linear"},

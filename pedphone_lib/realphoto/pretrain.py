@@ -81,14 +81,10 @@ def pretraining_photos(root: str | Path, exclude_ids: Sequence[str] = (), classe
 
 def pretraining_targets(ds) -> tuple[np.ndarray, np.ndarray]:
     """(joints (N, 8, 2) px with NaN where unusable, usable (N,) bool) of a photo set: the
-    plausible skeletons' joints with at least 4 present (as the photo fine-tuning)."""
-    j = np.array(ds.joints, float)
-    j[np.asarray(ds.joint_vis) == 0] = np.nan
-    usable = np.isfinite(j).all(-1).sum(1) >= 4
-    if hasattr(ds, "plausible"):
-        usable &= np.asarray(ds.plausible, bool)
-    j[~usable] = np.nan
-    return j, usable
+    same targets as the photo fine-tuning's (:func:`~pedphone_lib.realphoto.pose_targets`)."""
+    from .pipeline import pose_targets
+
+    return pose_targets(ds)
 
 
 def photo_settings(init: PoseEstimator, lr: float, epochs: int, upper: float | None = 1.0) -> dict:
