@@ -43,6 +43,10 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # photos' keypoints: 0.862); fusion balanced accuracy 0.466 -> 0.534, texting recall
 # 0.54 -> 0.77, call 0.41 -> 0.42; pose only 0.471 -> 0.529.  The 8 epochs (1,544
 # iterations) took 530 s on a loaded 2-core machine, about 3 minutes on an idle one.
+# Mixing in half as many synthetic people (synthetic_share 0.5, 1,546 crops of the pose
+# pre-training corpus, same 8 epochs, 1.5 times the iterations) did worse on every count:
+# PCK mean 0.864 (wrists 0.734 / 0.668; pre-trained alone 0.823), fusion 0.477 (texting
+# 0.68, call 0.31), so the real people are pre-trained on alone.
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0},
     "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
