@@ -1,4 +1,4 @@
-"""Command line: ``python -m pedphone_lib {generate,reproduce,seeds,evaluate} ...``."""
+"""Command line: ``python -m pedphone_lib {generate,reproduce,seeds,evaluate,fit,predict} ...``."""
 from __future__ import annotations
 
 import argparse
@@ -14,6 +14,10 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", default=None, help="output folder (default: data/synthetic/<profile>-s<seed>)")
     g.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+    g.add_argument("--scene", action="store_true",
+                   help="write the street-scene video with several pedestrians and its ground truth instead")
+    g.add_argument("--people", type=int, default=None, help="--scene: number of pedestrians (default: the profile's)")
+    g.add_argument("--frames", type=int, default=None, help="--scene: number of frames (default: the profile's)")
 
     r = sub.add_parser("reproduce", help="run every notebook in order with papermill")
     r.add_argument("--profile", default="full", choices=["smoke", "full"])
@@ -36,7 +40,39 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--out", default=None)
     e.add_argument("--seed", type=int, default=0)
 
+    # applying a trained model: fit once, predict on photos, folders and videos
+    f = sub.add_parser("fit", help="train the single-frame pipeline on a dataset and save one model bundle")
+    f.add_argument("--train", required=True, help="DATASET spec: pedphone:DIR or stanford40:ROOT")
+    f.add_argument("--out", required=True, help="model bundle folder to write")
+    f.add_argument("--profile", default=None, choices=["smoke", "full"],
+                   help="training settings (default: those of the synthetic networks found, full before smoke)")
+    f.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("predict", help="apply a model bundle to images, folders and videos")
+    p.add_argument("--model", required=True, help="model bundle folder written by `fit`")
+    p.add_argument("inputs", nargs="+", help="image files, video files or folders")
+    p.add_argument("--out", required=True, help="folder for predictions.jsonl and the annotated copies")
+    p.add_argument("--boxes", default=None, help="person boxes (JSON or CSV) instead of the detector")
+    p.add_argument("--budget", type=int, default=2, help="video: pose-network runs per frame (scheduling)")
+    p.add_argument("--detect-every", type=int, default=5, help="video: run the detector every n frames")
+    p.add_argument("--esvm-every", type=int, default=50, help="video: exemplar SVMs per track every n frames")
+    p.add_argument("--min-height", type=float, default=96.0, help="smallest pedestrian (px) the detector looks for")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
     args = ap.parse_args(argv)
+    if args.cmd == "generate" and args.scene:
+        from .data.scene import generate_scene
+
+        generate_scene(profile=args.profile, seed=args.seed, out=args.out, workers=args.workers,
+                       n_people=args.people, n_frames=args.frames)
+        return 0
+    if args.cmd == "fit":
+        from .apply.model import fit_cli
+
+        return fit_cli(args)
+    if args.cmd == "predict":
+        from .apply.predict import predict_cli
+
+        return predict_cli(args)
     if args.cmd == "generate":
         from .data.synthetic import generate_all
 

@@ -1,0 +1,13 @@
+"""Applying a trained model to new photos and video (paper IV, V-A).
+
+``model``: :class:`PedestrianActivityModel`, the single-frame method as one estimator with
+fit / predict / predict_proba / save / load; ``detector``: OpenCV's HOG pedestrian
+detector; ``tracks``: box association, the GPDM filter per track and the pose-network
+scheduling; ``predict``: the ``predict`` command on images, folders and videos.
+"""
+from .detector import HogPedestrianDetector, iou_matrix, nms, recall_by_height
+from .model import ModelBundleError, PedestrianActivityModel, check_bundle
+from .tracks import MultiPedestrianTracker, associate, schedule
+
+__all__ = ["HogPedestrianDetector", "iou_matrix", "nms", "recall_by_height", "ModelBundleError",
+           "PedestrianActivityModel", "check_bundle", "MultiPedestrianTracker", "associate", "schedule"]

@@ -1,0 +1,363 @@
+"""The trained single-frame method as one saved object (paper IV): :class:`PedestrianActivityModel`.
+
+``fit`` trains every stage on a dataset with :class:`~pedphone_lib.evaluate.RealPhotoPipeline`
+(pose fine-tuning, hand exemplar SVMs, gaze network, pose-neighbour database and fusion SVMs);
+``predict`` / ``predict_proba`` / ``predict_details`` classify person boxes in unlabelled
+images; ``save`` / ``load`` write and read a bundle folder::
+
+    MODEL/manifest.json      format, library version, settings, training-data hash, per-file sha256
+    MODEL/pose.pt            the fine-tuned pose network (PoseEstimator checkpoint)
+    MODEL/gaze.pt            the frozen gaze network
+    MODEL/ensemble.npz       the exemplar-SVM ensemble
+    MODEL/classifier.pkl     neighbour database, evidence terms and fusion SVMs
+    MODEL/gpdm_bank.npz      the GPDMs of the pose tracker (paper V-A), when available
+
+``load`` refuses a bundle of another library version or format, and any file whose
+checksum differs from the manifest's, with a message naming the file.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .. import __version__, paths
+from ..constants import ACTIVITIES, N_CLASSES
+
+BUNDLE_FORMAT = "pedphone-model/1"
+FILES = ("pose.pt", "gaze.pt", "ensemble.npz", "classifier.pkl")
+OPTIONAL_FILES = ("gpdm_bank.npz",)
+
+
+class ModelBundleError(ValueError):
+    """A model bundle is missing, damaged or made by another library version."""
+
+
+def sha256_file(path: Path | str, chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while True:
+            b = f.read(chunk)
+            if not b:
+                break
+            h.update(b)
+    return h.hexdigest()
+
+
+def training_data_hash(ds) -> str:
+    """sha256 over the training rows' ids, boxes, labels and image bytes: what the model saw."""
+    h = hashlib.sha256()
+    seen: set[str] = set()
+    for i in range(len(ds)):
+        h.update(str(ds.ids[i]).encode())
+        h.update(np.asarray(ds.boxes[i], np.float64).round(3).tobytes())
+        h.update(np.int64(ds.activity[i]).tobytes())
+        p = str(ds.image_paths[i])
+        if p not in seen:
+            seen.add(p)
+            h.update(sha256_file(p).encode())
+    return h.hexdigest()
+
+
+def _cue_record(terms: dict, i: int) -> dict:
+    return {k: [round(float(v), 5) for v in terms[k][i]] for k in ("gaze", "hand", "prior")}
+
+
+class PedestrianActivityModel:
+    """none / texting / phone call of person boxes in images, scikit-learn style.
+
+    Args:
+        profile: settings profile ("smoke" or "full") of the training (see
+            ``evaluate.SETTINGS``); also which synthetic-trained pose and gaze networks it
+            starts from when ``upstream_profile`` is None.
+        seed: every random choice of the training.
+        upstream_profile, upstream_seed: the synthetic stage outputs to start from.
+        device: torch device (None: CUDA when available, else CPU).
+        log: print-like function for progress messages.
+        **pipeline_params: further settings of ``RealPhotoPipeline`` (K, finetune_epochs, ...).
+
+    Fitted attributes: ``pose_`` (PoseEstimator), ``gaze_`` (GazeFeatureExtractor),
+    ``ensemble_`` (ExemplarSVMEnsemble), ``classifier_`` (ActivityClassifier), ``bank_``
+    (dict name -> GPDM, or None), ``manifest_`` (what :meth:`save` writes).
+    """
+
+    def __init__(self, profile: str = "smoke", seed: int = 0, upstream_profile: str | None = None,
+                 upstream_seed: int | None = None, device: str | None = None, log=print, **pipeline_params):
+        self.profile = paths.check_profile(profile)
+        self.seed = int(seed)
+        self.upstream_profile = upstream_profile
+        self.upstream_seed = upstream_seed
+        self.device = device
+        self.log = log
+        self.pipeline_params = dict(pipeline_params)
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, train, images: Sequence[np.ndarray] | None = None, spec: str | None = None) -> "PedestrianActivityModel":
+        """Train every stage on ``train`` (a ``PedestrianSet`` of single pedestrians, or a
+        dataset spec string ``pedphone:DIR`` / ``stanford40:ROOT``)."""
+        from ..evaluate import RealPhotoPipeline, load_spec, read_images
+
+        t0 = time.perf_counter()
+        if isinstance(train, (str, os.PathLike)):
+            spec = str(train)
+            train = load_spec(spec, "train", seed=self.seed)
+        if len(np.unique(train.activity)) < 2:
+            raise ValueError(f"{spec or train.root}: the training set holds a single activity; need at least two")
+        images = read_images(train) if images is None else list(images)
+        pipe = RealPhotoPipeline(profile=self.profile, seed=self.seed, upstream_profile=self.upstream_profile,
+                                 upstream_seed=self.upstream_seed, device=self.device, log=self.log,
+                                 **self.pipeline_params)
+        pipe.load_upstream()
+        pipe.fit(train, images)
+        self.pose_, self.gaze_ = pipe.pose_, pipe.gaze_
+        self.ensemble_, self.classifier_ = pipe.ensemble_, pipe.classifier_
+        self._attach()
+        self.bank_ = self._upstream_bank(pipe.upstream_["profile"], pipe.upstream_["seed"])
+        settings = {k: getattr(pipe, k) for k in ("profile", "seed", "K", "finetune_epochs", "lr", "trim", "crossfit",
+                                                  "max_finetune", "fusion_kernel", "finetune_pose", "pose_upper",
+                                                  "balance", "cues", "method")}
+        self.manifest_ = {
+            "format": BUNDLE_FORMAT, "library_version": __version__, "settings": settings,
+            "upstream": pipe.upstream_,
+            "training_data": {"spec": spec or str(train.root), "n": int(len(train)),
+                              "activity_counts": np.bincount(train.activity, minlength=N_CLASSES).tolist(),
+                              "sha256": training_data_hash(train)},
+            "fit_seconds": round(time.perf_counter() - t0, 1),
+            "timings": {k: round(float(v), 2) for k, v in pipe.timings.items()},
+        }
+        return self
+
+    def _upstream_bank(self, profile: str, seed: int):
+        from ..tracking.models import load_bank
+
+        path = paths.work_dir(profile, seed, "07_tracking") / "gpdm_bank.npz"
+        if not path.is_file():
+            self.log(f"note: no GPDM bank at {path} (notebooks/07_gpdm_tracking.ipynb makes it); "
+                     "videos will be measured by the pose network on every frame")
+            return None
+        self.bank_path_ = path
+        return load_bank(path)
+
+    def _attach(self):
+        c = self.classifier_
+        c.pose_estimator, c.gaze_extractor, c.ensemble = self.pose_, self.gaze_, self.ensemble_
+
+    def _check_fitted(self):
+        if not hasattr(self, "classifier_"):
+            raise RuntimeError("PedestrianActivityModel is not fitted: call fit() or load() first")
+
+    # ------------------------------------------------------------------ stages
+    def estimate_pose(self, images, boxes) -> dict:
+        """The pose network on boxes (N, 4): joints (N, 8, 2), scores (N, 8), heatmaps, crop_affine."""
+        self._check_fitted()
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        from ..classify.pipeline import as_image_list
+
+        return self.pose_.predict(as_image_list(images, len(boxes)), boxes)
+
+    def terms(self, images, boxes, joints, hand_term=None) -> dict:
+        """Everything after pose for given joints (N, 8, 2): gaze features, hand windows and the
+        exemplar SVMs (unless ``hand_term`` (N, 3) is reused), evidence terms and fusion."""
+        from ..classify.pipeline import as_image_list
+
+        self._check_fitted()
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        imgs = as_image_list(images, len(boxes))
+        gaze = np.asarray(self.gaze_.transform(imgs, joints, boxes), float)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            t = self.classifier_.cue_terms(joints, boxes, gaze, None,
+                                           images=imgs, hand_term=hand_term)
+            t["pred"] = self.classifier_.decide(t)
+            t["proba"] = self.classifier_.decide_proba(t)
+        return t
+
+    def predict_details(self, images, boxes) -> dict:
+        """Per box: ``pred`` (N,), ``proba`` (N, 3), ``joints`` (N, 8, 2) px, ``joint_scores``
+        (N, 8), and the evidence terms ``gaze``/``hand``/``prior`` (N, 3) (eqs. 7-9)."""
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        if len(boxes) == 0:
+            z = np.zeros((0, N_CLASSES))
+            return {"pred": np.zeros(0, int), "proba": z, "joints": np.zeros((0, 8, 2)), "joint_scores": np.zeros((0, 8)),
+                    "gaze": z, "hand": z, "prior": z}
+        pose = self.estimate_pose(images, boxes)
+        t = self.terms(images, boxes, pose["joints"])
+        t["joints"], t["joint_scores"] = pose["joints"], pose["scores"]
+        return t
+
+    def predict(self, images, boxes) -> np.ndarray:
+        """Activity (N,) of each box (0 none, 1 texting, 2 phone call); ``images`` one RGB
+        uint8 array per box, one for all boxes, or paths."""
+        return self.predict_details(images, boxes)["pred"]
+
+    def predict_proba(self, images, boxes) -> np.ndarray:
+        """Class probabilities (N, 3) of each box."""
+        return self.predict_details(images, boxes)["proba"]
+
+    def records(self, details: dict, boxes) -> list[dict]:
+        """JSON-ready per-person results of :meth:`predict_details`."""
+        from ..constants import JOINTS
+
+        out = []
+        for i, b in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+            j, s = details["joints"][i], details["joint_scores"][i]
+            out.append({"box": [round(float(v), 1) for v in b],
+                        "joints": {n: [round(float(j[k, 0]), 1), round(float(j[k, 1]), 1), round(float(s[k]), 3)]
+                                   for k, n in enumerate(JOINTS)},
+                        "activity": ACTIVITIES[int(details["pred"][i])],
+                        "probabilities": {a: round(float(p), 4) for a, p in zip(ACTIVITIES, details["proba"][i])},
+                        "cues": _cue_record(details, i)})
+        return out
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> Path:
+        """Write the bundle folder ``path`` atomically (staged beside it, then renamed)."""
+        self._check_fitted()
+        path = Path(path)
+        stage = path.parent / f".{path.name}.partial"
+        if stage.exists():
+            shutil.rmtree(stage)
+        stage.mkdir(parents=True)
+        try:
+            self.pose_.save(stage / "pose.pt")
+            self._save_gaze(stage / "gaze.pt")
+            self.ensemble_.save(stage / "ensemble.npz")
+            self.classifier_.save(stage / "classifier.pkl")
+            if getattr(self, "bank_", None):
+                from ..tracking.models import save_bank
+
+                save_bank(stage / "gpdm_bank.npz", self.bank_)
+            files = {f.name: sha256_file(f) for f in sorted(stage.iterdir()) if f.is_file()}
+            man = {**self.manifest_, "files": files, "saved": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            from ..io import write_json
+
+            write_json(stage / "manifest.json", man)
+        except BaseException:
+            shutil.rmtree(stage, ignore_errors=True)
+            raise
+        old = path.parent / f".{path.name}.old"
+        if old.exists():
+            shutil.rmtree(old)
+        if path.exists():
+            os.replace(path, old)
+        os.replace(stage, path)
+        shutil.rmtree(old, ignore_errors=True)
+        self.manifest_ = man
+        return path
+
+    def _save_gaze(self, dst: Path):
+        src = getattr(self, "gaze_path_", None) or self.manifest_.get("upstream", {}).get("gaze")
+        if not src or not Path(src).is_file():
+            raise ModelBundleError(f"the gaze network's checkpoint {src} is gone; cannot save the bundle")
+        shutil.copyfile(src, dst)
+
+    @classmethod
+    def load(cls, path: str | Path, device: str | None = None, log=print) -> "PedestrianActivityModel":
+        """Read a bundle written by :meth:`save`, checking format, version and checksums."""
+        from ..classify import ActivityClassifier
+        from ..gaze import GazeFeatureExtractor
+        from ..hands import ExemplarSVMEnsemble
+        from ..pose import PoseEstimator
+
+        path = Path(path)
+        man = check_bundle(path)
+        st = man["settings"]
+        obj = cls(profile=st["profile"], seed=st["seed"], device=device, log=log)
+        try:
+            obj.pose_ = PoseEstimator.load(path / "pose.pt", device=device)
+            obj.gaze_ = GazeFeatureExtractor.load(path / "gaze.pt", device=device)
+            obj.ensemble_ = ExemplarSVMEnsemble.load(path / "ensemble.npz")
+            obj.classifier_ = ActivityClassifier.load(path / "classifier.pkl")
+            obj.bank_ = None
+            if (path / "gpdm_bank.npz").is_file():
+                from ..tracking.models import load_bank
+
+                obj.bank_ = load_bank(path / "gpdm_bank.npz")
+        except (OSError, ValueError, KeyError, EOFError, ImportError, AttributeError) as e:
+            raise ModelBundleError(f"model bundle {path}: a file passed its checksum but cannot be read "
+                                   f"({type(e).__name__}: {e})") from None
+        obj.gaze_path_ = path / "gaze.pt"
+        obj.manifest_ = man
+        obj._attach()
+        return obj
+
+    def __repr__(self) -> str:
+        state = "fitted" if hasattr(self, "classifier_") else "not fitted"
+        return f"PedestrianActivityModel(profile={self.profile!r}, seed={self.seed}, {state})"
+
+
+def check_bundle(path: Path | str) -> dict:
+    """The manifest of a bundle folder after checking it; raises :class:`ModelBundleError`
+    saying what is wrong (missing, other format or version, missing or damaged file)."""
+    path = Path(path)
+    mpath = path / "manifest.json"
+    if not path.is_dir():
+        raise ModelBundleError(f"model bundle {path} does not exist (make one with `python -m pedphone_lib fit`)")
+    if not mpath.is_file():
+        raise ModelBundleError(f"{path}: no manifest.json, not a pedphone model bundle")
+    try:
+        man = json.loads(mpath.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ModelBundleError(f"{mpath}: damaged, not valid JSON ({e})") from None
+    if not isinstance(man, dict) or man.get("format") != BUNDLE_FORMAT:
+        raise ModelBundleError(f"{mpath}: format {man.get('format') if isinstance(man, dict) else None!r}, "
+                               f"expected {BUNDLE_FORMAT!r}")
+    if man.get("library_version") != __version__:
+        raise ModelBundleError(f"{path}: made by pedphone_lib {man.get('library_version')!r}, this is {__version__!r}; "
+                               "refit the model with this version (`python -m pedphone_lib fit`)")
+    files = man.get("files") or {}
+    for name in FILES:
+        if name not in files:
+            raise ModelBundleError(f"{mpath}: lists no checksum for {name}")
+    for name, digest in files.items():
+        f = path / name
+        if not f.is_file():
+            raise ModelBundleError(f"{path}: {name} is missing")
+        if sha256_file(f) != digest:
+            raise ModelBundleError(f"{path}: {name} is damaged (its sha256 differs from the manifest's)")
+    return man
+
+
+def fit_cli(args) -> int:
+    """``python -m pedphone_lib fit --train SPEC --out MODEL [--profile P] [--seed N]``."""
+    import sys
+
+    from ..data.schema import DatasetError
+    from ..evaluate import EvaluateError
+
+    out = Path(args.out)
+    try:
+        check_output_dir(out, "--out")
+        profile = args.profile
+        if profile is None:
+            from ..evaluate import upstream_files
+
+            profile = upstream_files(None, args.seed)[0]
+        model = PedestrianActivityModel(profile=profile, seed=args.seed)
+        model.fit(args.train)
+        model.save(out)
+    except (DatasetError, EvaluateError, ModelBundleError, paths.MissingStageOutput, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    m = model.manifest_
+    print(f"fitted on {m['training_data']['n']} pedestrians in {m['fit_seconds']} s -> {out} "
+          f"(training data sha256 {m['training_data']['sha256'][:12]})")
+    return 0
+
+
+def check_output_dir(out: Path | str, flag: str = "--out") -> Path:
+    """``out`` must be a folder we can create or write into (checked before any work)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{flag} {out}: exists and is not a folder")
+    parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{flag} {out}: {parent} is not writable")
+    return out

@@ -1,0 +1,267 @@
+"""Many pedestrians in a video: tracks, the pose tracker per track, and the paper's scheduling.
+
+Paper IV and V-A: boxes come from a pedestrian detector; with many pedestrians in view
+the networks run on a subset of them in each frame while the tracker carries the rest.
+:class:`MultiPedestrianTracker` does, per frame:
+
+1. **boxes** -- every ``detect_every`` frames from the detector (or given), associated with
+   the existing tracks by an optimal assignment on box overlap
+   (:func:`associate`, ``scipy.optimize.linear_sum_assignment`` on IoU); in between,
+   each track's box is extrapolated by its constant-velocity box filter;
+2. **scheduling** -- a budget of ``budget`` pose-network runs per frame goes to the tracks
+   measured least recently (:func:`schedule`; a new track is always measured); those get the pose
+   network's belief maps and the gaze network, and their GPDM particle filter (eq. 13)
+   is updated with the maps; every other track advances by its filter's dynamics alone
+   (eq. 12) and keeps its last gaze features;
+3. **hand evidence** -- the exemplar SVMs (eq. 8) run for a track every ``esvm_every``
+   frames (the paper's schedule) and their term is reused in between;
+4. **classification** -- the pose neighbours, gaze and prior terms and the fusion SVMs on
+   every track in every frame (cheap).
+
+With ``budget=None, esvm_every=1, use_tracker=False`` every stage runs on every pedestrian
+in every frame: the single-frame pipeline, the baseline the scheduling is measured against.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .detector import clip_boxes, iou_matrix
+
+
+def associate(track_boxes, det_boxes, min_iou: float = 0.3):
+    """Optimal one-to-one matching of tracks to detections by IoU.
+
+    Returns (matches (M, 2) int array of (track row, detection row), unmatched track rows,
+    unmatched detection rows); pairs overlapping less than ``min_iou`` are not matched.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    nt, nd = len(np.asarray(track_boxes).reshape(-1, 4)), len(np.asarray(det_boxes).reshape(-1, 4))
+    if nt == 0 or nd == 0:
+        return np.zeros((0, 2), int), np.arange(nt), np.arange(nd)
+    m = iou_matrix(track_boxes, det_boxes)
+    r, c = linear_sum_assignment(-m)
+    ok = m[r, c] >= min_iou
+    matches = np.stack([r[ok], c[ok]], 1).astype(int)
+    return matches, np.setdiff1d(np.arange(nt), matches[:, 0]), np.setdiff1d(np.arange(nd), matches[:, 1])
+
+
+def schedule(last_measured: dict, budget: int | None) -> list:
+    """The track ids that get the pose network this frame: the ``budget`` measured least
+    recently (never measured = first; ties by id).  ``budget`` None = all."""
+    order = sorted(last_measured, key=lambda k: (-np.inf if last_measured[k] is None else last_measured[k], k))
+    return order if budget is None else order[:max(int(budget), 0)]
+
+
+@dataclass
+class Track:
+    """One pedestrian followed through the video."""
+
+    id: int
+    box: np.ndarray
+    first_frame: int
+    filter: object = None            # GPDMParticleFilter or None
+    last_measured: int | None = None
+    last_esvm: int | None = None
+    misses: int = 0
+    joints: np.ndarray | None = None
+    joint_scores: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    rel_joints: np.ndarray | None = None   # box-normalised joints of the last measurement (no filter)
+    gaze: np.ndarray | None = None
+    hand_term: np.ndarray | None = None
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    box_frame: int = 0
+
+
+class MultiPedestrianTracker:
+    """Per-person activity along a video (see the module docstring).
+
+    Args:
+        model: a fitted :class:`~pedphone_lib.apply.model.PedestrianActivityModel`.
+        detector: a callable image -> (boxes, scores) (e.g. :class:`HogPedestrianDetector`),
+            or None when boxes are always given to :meth:`step`.
+        budget: pose-network runs per frame (None = every track every frame).
+        detect_every: run the detector on frames 0, n, 2n, ...
+        esvm_every: exemplar-SVM period per track in frames (paper: 50).
+        use_tracker: GPDM particle filter per track (needs ``model.bank_``); False keeps the
+            last measured joints, moved with the box.
+        n_particles: particles per filter.
+        min_iou: association threshold; max_misses: detector runs a track may go unmatched.
+        seed: seeds every filter (track k gets ``seed + k``).
+    """
+
+    def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 5, esvm_every: int = 50,
+                 use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_misses: int = 2,
+                 seed: int = 0):
+        self.model = model
+        self.detector = detector
+        self.budget = budget
+        self.detect_every = max(int(detect_every), 1)
+        self.esvm_every = max(int(esvm_every), 1)
+        self.use_tracker = bool(use_tracker) and getattr(model, "bank_", None)
+        self.n_particles = int(n_particles)
+        self.min_iou = float(min_iou)
+        self.max_misses = int(max_misses)
+        self.seed = int(seed)
+        self.tracks: dict[int, Track] = {}
+        self._next_id = 0
+        self.timings = {k: 0.0 for k in ("detector", "pose", "gaze", "tracker", "esvm_terms", "terms")}
+
+    # ------------------------------------------------------------------ boxes
+    def _new_track(self, box, frame: int, tid: int | None = None) -> Track:
+        from ..tracking.particle_filter import GPDMParticleFilter
+
+        tid = self._next_id if tid is None else int(tid)
+        self._next_id = max(self._next_id, tid + 1)
+        pf = None
+        if self.use_tracker:
+            pf = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles, seed=self.seed + tid)
+        tr = Track(tid, np.asarray(box, float), frame, pf, box_frame=frame)
+        self.tracks[tid] = tr
+        return tr
+
+    def _predict_box(self, tr: Track, frame: int) -> np.ndarray:
+        return tr.box + (frame - tr.box_frame) * tr.velocity
+
+    def _observe_box(self, tr: Track, frame: int, box) -> None:
+        box = np.asarray(box, float)
+        dt = frame - tr.box_frame
+        if dt > 0:
+            # a slow velocity estimate: detections jitter by several pixels
+            tr.velocity = 0.5 * tr.velocity + 0.5 * (box - tr.box) / dt
+        tr.box, tr.box_frame, tr.misses = box, frame, 0
+
+    def update_boxes(self, frame: int, image, boxes=None, ids=None) -> None:
+        """Detections (or given ``boxes``, with optional track ``ids``) matched to the tracks."""
+        H, W = image.shape[:2]
+        if boxes is None and (self.detector is None or frame % self.detect_every != 0):
+            for tr in self.tracks.values():
+                tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
+            return
+        if boxes is None:
+            t0 = time.perf_counter()
+            boxes, _ = self.detector(image)
+            self.timings["detector"] += time.perf_counter() - t0
+        boxes = np.asarray(boxes, float).reshape(-1, 4)
+        if ids is not None:
+            seen = set()
+            for tid, b in zip(ids, boxes):
+                tid = int(tid)
+                seen.add(tid)
+                tr = self.tracks.get(tid) or self._new_track(b, frame, tid)
+                self._observe_box(tr, frame, b)
+            for tid in [t for t in self.tracks if t not in seen]:
+                del self.tracks[tid]
+            return
+        tids = list(self.tracks)
+        pred = np.array([self._predict_box(self.tracks[t], frame) for t in tids]).reshape(-1, 4)
+        matches, lost, new = associate(pred, boxes, self.min_iou)
+        for ti, di in matches:
+            self._observe_box(self.tracks[tids[ti]], frame, boxes[di])
+        for ti in lost:
+            tr = self.tracks[tids[ti]]
+            tr.misses += 1
+            tr.box, tr.box_frame = clip_boxes(pred[ti], W, H)[0], frame
+            if tr.misses > self.max_misses:
+                del self.tracks[tids[ti]]
+        for di in new:
+            self._new_track(boxes[di], frame)
+
+    # ------------------------------------------------------------------ one frame
+    def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
+        """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
+        self.update_boxes(frame, image, boxes, ids)
+        if not self.tracks:
+            return []
+        tids = sorted(self.tracks)
+        trs = [self.tracks[t] for t in tids]
+        measure = set(schedule({t: self.tracks[t].last_measured for t in tids}, self.budget))
+        # a new track has no pose to carry yet: it is measured beyond the budget
+        measure |= {t for t in tids if self.tracks[t].last_measured is None}
+        mtr = [tr for tr in trs if tr.id in measure]
+        # pose network + gaze network on the scheduled tracks, in one batch each
+        if mtr:
+            t0 = time.perf_counter()
+            mb = np.stack([tr.box for tr in mtr])
+            pose = self.model.pose_.predict([image], mb)
+            t1 = time.perf_counter()
+            self.timings["pose"] += t1 - t0
+        for k, tr in enumerate(mtr):
+            t1 = time.perf_counter()
+            if tr.filter is not None:
+                tr.joints = tr.filter.step(frame, tr.box, pose["heatmaps"][k], pose["crop_affine"][k])
+            else:
+                tr.joints = pose["joints"][k]
+                tr.rel_joints = (pose["joints"][k] - tr.box[:2]) / tr.box[2:]
+            tr.joint_scores = pose["scores"][k]
+            tr.last_measured = frame
+            self.timings["tracker"] += time.perf_counter() - t1
+        if mtr:
+            t0 = time.perf_counter()
+            g = self.model.gaze_.transform([image] * len(mtr), np.stack([tr.joints for tr in mtr]),
+                                           np.stack([tr.box for tr in mtr]))
+            for k, tr in enumerate(mtr):
+                tr.gaze = np.asarray(g[k], float)
+            self.timings["gaze"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for tr in trs:
+            if tr.id in measure:
+                continue
+            if tr.filter is not None:
+                tr.joints = tr.filter.step(frame)
+            else:
+                tr.joints = tr.box[:2] + tr.rel_joints * tr.box[2:]
+        self.timings["tracker"] += time.perf_counter() - t0
+        # evidence terms: exemplar SVMs on the tracks due, reused hand terms for the rest
+        due = [tr for tr in trs if tr.last_esvm is None or frame - tr.last_esvm >= self.esvm_every]
+        rest = [tr for tr in trs if tr not in due]
+        terms = {}
+        clf = self.model.classifier_
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            for group, key in ((due, "esvm_terms"), (rest, "terms")):
+                if not group:
+                    continue
+                t0 = time.perf_counter()
+                J = np.stack([tr.joints for tr in group])
+                B = np.stack([tr.box for tr in group])
+                G = np.stack([tr.gaze for tr in group])
+                if group is due:
+                    t = clf.cue_terms(J, B, G, images=[image] * len(group))
+                else:
+                    t = clf.cue_terms(J, B, G, hand_term=np.stack([tr.hand_term for tr in group]))
+                pred, proba = clf.decide(t), clf.decide_proba(t)
+                for k, tr in enumerate(group):
+                    if group is due:
+                        tr.hand_term, tr.last_esvm = t["hand"][k].copy(), frame
+                    terms[tr.id] = {"pred": int(pred[k]), "proba": proba[k], "gaze": t["gaze"][k], "hand": t["hand"][k],
+                                    "prior": t["prior"][k], "esvm": group is due}
+                self.timings[key] += time.perf_counter() - t0
+        return [self._result(tr, frame, terms[tr.id], tr.id in measure) for tr in trs]
+
+    def _result(self, tr: Track, frame: int, t: dict, measured: bool) -> dict:
+        """frame, track, box (4,), joints (8, 2), joint_scores (8,) of the track's last pose
+        measurement, pred, proba (3,), gaze/hand/prior terms (3,), measured, esvm flags."""
+        return {"frame": frame, "track": tr.id, "box": tr.box.copy(), "joints": np.asarray(tr.joints, float).copy(),
+                "joint_scores": np.asarray(tr.joint_scores, float).copy(), "pred": t["pred"],
+                "proba": np.asarray(t["proba"], float), "gaze": t["gaze"], "hand": t["hand"], "prior": t["prior"],
+                "measured": bool(measured), "esvm": bool(t["esvm"])}
+
+
+def result_records(results: list[dict], model) -> list[dict]:
+    """JSON-ready records of :meth:`MultiPedestrianTracker.step` results."""
+    out = []
+    for r in results:
+        rec = model.records({"joints": r["joints"][None], "joint_scores": r["joint_scores"][None],
+                             "pred": np.array([r["pred"]]), "proba": r["proba"][None], "gaze": r["gaze"][None],
+                             "hand": r["hand"][None], "prior": r["prior"][None]}, r["box"])[0]
+        out.append({"frame": int(r["frame"]), "track": int(r["track"]), **rec,
+                    "pose_measured": r["measured"], "esvm_ran": r["esvm"]})
+    return out
+
+
+__all__ = ["associate", "schedule", "Track", "MultiPedestrianTracker", "result_records"]

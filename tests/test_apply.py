@@ -1,0 +1,239 @@
+"""Applying a trained model: the bundle's save/load, predict on good and bad files, box
+association, the pose-network scheduler, the detector's helpers and the street scene."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from pedphone_lib import evaluate as ev
+from pedphone_lib.apply import (ModelBundleError, MultiPedestrianTracker, PedestrianActivityModel, associate,
+                                iou_matrix, nms, recall_by_height, schedule)
+from pedphone_lib.apply.predict import PredictError, read_boxes, run_predict
+
+
+# ------------------------------------------------------------------ association, scheduling
+def test_iou_and_nms_on_hand_made_boxes():
+    a = np.array([[0, 0, 10, 10], [20, 0, 10, 10]])
+    b = np.array([[5, 0, 10, 10], [0, 0, 10, 10], [100, 100, 5, 5]])
+    m = iou_matrix(a, b)
+    assert m.shape == (2, 3)
+    assert m[0, 1] == pytest.approx(1.0) and m[0, 0] == pytest.approx(50 / 150) and m[1, 2] == 0
+    keep = nms(np.array([[0, 0, 10, 10], [1, 0, 10, 10], [50, 50, 10, 10]]), np.array([0.5, 0.9, 0.1]), 0.5)
+    assert keep.tolist() == [1, 2]
+
+
+def test_association_is_optimal_not_greedy():
+    # track 0 overlaps both detections; greedy on track 0 would steal track 1's only match
+    tracks = np.array([[0, 0, 10, 20], [6, 0, 10, 20]])
+    dets = np.array([[5, 0, 10, 20], [1, 0, 10, 20], [200, 0, 10, 20]])
+    matches, lost, new = associate(tracks, dets, min_iou=0.3)
+    assert sorted(map(tuple, matches.tolist())) == [(0, 1), (1, 0)]
+    assert lost.tolist() == [] and new.tolist() == [2]
+    m, lost, new = associate(tracks, np.zeros((0, 4)))
+    assert len(m) == 0 and lost.tolist() == [0, 1] and new.tolist() == []
+    # below the overlap threshold nothing is matched
+    m, lost, new = associate(np.array([[0, 0, 10, 10]]), np.array([[8, 8, 10, 10]]), min_iou=0.3)
+    assert len(m) == 0 and lost.tolist() == [0] and new.tolist() == [0]
+
+
+def test_scheduler_gives_the_budget_to_the_least_recently_measured():
+    last = {3: 10, 1: 7, 5: None, 2: 7, 4: 12}
+    assert schedule(last, 2) == [5, 1]          # never measured first, then the oldest (ties by id)
+    assert schedule(last, 3) == [5, 1, 2]
+    assert schedule(last, None) == [5, 1, 2, 3, 4]
+    assert schedule(last, 0) == []
+    # round robin: with budget B every track is measured once every ceil(N / B) frames
+    last = {k: None for k in range(5)}
+    seen = []
+    for t in range(6):
+        chosen = schedule(last, 2)
+        seen.append(chosen)
+        for k in chosen:
+            last[k] = t
+    assert seen[:3] == [[0, 1], [2, 3], [4, 0]]
+    gaps = {k: np.diff([t for t, c in enumerate(seen) if k in c]) for k in range(5)}
+    assert all((g <= 3).all() for g in gaps.values())
+
+
+def test_recall_by_height_counts_matched_boxes_per_bin():
+    truth = np.array([[0, 0, 30, 60], [100, 0, 50, 150], [0, 0, 30, 60]])
+    frames = np.array([0, 0, 1])
+    dets = np.array([[1, 0, 30, 60], [300, 0, 50, 150]])
+    r = recall_by_height(truth, frames, dets, np.array([0, 0]), bins=(0, 100, 1e9))
+    assert r[0]["n"] == 2 and r[0]["recall"] == pytest.approx(0.5)
+    assert r[1]["n"] == 1 and r[1]["recall"] == 0.0
+
+
+def test_read_boxes_json_and_csv(tmp_path):
+    j = tmp_path / "b.json"
+    j.write_text(json.dumps({"a.jpg": [[1, 2, 3, 4]], "v.mp4": {"0": [[0, 0, 5, 5], [1, 1, 5, 5]]}}))
+    b = read_boxes(j)
+    assert b["a.jpg"].shape == (1, 4) and b["v.mp4"][0].shape == (2, 4)
+    c = tmp_path / "b.csv"
+    c.write_text("file,frame,x,y,w,h\na.jpg,,1,2,3,4\nv.mp4,3,0,0,5,5\n")
+    b = read_boxes(c)
+    assert b["a.jpg"].tolist() == [[1, 2, 3, 4]] and b["v.mp4"][3].shape == (1, 4)
+    c.write_text("file,frame,x,y,w,h\na.jpg,,1,2,0,4\n")
+    with pytest.raises(PredictError, match="positive size"):
+        read_boxes(c)
+
+
+# ------------------------------------------------------------------ the street scene
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    from pedphone_lib.data.scene import generate_scene
+
+    return generate_scene("smoke", 5, tmp_path_factory.mktemp("scene") / "S", n_frames=4, n_people=3, progress=False)
+
+
+def test_scene_writes_video_and_ground_truth(scene):
+    import cv2
+
+    from pedphone_lib.data.scene import generate_scene, load_scene
+
+    meta, ds, video = load_scene(scene)
+    cap = cv2.VideoCapture(str(video))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 4 and meta["n_frames"] == 4
+    assert ds.kind == "sequences" and set(ds.sequence) <= {"p00", "p01", "p02"}
+    assert set(ds.frame) == {0, 1, 2, 3} and len(ds) == meta["n_records"]
+    assert all(m["height_px"] > 0 for m in ds.meta)
+    # same seed, same ground truth
+    again = generate_scene("smoke", 5, scene.parent / "S2", n_frames=4, n_people=3, progress=False)
+    assert (scene / "ground_truth" / "records.jsonl").read_bytes() == (again / "ground_truth" / "records.jsonl").read_bytes()
+
+
+# ------------------------------------------------------------------ a small fitted bundle
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    """A bundle fitted on 36 drawn pedestrians, starting from untrained pose and gaze networks
+    (what is tested is the plumbing: the same code path as with trained networks)."""
+    from pedphone_lib.data.synthetic import generate_all
+    from pedphone_lib.gaze.heads import HeadGeometry
+    from pedphone_lib.gaze.network import GazeNet
+    from pedphone_lib.gaze.train import save_checkpoint
+    from pedphone_lib.pose import PoseEstimator
+
+    root = tmp_path_factory.mktemp("bundle")
+    import torch
+
+    torch.manual_seed(0)
+    pose = PoseEstimator(settings="smoke", device="cpu").save(root / "pose.pt")
+    net = GazeNet(crop_px=32, width=8, fc=(32, 16))
+    gaze = save_checkpoint(root / "gaze.pt", net, {"geometry": HeadGeometry(crop_px=32).to_dict(), "data_hash": "",
+                                                   "history": {}, "train_index": [], "held_index": [],
+                                                   "n_train_examples": 0}, {}, 0, "untrained")
+    data = generate_all("smoke", seed=4, out=root / "D", workers=1, settings={"n_singles": 36}, progress=False,
+                        corpora=("singles",))
+    mp = pytest.MonkeyPatch()
+    mp.setattr(ev, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
+    try:
+        model = PedestrianActivityModel(profile="smoke", seed=0, device="cpu", log=lambda *a: None, K=5,
+                                        finetune_pose=False).fit(f"pedphone:{data / 'singles'}")
+        model.save(root / "M")
+    finally:
+        mp.undo()
+    return {"model": model, "path": root / "M", "data": data / "singles", "root": root}
+
+
+def test_save_load_round_trip_gives_identical_predictions(bundle):
+    from pedphone_lib.data.schema import load_dataset
+
+    ds = load_dataset(bundle["data"]).where("test")
+    images = [ds.image(i) for i in range(len(ds))]
+    a = bundle["model"].predict_details(images, ds.boxes)
+    loaded = PedestrianActivityModel.load(bundle["path"], device="cpu")
+    b = loaded.predict_details(images, ds.boxes)
+    assert np.array_equal(a["pred"], b["pred"])
+    np.testing.assert_array_equal(a["proba"], b["proba"])
+    np.testing.assert_array_equal(a["joints"], b["joints"])
+    assert loaded.predict_proba(images, ds.boxes).shape == (len(ds), 3)
+    man = json.loads((bundle["path"] / "manifest.json").read_text())
+    assert man["training_data"]["n"] == int((load_dataset(bundle["data"]).split == "train").sum())
+    assert len(man["training_data"]["sha256"]) == 64 and man["library_version"]
+    assert set(man["files"]) >= {"pose.pt", "gaze.pt", "ensemble.npz", "classifier.pkl"}
+
+
+def test_a_damaged_or_foreign_bundle_is_refused(bundle, tmp_path):
+    bad = tmp_path / "M"
+    shutil.copytree(bundle["path"], bad)
+    f = bad / "ensemble.npz"
+    data = bytearray(f.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    f.write_bytes(bytes(data))
+    with pytest.raises(ModelBundleError, match="ensemble.npz is damaged"):
+        PedestrianActivityModel.load(bad)
+    shutil.rmtree(bad)
+    shutil.copytree(bundle["path"], bad)
+    (bad / "pose.pt").unlink()
+    with pytest.raises(ModelBundleError, match="pose.pt is missing"):
+        PedestrianActivityModel.load(bad)
+    shutil.rmtree(bad)
+    shutil.copytree(bundle["path"], bad)
+    man = json.loads((bad / "manifest.json").read_text())
+    man["library_version"] = "0.0.0-other"
+    (bad / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(ModelBundleError, match="made by pedphone_lib '0.0.0-other'"):
+        PedestrianActivityModel.load(bad)
+    with pytest.raises(ModelBundleError, match="does not exist"):
+        PedestrianActivityModel.load(tmp_path / "nothing")
+
+
+def test_predict_on_good_and_bad_files_writes_the_good_ones(bundle, scene, tmp_path):
+    from pedphone_lib.data.schema import load_dataset
+
+    ds = load_dataset(bundle["data"])
+    good = tmp_path / "in" / "good.jpg"
+    good.parent.mkdir()
+    shutil.copyfile(ds.image_paths[0], good)
+    (tmp_path / "in" / "broken.jpg").write_bytes(b"not an image")
+    (tmp_path / "in" / "broken.mp4").write_bytes(b"not a video")
+    boxes = tmp_path / "boxes.json"
+    boxes.write_text(json.dumps({"good.jpg": [list(map(float, ds.boxes[0]))]}))
+    out = tmp_path / "P"
+    res = run_predict(bundle["path"], [tmp_path / "in", scene], out, boxes_file=boxes, progress=False,
+                      log=lambda *a: None)
+    assert set(res["failed"]) == {str(tmp_path / "in" / "broken.jpg"), str(tmp_path / "in" / "broken.mp4")}
+    assert str(good) in res["ok"] and len(res["ok"]) == 2
+    lines = [json.loads(s) for s in (out / "predictions.jsonl").read_text().splitlines()]
+    img_recs = [r for r in lines if r["file"] == str(good)]
+    assert len(img_recs) == 1 and img_recs[0]["box"] == [round(float(v), 1) for v in ds.boxes[0]]
+    r = img_recs[0]
+    assert list(r["joints"]) == ["head", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist"]
+    assert r["activity"] in ("none", "texting", "phone_call")
+    assert sum(r["probabilities"].values()) == pytest.approx(1.0, abs=1e-3)
+    assert set(r["cues"]) == {"gaze", "hand", "prior"}
+    assert (out / "good_annotated.jpg").is_file() and (out / "scene_annotated.mp4").is_file()
+    assert not list(out.glob(".*partial*"))
+    # a file that is not a folder given as --out is refused before any work
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ValueError, match="not a folder"):
+        run_predict(bundle["path"], [good], tmp_path / "afile", progress=False)
+
+
+def test_tracker_with_given_boxes_and_budget(bundle, scene):
+    """With ids given, each person is one track; a budget of 1 measures one track per frame,
+    round robin, and the exemplar SVMs run once per track in ``esvm_every`` frames."""
+    from pedphone_lib.data.scene import load_scene
+
+    _, ds, _ = load_scene(scene)
+    model = PedestrianActivityModel.load(bundle["path"], device="cpu")
+    tr = MultiPedestrianTracker(model, None, budget=1, esvm_every=3, use_tracker=False)
+    measured, esvm = [], []
+    for t in range(4):
+        rows = np.flatnonzero(ds.frame == t)
+        res = tr.step(t, ds.image(int(rows[0])), ds.boxes[rows], ids=[int(s[1:]) for s in ds.sequence[rows]])
+        assert len(res) == len(rows)
+        measured.append(sum(r["measured"] for r in res))
+        esvm.append(sum(r["esvm"] for r in res))
+        for r in res:
+            assert r["proba"].shape == (3,) and np.isfinite(r["joints"]).all()
+    assert measured[1:] == [1, 1, 1]
+    n0 = len(np.flatnonzero(ds.frame == 0))
+    assert esvm[0] == n0 and esvm[1] == esvm[2] == 0 and esvm[3] == n0
