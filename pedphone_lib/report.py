@@ -53,6 +53,8 @@ SECTIONS = (
     Section("08_sequential_activity.ipynb", "Per-frame activity in sequences (V-B, VI-C, Fig. 9)",
             figures=("fig9_", "fig_sequence"), tables=("sequence_",)),
     Section("10_real_photos.ipynb", "Real photos: Stanford 40 Actions", figures=("fig_real",), tables=("real_",)),
+    Section("11_own_photos_video.ipynb", "A trained model on photos and street video (IV, V-A)", figures=("fig11_",),
+            tables=("apply_",)),
 )
 
 

@@ -26,8 +26,9 @@ class NotebookFailed(RuntimeError):
 def notebooks(only: list[str] | None = None) -> list[Path]:
     """Numbered notebooks in order; ``only`` keeps those whose name starts with a prefix."""
     found = sorted(p for p in NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
-    # The report notebook assembles what every other notebook wrote, so it runs last
-    # (after optional stages numbered above it, such as the real-photo notebook).
+    # The report notebook assembles what every other notebook wrote, so it runs last, after
+    # the stages numbered above it: the real photos (10), then the trained model applied to
+    # photos and street video (11), which reads the networks and GPDMs of 01-07.
     found.sort(key=lambda p: (p.name.startswith(REPORT_PREFIX), p.name))
     if only:
         found = [p for p in found if any(p.name.startswith(o) for o in only)]

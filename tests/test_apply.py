@@ -237,3 +237,24 @@ def test_tracker_with_given_boxes_and_budget(bundle, scene):
     assert measured[1:] == [1, 1, 1]
     n0 = len(np.flatnonzero(ds.frame == 0))
     assert esvm[0] == n0 and esvm[1] == esvm[2] == 0 and esvm[3] == n0
+
+
+def test_match_to_truth_pairs_tracks_and_people_frame_by_frame():
+    from types import SimpleNamespace
+
+    from pedphone_lib.apply.tracks import match_to_truth
+
+    recs = [{"frame": 0, "track": 7, "box": [51, 0, 10, 20], "activity": "texting"},
+            {"frame": 0, "track": 3, "box": [0, 0, 10, 20], "activity": "phone_call"},
+            {"frame": 0, "track": 9, "box": [300, 0, 10, 20], "activity": "none"},
+            {"frame": 2, "track": 3, "box": [0, 0, 10, 20], "activity": "none"}]
+
+    class Truth(SimpleNamespace):
+        def __len__(self):
+            return 3
+
+    truth = Truth(frame=np.array([0, 0, 1]), boxes=np.array([[0, 0, 10, 20], [50, 0, 10, 20], [1, 0, 10, 20]]),
+                  activity=np.array([0, 1, 0]))
+    m = match_to_truth(recs, truth)
+    assert m["track"].tolist() == [3, 7, -1] and m["pred"].tolist() == [2, 1, -1]
+    assert m["iou"][0] == pytest.approx(1.0) and m["n_unmatched_predictions"] == 2

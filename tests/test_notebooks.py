@@ -13,6 +13,8 @@ def test_there_are_notebooks_and_the_report_runs_last():
     names = [p.name for p in NOTEBOOKS]
     assert names and names[-1].startswith(runner.REPORT_PREFIX)
     assert names[0].startswith("00_")
+    # the applied model (11) needs the networks, ESVMs and GPDMs of 01-07 and runs after 10
+    assert names.index("11_own_photos_video.ipynb") == names.index("10_real_photos.ipynb") + 1
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.stem)
@@ -43,10 +45,10 @@ def test_smoke_run_of_every_notebook(isolated_dirs):
     # One headline output per stage: a notebook that ran but wrote nothing fails here.
     for fig in ("fig2_samples.png", "fig_pose_stages.png", "fig4_hand_windows.png", "fig5_matches.png",
                 "fig5_gaze.png", "fig7_confusion.png", "fig8_examples.png", "fig6_latent.png",
-                "fig9_sequences.png"):
+                "fig9_sequences.png", "fig11_scene_frames.png", "fig11_track_activity.png"):
         assert fig in figures, f"{fig} was not written by the smoke run"
     for table in ("table2_pose_pck", "table3_hand_windows", "k_sweep", "table4_cue_ablation",
-                  "table5_tracking_pck", "sequence_accuracy"):
+                  "table5_tracking_pck", "sequence_accuracy", "apply_scene_tracks"):
         assert table in tables, f"table {table} was not written by the smoke run"
     # predict() from raw images must reproduce the cues the stage files hold.
     from test_classify_smoke import check_predict_reproduces_stage_cues

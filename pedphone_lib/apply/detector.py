@@ -4,8 +4,9 @@ The paper (IV) takes its boxes from any generic pedestrian detector.  OpenCV 4.x
 one (Dalal and Triggs' HOG features with a linear SVM trained on INRIA people,
 ``cv2.HOGDescriptor_getDefaultPeopleDetector``), so no weights are downloaded.  Its
 64 x 128 window holds a person about 96 px tall with a margin on every side, so the
-smallest pedestrian it finds in an image is about that tall; ``min_height`` upscales the
-image so that smaller pedestrians reach the window (at the square of that cost).  The
+smallest pedestrian it finds in an image is about that tall; ``min_height`` rescales the
+image by ``96 / min_height`` so that smaller pedestrians reach the window (at the square of
+that cost) or, above 96, so that the search is cheaper and misses the smaller ones.  The
 window's margin is cut off the returned boxes (``shrink``) so that they hug the person
 as the dataset's boxes do.
 """
@@ -21,18 +22,20 @@ class HogPedestrianDetector:
     """Pedestrian boxes (N, 4) ``[x, y, w, h]`` px and scores (N,) of an RGB image.
 
     Args:
-        min_height: smallest pedestrian height (px) to find; the image is upscaled by
-            ``WINDOW_PERSON_PX / min_height`` when that exceeds 1.
+        min_height: smallest pedestrian height (px) to find; the image is rescaled by
+            ``WINDOW_PERSON_PX / min_height``.
         scale: pyramid step of ``detectMultiScale``.
         win_stride: window step in px.
         hit_threshold: SVM score a window must exceed.
         min_score: drop grouped detections scoring lower.
-        shrink: fractions (x each side, top, bottom) of the window cut off the box.
+        shrink: fractions (x each side, top, bottom) of the window cut off the box; the
+            default is the median offset of the window from the true box on the street
+            scene (:mod:`pedphone_lib.data.scene`), so that boxes hug the person.
         nms_iou: boxes overlapping a better one by more than this are dropped.
     """
 
     def __init__(self, min_height: float = 96.0, scale: float = 1.08, win_stride: int = 8, hit_threshold: float = 0.0,
-                 min_score: float = 0.3, shrink=(0.2, 0.08, 0.06), nms_iou: float = 0.5):
+                 min_score: float = 0.3, shrink=(0.17, 0.12, 0.07), nms_iou: float = 0.5):
         self.min_height = float(min_height)
         self.scale = float(scale)
         self.win_stride = int(win_stride)
@@ -48,8 +51,9 @@ class HogPedestrianDetector:
         img = np.asarray(image)
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"HogPedestrianDetector.detect: expected an (H, W, 3) image, got {img.shape}")
-        up = max(1.0, WINDOW_PERSON_PX / self.min_height)
-        work = cv2.resize(img, None, fx=up, fy=up, interpolation=cv2.INTER_LINEAR) if up > 1.0 else img
+        up = WINDOW_PERSON_PX / self.min_height
+        work = img if up == 1.0 else cv2.resize(img, None, fx=up, fy=up,
+                                                 interpolation=cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA)
         gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
         s = self.win_stride
         rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),

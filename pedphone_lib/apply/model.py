@@ -352,6 +352,20 @@ def fit_cli(args) -> int:
     return 0
 
 
+def default_model_path(profile: str, seed: int = 0) -> Path:
+    """Where notebook 11 keeps the bundle it fits on the synthetic singles of a run."""
+    return paths.work_dir(profile, seed, "11_apply") / "model"
+
+
+def fit_default_model(profile: str, seed: int = 0, path: Path | str | None = None, log=print) -> PedestrianActivityModel:
+    """Fit a bundle on the train split of the profile's synthetic singles and save it (at
+    :func:`default_model_path` unless ``path``)."""
+    spec = f"pedphone:{paths.require(paths.dataset_dir(profile, seed) / 'singles', '00_dataset.ipynb', 'the singles')}"
+    model = PedestrianActivityModel(profile=profile, seed=seed, upstream_profile=profile, log=log).fit(spec)
+    model.save(default_model_path(profile, seed) if path is None else path)
+    return model
+
+
 def check_output_dir(out: Path | str, flag: str = "--out") -> Path:
     """``out`` must be a folder we can create or write into (checked before any work)."""
     out = Path(out)

@@ -264,4 +264,35 @@ def result_records(results: list[dict], model) -> list[dict]:
     return out
 
 
-__all__ = ["associate", "schedule", "Track", "MultiPedestrianTracker", "result_records"]
+def match_to_truth(records: list[dict], truth, min_iou: float = 0.5) -> dict:
+    """Predicted person records of a video (dicts with ``frame``, ``track``, ``box``,
+    ``activity``) matched to the ground-truth rows of a scene (a ``PedestrianSet``), frame
+    by frame, one to one by IoU (>= ``min_iou``).
+
+    Returns (arrays over truth rows): ``track`` (N,) matched track id or -1, ``pred`` (N,)
+    predicted class or -1, ``iou`` (N,); and ``n_unmatched_predictions``.
+    """
+    from ..constants import ACTIVITIES
+
+    n = len(truth)
+    track, pred, iou = np.full(n, -1), np.full(n, -1), np.zeros(n)
+    by_frame: dict[int, list] = {}
+    for r in records:
+        by_frame.setdefault(int(r["frame"]), []).append(r)
+    spare = 0
+    for f in np.unique(truth.frame):
+        rows = np.flatnonzero(truth.frame == f)
+        recs = by_frame.get(int(f), [])
+        if not recs:
+            continue
+        m, _, extra = associate(truth.boxes[rows], np.array([r["box"] for r in recs], float), min_iou)
+        spare += len(extra)
+        for ti, di in m:
+            track[rows[ti]] = int(recs[di]["track"])
+            pred[rows[ti]] = ACTIVITIES.index(recs[di]["activity"])
+            iou[rows[ti]] = iou_matrix(truth.boxes[rows[ti]], np.asarray(recs[di]["box"], float))[0, 0]
+    spare += sum(len(v) for f, v in by_frame.items() if f not in set(truth.frame.tolist()))
+    return {"track": track, "pred": pred, "iou": iou, "n_unmatched_predictions": int(spare)}
+
+
+__all__ = ["associate", "schedule", "Track", "MultiPedestrianTracker", "result_records", "match_to_truth"]
