@@ -76,8 +76,13 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=2)
     ap.add_argument("--esvm-every", type=int, default=50)
     ap.add_argument("--detect-every", type=int, default=10)
+    ap.add_argument("--threads", type=int, default=2,
+                    help="torch and OpenCV threads (1 is far faster on a machine other processes keep busy)")
     a = ap.parse_args()
-    torch.set_num_threads(2)
+    torch.set_num_threads(a.threads)
+    import cv2
+
+    cv2.setNumThreads(a.threads)
     frames = a.frames or (30 if a.profile == "smoke" else 60)
     path = Path(a.model) if a.model else default_model_path(a.profile, a.seed)
     if not (path / "manifest.json").is_file():

@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--detect-every", type=int, default=5, help="video: run the detector every n frames")
     p.add_argument("--esvm-every", type=int, default=50, help="video: exemplar SVMs per track every n frames")
     p.add_argument("--min-height", type=float, default=96.0, help="smallest pedestrian (px) the detector looks for")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for the networks (default: torch's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     args = ap.parse_args(argv)

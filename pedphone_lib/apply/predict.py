@@ -291,6 +291,11 @@ def predict_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib predict`` (0 all ok, 1 some files failed, 2 bad arguments)."""
     from .model import ModelBundleError
 
+    if getattr(args, "threads", None):
+        import torch
+
+        torch.set_num_threads(int(args.threads))
+        cv2.setNumThreads(int(args.threads))
     try:
         res = run_predict(args.model, args.inputs, args.out, boxes_file=args.boxes, budget=args.budget,
                           detect_every=args.detect_every, esvm_every=args.esvm_every, min_height=args.min_height,

@@ -102,7 +102,7 @@ class MultiPedestrianTracker:
         self.budget = budget
         self.detect_every = max(int(detect_every), 1)
         self.esvm_every = max(int(esvm_every), 1)
-        self.use_tracker = bool(use_tracker) and getattr(model, "bank_", None)
+        self.use_tracker = bool(use_tracker) and bool(getattr(model, "bank_", None))
         self.n_particles = int(n_particles)
         self.min_iou = float(min_iou)
         self.max_misses = int(max_misses)
