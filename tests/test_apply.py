@@ -258,3 +258,27 @@ def test_match_to_truth_pairs_tracks_and_people_frame_by_frame():
     m = match_to_truth(recs, truth)
     assert m["track"].tolist() == [3, 7, -1] and m["pred"].tolist() == [2, 1, -1]
     assert m["iou"][0] == pytest.approx(1.0) and m["n_unmatched_predictions"] == 2
+
+
+def test_tracks_start_tentative_and_end_after_misses():
+    """Detector boxes -> tracks: a box seen at one detector run only is dropped, a matched
+    track moves with its detections and ends after ``max_misses`` unmatched runs."""
+    a, b, c = [100, 100, 40, 100], [300, 100, 40, 100], [500, 100, 40, 100]
+    script = {0: [a, b], 1: [a], 2: [[104, 100, 40, 100], c], 3: [c], 4: [c], 5: [c]}
+    calls = []
+
+    def detector(image):
+        calls.append(1)
+        return np.array(script[len(calls) - 1], float), None
+
+    tr = MultiPedestrianTracker(None, detector, detect_every=1, max_misses=2, min_hits=2)
+    img = np.zeros((480, 640, 3), np.uint8)
+    seen = []
+    for f in range(6):
+        tr.update_boxes(f, img)
+        seen.append({tid: (t.hits, t.box[0]) for tid, t in tr.tracks.items()})
+    assert set(seen[0]) == {0, 1}                   # two tentative tracks
+    assert set(seen[1]) == {0}                      # b missed once while tentative: dropped
+    assert seen[2][0] == (3, 104.0) and 2 in seen[2]
+    assert 0 in seen[4] and 0 not in seen[5]        # a: missed at frames 3, 4, 5 -> gone after the third
+    assert seen[5][2][0] == 4                      # c: matched at frames 2-5

@@ -35,7 +35,7 @@ class HogPedestrianDetector:
     """
 
     def __init__(self, min_height: float = 96.0, scale: float = 1.08, win_stride: int = 8, hit_threshold: float = 0.0,
-                 min_score: float = 0.3, shrink=(0.17, 0.12, 0.07), nms_iou: float = 0.5):
+                 min_score: float = 0.5, shrink=(0.17, 0.12, 0.07), nms_iou: float = 0.5):
         self.min_height = float(min_height)
         self.scale = float(scale)
         self.win_stride = int(win_stride)

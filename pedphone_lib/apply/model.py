@@ -13,7 +13,8 @@ images; ``save`` / ``load`` write and read a bundle folder::
     MODEL/gpdm_bank.npz      the GPDMs of the pose tracker (paper V-A), when available
 
 ``load`` refuses a bundle of another library version or format, and any file whose
-checksum differs from the manifest's, with a message naming the file.
+checksum differs from the manifest's, with a message naming the file.  The checksums find
+damage, not tampering: ``classifier.pkl`` is a pickle, so load only bundles you trust.
 """
 from __future__ import annotations
 

@@ -7,7 +7,8 @@ the networks run on a subset of them in each frame while the tracker carries the
 1. **boxes** -- every ``detect_every`` frames from the detector (or given), associated with
    the existing tracks by an optimal assignment on box overlap
    (:func:`associate`, ``scipy.optimize.linear_sum_assignment`` on IoU); in between,
-   each track's box is extrapolated by its constant-velocity box filter;
+   each track's box is moved at its velocity; a track the detector starts is tentative
+   (neither measured nor reported) until a second detector run matches it;
 2. **scheduling** -- a budget of ``budget`` pose-network runs per frame goes to the tracks
    measured least recently (:func:`schedule`; a new track is always measured); those get the pose
    network's belief maps and the gaze network, and their GPDM particle filter (eq. 13)
@@ -68,6 +69,7 @@ class Track:
     last_measured: int | None = None
     last_esvm: int | None = None
     misses: int = 0
+    hits: int = 1                          # detector runs that matched this track
     joints: np.ndarray | None = None
     joint_scores: np.ndarray = field(default_factory=lambda: np.zeros(8))
     rel_joints: np.ndarray | None = None   # box-normalised joints of the last measurement (no filter)
@@ -91,12 +93,16 @@ class MultiPedestrianTracker:
             last measured joints, moved with the box.
         n_particles: particles per filter.
         min_iou: association threshold; max_misses: detector runs a track may go unmatched.
+        min_hits: a track started by the detector is tentative (not measured, not reported)
+            until this many detector runs have matched it; a tentative track that misses one
+            is dropped.  Detectors fire on background clutter now and then; a person is there
+            at the next run too.  Given boxes start confirmed tracks.
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
     def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 5, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_misses: int = 2,
-                 seed: int = 0):
+                 min_hits: int = 2, seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -106,13 +112,14 @@ class MultiPedestrianTracker:
         self.n_particles = int(n_particles)
         self.min_iou = float(min_iou)
         self.max_misses = int(max_misses)
+        self.min_hits = int(min_hits)
         self.seed = int(seed)
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
         self.timings = {k: 0.0 for k in ("detector", "pose", "gaze", "tracker", "esvm_terms", "terms")}
 
     # ------------------------------------------------------------------ boxes
-    def _new_track(self, box, frame: int, tid: int | None = None) -> Track:
+    def _new_track(self, box, frame: int, tid: int | None = None, confirmed: bool = False) -> Track:
         from ..tracking.particle_filter import GPDMParticleFilter
 
         tid = self._next_id if tid is None else int(tid)
@@ -120,12 +127,17 @@ class MultiPedestrianTracker:
         pf = None
         if self.use_tracker:
             pf = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles, seed=self.seed + tid)
-        tr = Track(tid, np.asarray(box, float), frame, pf, box_frame=frame)
+        tr = Track(tid, np.asarray(box, float), frame, pf, box_frame=frame,
+                   hits=self.min_hits if confirmed else 1)
         self.tracks[tid] = tr
         return tr
 
     def _predict_box(self, tr: Track, frame: int) -> np.ndarray:
-        return tr.box + (frame - tr.box_frame) * tr.velocity
+        # the position moves at the track's velocity; the size stays (extrapolating a
+        # shrinking box would soon collapse it)
+        b = tr.box.copy()
+        b[:2] += (frame - tr.box_frame) * tr.velocity[:2]
+        return b
 
     def _observe_box(self, tr: Track, frame: int, box) -> None:
         box = np.asarray(box, float)
@@ -134,6 +146,7 @@ class MultiPedestrianTracker:
             # a slow velocity estimate: detections jitter by several pixels
             tr.velocity = 0.5 * tr.velocity + 0.5 * (box - tr.box) / dt
         tr.box, tr.box_frame, tr.misses = box, frame, 0
+        tr.hits += 1
 
     def update_boxes(self, frame: int, image, boxes=None, ids=None) -> None:
         """Detections (or given ``boxes``, with optional track ``ids``) matched to the tracks."""
@@ -142,6 +155,7 @@ class MultiPedestrianTracker:
             for tr in self.tracks.values():
                 tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
             return
+        given = boxes is not None
         if boxes is None:
             t0 = time.perf_counter()
             boxes, _ = self.detector(image)
@@ -152,7 +166,7 @@ class MultiPedestrianTracker:
             for tid, b in zip(ids, boxes):
                 tid = int(tid)
                 seen.add(tid)
-                tr = self.tracks.get(tid) or self._new_track(b, frame, tid)
+                tr = self.tracks.get(tid) or self._new_track(b, frame, tid, confirmed=True)
                 self._observe_box(tr, frame, b)
             for tid in [t for t in self.tracks if t not in seen]:
                 del self.tracks[tid]
@@ -166,18 +180,20 @@ class MultiPedestrianTracker:
             tr = self.tracks[tids[ti]]
             tr.misses += 1
             tr.box, tr.box_frame = clip_boxes(pred[ti], W, H)[0], frame
-            if tr.misses > self.max_misses:
+            cx, cy = pred[ti, 0] + pred[ti, 2] / 2, pred[ti, 1] + pred[ti, 3] / 2
+            gone = not (0 <= cx < W and 0 <= cy < H)
+            if gone or tr.misses > self.max_misses or tr.hits < self.min_hits:
                 del self.tracks[tids[ti]]
         for di in new:
-            self._new_track(boxes[di], frame)
+            self._new_track(boxes[di], frame, confirmed=given)
 
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
         """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
         self.update_boxes(frame, image, boxes, ids)
-        if not self.tracks:
+        tids = sorted(t for t, tr in self.tracks.items() if tr.hits >= self.min_hits)
+        if not tids:
             return []
-        tids = sorted(self.tracks)
         trs = [self.tracks[t] for t in tids]
         measure = set(schedule({t: self.tracks[t].last_measured for t in tids}, self.budget))
         # a new track has no pose to carry yet: it is measured beyond the budget
