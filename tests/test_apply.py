@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from pedphone_lib import evaluate as ev
+from pedphone_lib.realphoto import pipeline as realphoto_pipeline
 from pedphone_lib.apply import (ModelBundleError, MultiPedestrianTracker, PedestrianActivityModel, associate,
                                 iou_matrix, nms, recall_by_height, schedule)
 from pedphone_lib.apply.predict import PredictError, read_boxes, run_predict
@@ -132,7 +132,7 @@ def bundle(tmp_path_factory):
     data = generate_all("smoke", seed=4, out=root / "D", workers=1, settings={"n_singles": 36}, progress=False,
                         corpora=("singles",))
     mp = pytest.MonkeyPatch()
-    mp.setattr(ev, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
+    mp.setattr(realphoto_pipeline, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
     try:
         model = PedestrianActivityModel(profile="smoke", seed=0, device="cpu", log=lambda *a: None, K=5,
                                         finetune_pose=False).fit(f"pedphone:{data / 'singles'}")

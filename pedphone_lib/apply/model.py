@@ -103,7 +103,8 @@ class PedestrianActivityModel:
     def fit(self, train, images: Sequence[np.ndarray] | None = None, spec: str | None = None) -> "PedestrianActivityModel":
         """Train every stage on ``train`` (a ``PedestrianSet`` of single pedestrians, or a
         dataset spec string ``pedphone:DIR`` / ``stanford40:ROOT``)."""
-        from ..evaluate import RealPhotoPipeline, load_spec, read_images
+        from ..evaluate import load_spec
+        from ..realphoto import RealPhotoPipeline, read_images
 
         t0 = time.perf_counter()
         if isinstance(train, (str, os.PathLike)):
@@ -338,7 +339,7 @@ def fit_cli(args) -> int:
         check_output_dir(out, "--out")
         profile = args.profile
         if profile is None:
-            from ..evaluate import upstream_files
+            from ..realphoto import upstream_files
 
             profile = upstream_files(None, args.seed)[0]
         model = PedestrianActivityModel(profile=profile, seed=args.seed)

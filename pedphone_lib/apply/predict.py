@@ -237,7 +237,7 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detec
     "n_records": int, "files": {...}}."""
     from .. import io as pio
     from .detector import HogPedestrianDetector
-    from .model import ModelBundleError, PedestrianActivityModel, check_output_dir
+    from .model import PedestrianActivityModel, check_output_dir
 
     out = Path(out)
     check_output_dir(out)
@@ -245,10 +245,7 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detec
     if not items:
         raise PredictError(f"no images or videos in {list(map(str, inputs))}")
     boxes = read_boxes(boxes_file) if boxes_file else None
-    try:
-        model = PedestrianActivityModel.load(model_path, log=log)
-    except ModelBundleError:
-        raise
+    model = PedestrianActivityModel.load(model_path, log=log)   # a bad bundle raises ModelBundleError here
     out.mkdir(parents=True, exist_ok=True)
     detector = HogPedestrianDetector(min_height=min_height)
     tracker_kw = {"budget": budget, "detect_every": detect_every, "esvm_every": esvm_every}
