@@ -15,7 +15,8 @@ Prints, measured in this run on the same frames:
    (goal: at most 1/5, for an accuracy drop of at most 0.05);
 2. frames per second for 4 pedestrians at 640 x 480 with the detector (every
    ``--detect-every`` frames, the tracks carrying the boxes between) (goal: 30 on 2 cores);
-3. the HOG detector's recall (IoU >= 0.5) by true pedestrian height, and its precision.
+3. the HOG detector's recall (IoU >= 0.5) by true pedestrian height, and its precision, on
+   the scene of the largest N.
 
 The model is the bundle notebook 11 saves (``data/work/<run>/11_apply/model``), fitted here
 on the profile's synthetic singles when missing (needs notebooks 01, 04 and 07).  Scenes are
@@ -93,7 +94,8 @@ def main() -> None:
           f"GPDM bank: {'yes' if model.bank_ else 'no'}; torch threads {torch.get_num_threads()}")
 
     rows = []
-    print(f"\n1. scheduler (budget {a.budget} pose runs/frame, GPDM filter per track, ESVM every {a.esvm_every} frames) "
+    print(f"\n1. scheduler (budget {a.budget} pose runs/frame, GPDM filter per track, "
+          f"ESVM every {a.esvm_every} frames) "
           f"vs every stage on every pedestrian every frame; {frames} frames, boxes given")
     print(f"{'N':>4} {'sched ms/frame':>15} {'full ms/frame':>14} {'cost ratio':>11} {'sched acc':>10} {'full acc':>9}")
     for n in a.people:
@@ -129,8 +131,9 @@ def main() -> None:
     print(f"{len(imgs) / dt:.1f} frames per second ({1e3 * dt / len(imgs):.1f} ms/frame; {n_res / len(imgs):.1f} "
           f"tracks per frame; ms/frame by stage {parts}) (goal >= 30)")
 
-    print("\n3. HOG detector recall (IoU >= 0.5) by true pedestrian height, 16-pedestrian scene, every 2nd frame")
-    ds, fr, imgs = scene(a.profile, a.seed, 16, frames)
+    big = max(a.people)
+    print(f"\n3. HOG detector recall (IoU >= 0.5) by true pedestrian height, {big}-pedestrian scene, every 2nd frame")
+    ds, fr, imgs = scene(a.profile, a.seed, big, frames)
     keep = sorted(imgs)[::2]
     B, F = [], []
     t0 = time.perf_counter()
@@ -145,7 +148,8 @@ def main() -> None:
     from pedphone_lib.apply import iou_matrix
 
     F = np.array(F)
-    good = [iou_matrix(ds.boxes[sel & (ds.frame == f)], B[F == f]).max(0, initial=0) >= 0.5 for f in keep if (F == f).any()]
+    good = [iou_matrix(ds.boxes[sel & (ds.frame == f)], B[F == f]).max(0, initial=0) >= 0.5
+            for f in keep if (F == f).any()]
     prec = float(np.concatenate(good).mean()) if good else float("nan")
     for r in rec:
         print(f"  height {r['height_px']:>9} px: {r['n']:4d} boxes, recall {r['recall']:.3f}")

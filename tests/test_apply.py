@@ -106,7 +106,8 @@ def test_scene_writes_video_and_ground_truth(scene):
     assert all(m["height_px"] > 0 for m in ds.meta)
     # same seed, same ground truth
     again = generate_scene("smoke", 5, scene.parent / "S2", n_frames=4, n_people=3, progress=False)
-    assert (scene / "ground_truth" / "records.jsonl").read_bytes() == (again / "ground_truth" / "records.jsonl").read_bytes()
+    records = "ground_truth/records.jsonl"
+    assert (scene / records).read_bytes() == (again / records).read_bytes()
 
 
 # ------------------------------------------------------------------ a small fitted bundle

@@ -100,7 +100,8 @@ class PedestrianActivityModel:
         self.pipeline_params = dict(pipeline_params)
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, train, images: Sequence[np.ndarray] | None = None, spec: str | None = None) -> "PedestrianActivityModel":
+    def fit(self, train, images: Sequence[np.ndarray] | None = None,
+            spec: str | None = None) -> "PedestrianActivityModel":
         """Train every stage on ``train`` (a ``PedestrianSet`` of single pedestrians, or a
         dataset spec string ``pedphone:DIR`` / ``stanford40:ROOT``)."""
         from ..evaluate import load_spec
@@ -187,7 +188,8 @@ class PedestrianActivityModel:
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if len(boxes) == 0:
             z = np.zeros((0, N_CLASSES))
-            return {"pred": np.zeros(0, int), "proba": z, "joints": np.zeros((0, 8, 2)), "joint_scores": np.zeros((0, 8)),
+            return {"pred": np.zeros(0, int), "proba": z, "joints": np.zeros((0, 8, 2)),
+                    "joint_scores": np.zeros((0, 8)),
                     "gaze": z, "hand": z, "prior": z}
         pose = self.estimate_pose(images, boxes)
         t = self.terms(images, boxes, pose["joints"])
@@ -359,7 +361,8 @@ def default_model_path(profile: str, seed: int = 0) -> Path:
     return paths.work_dir(profile, seed, "11_apply") / "model"
 
 
-def fit_default_model(profile: str, seed: int = 0, path: Path | str | None = None, log=print) -> PedestrianActivityModel:
+def fit_default_model(profile: str, seed: int = 0, path: Path | str | None = None,
+                      log=print) -> PedestrianActivityModel:
     """Fit a bundle on the train split of the profile's synthetic singles and save it (at
     :func:`default_model_path` unless ``path``)."""
     spec = f"pedphone:{paths.require(paths.dataset_dir(profile, seed) / 'singles', '00_dataset.ipynb', 'the singles')}"

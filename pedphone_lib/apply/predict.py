@@ -262,7 +262,8 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detec
                 if kind == "image":
                     img, recs = predict_image(model, path, given, detector)
                     dst = _unique(out, path.stem, ".jpg", used)
-                    pio.write_bytes(dst, cv2.imencode(".jpg", cv2.cvtColor(annotate(img, recs), cv2.COLOR_RGB2BGR))[1].tobytes())
+                    jpg = cv2.imencode(".jpg", cv2.cvtColor(annotate(img, recs), cv2.COLOR_RGB2BGR))[1]
+                    pio.write_bytes(dst, jpg.tobytes())
                     lines = [recs]
                 else:
                     dst = _unique(out, path.stem, ".mp4", used)

@@ -24,6 +24,7 @@ in every frame: the single-frame pipeline, the baseline the scheduling is measur
 """
 from __future__ import annotations
 
+import copy
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -126,7 +127,14 @@ class MultiPedestrianTracker:
         self._next_id = max(self._next_id, tid + 1)
         pf = None
         if self.use_tracker:
-            pf = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles, seed=self.seed + tid)
+            if not hasattr(self, "_pf_template"):
+                # the filter's per-model caches (candidate poses, variance grids) are the
+                # same for every track: build them once and give each track its own state
+                self._pf_template = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles,
+                                                       seed=self.seed)
+            pf = copy.copy(self._pf_template)
+            pf.seed = self.seed + tid
+            pf.reset()
         tr = Track(tid, np.asarray(box, float), frame, pf, box_frame=frame,
                    hits=self.min_hits if confirmed else 1)
         self.tracks[tid] = tr

@@ -64,7 +64,8 @@ def scene_plan(seed: int, key: tuple) -> dict:
     T, n = int(st["n_frames"]), int(st["n_people"])
     rng = item_rng(seed, "plan", 7000 + n)
     cs = CAMERAS[int(st["camera"])]
-    cam = Camera(f=float(st["focal_px"]), cx=W / 2.0, cy=H * 0.42, height=cs["height"], pitch=np.radians(cs["pitch_deg"]))
+    cam = Camera(f=float(st["focal_px"]), cx=W / 2.0, cy=H * 0.42, height=cs["height"],
+                 pitch=np.radians(cs["pitch_deg"]))
     z_lo, z_hi = st["depth_m"]
     people = []
     for i in range(n):
@@ -89,7 +90,8 @@ def scene_plan(seed: int, key: tuple) -> dict:
     horizon_y = float(cam.project(np.array([0.0, cam.height, 1e4]))[1])
     backdrop = street_background(W, H, rng, s_px, feet_y, horizon_y, [])
     light = {"light2d": np.array([0.4, -0.9]), "amb": 0.62, "gain": 1.0, "gamma": 1.0, "tint": (1.0, 1.0, 1.0)}
-    return {"cam": cam, "people": people, "backdrop": backdrop, "light": light, "noise": cs["noise"], "tint": cs["tint"]}
+    return {"cam": cam, "people": people, "backdrop": backdrop, "light": light, "noise": cs["noise"],
+            "tint": cs["tint"]}
 
 
 def render_scene_frame(args) -> tuple[np.ndarray, list[dict]]:
@@ -115,7 +117,7 @@ def render_scene_frame(args) -> tuple[np.ndarray, list[dict]]:
         masks[k] = nearer.copy() if nearer.any() else None
         _mask_parts(nearer, drawn[k][4])
     records = []
-    for k, (z, p, person, place, parts, v) in enumerate(drawn):
+    for k, (_, p, person, place, parts, v) in enumerate(drawn):
         full = parts_extent(parts, tags=BODY_TAGS)
         x0, y0 = max(full[0], 0.0), max(full[1], 0.0)
         x1, y1 = min(full[2], W - 1.0), min(full[3], H - 1.0)
@@ -134,7 +136,8 @@ def render_scene_frame(args) -> tuple[np.ndarray, list[dict]]:
             box=(x0, y0, x1 - x0, y1 - y0), joints=j, joint_vis=jv, hands=hands, hand_vis=hv,
             objects=[o["kind"] if o is not None else "none" for o in person.objects], activity=person.activity,
             gaze_target=gz, viewpoint=_viewpoint(place), split="test", sequence=p["id"], frame=t,
-            meta={"full_box": [round(float(full[0]), 1), round(float(full[1]), 1), round(float(full[2] - full[0]), 1), round(float(fh), 1)],
+            meta={"full_box": [round(float(full[0]), 1), round(float(full[1]), 1),
+                               round(float(full[2] - full[0]), 1), round(float(fh), 1)],
                   "height_px": round(float(fh), 1), "distance_m": round(float(np.hypot(*p["pos"][t][[0, 2]])), 2),
                   "hidden_by_others": round(hidden, 3), "gaze_on_object": bool(on_obj)}))
     rng = item_rng(seed, "sequences", 900000 + t)
@@ -168,7 +171,8 @@ def generate_scene(profile: str = "smoke", seed: int = 0, out: str | Path | None
     W, H = st["size"]
     t0 = time.time()
     manifest = {"generator": "pedphone.scene", "generator_version": GENERATOR_VERSION, "scene_version": SCENE_VERSION,
-                "profile": profile, "seed": int(seed), "settings": st, "description": "street scene, several pedestrians"}
+                "profile": profile, "seed": int(seed), "settings": st,
+                "description": "street scene, several pedestrians"}
     tmp_video = out / ".scene.partial"
     writer, vpath = open_video_writer(tmp_video, st["fps"], (W, H))
     final_video = out / f"scene{vpath.suffix}"
@@ -183,7 +187,7 @@ def generate_scene(profile: str = "smoke", seed: int = 0, out: str | Path | None
                 dw.add_sequence(p["id"], st["fps"], "test", n_frames=int(st["n_frames"]),
                                 activities=[int(a) for a in p["pattern"]])
             frames = map(render_scene_frame, jobs) if pool is None else pool.imap(render_scene_frame, jobs, chunksize=4)
-            for t, (img, recs) in enumerate(tqdm(frames, total=len(jobs), desc="scene", disable=not progress, leave=False)):
+            for img, recs in tqdm(frames, total=len(jobs), desc="scene", disable=not progress, leave=False):
                 writer.write(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
                 data = encode_image(img, ".jpg", 90)
                 for k, r in enumerate(recs):
