@@ -138,7 +138,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     """Train the multi-cue pipeline and the baseline on ``train_spec``, score both on
     ``test_spec``, write the results under ``out`` and return them (see the module doc)."""
     from .baseline import HogSvmBaseline
-    from .realphoto import RealPhotoPipeline, classifier_variant, read_images
+    from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
 
     t0 = time.perf_counter()
     train = load_spec(train_spec, "train", classes, seed=seed)
@@ -172,7 +172,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
             log(f"pose pre-trained on {pre.history['n_photos']} real people of {len(photos)} other photos")
         except PretrainError as e:
             log(f"no pose pre-training on real people: {e}")
-    tr_img, te_img = read_images(train), read_images(test)
+    tr_img, te_img = read_set_images(train), read_set_images(test)
     pipe.fit(train, tr_img)
     res = pipe.predict_set(test, te_img)
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)

@@ -555,7 +555,7 @@ def load_stanford40(root: str | Path, classes: Sequence[str] | None = None, spli
         class_names=np.array(cls_arr, dtype=str), coco_keypoints=coco, plausible=ok)
 
 
-def stratified_folds(y: np.ndarray, n_folds: int = 5, seed: int = 0) -> np.ndarray:
+def folds_by_label(y: np.ndarray, n_folds: int = 5, seed: int = 0) -> np.ndarray:
     """Fold index (N,) in 0..n_folds-1, stratified by label ``y`` (any hashable per row),
     seeded.  Raises when a label has fewer rows than folds (an empty class in a fold)."""
     y = np.asarray(y)

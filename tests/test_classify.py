@@ -514,16 +514,16 @@ def test_bootstrap_balanced_difference_on_hand_made_predictions():
         metrics.bootstrap_balanced_difference(y, y[:-1], y)
 
 
-def test_fill_missing_joints_takes_the_estimate_only_where_the_annotation_is_missing():
-    from pedphone_lib.classify.diagnosis import fill_missing_joints
+def test_annotated_or_estimated_takes_the_estimate_only_where_the_annotation_is_missing():
+    from pedphone_lib.classify.diagnosis import annotated_or_estimated
 
     gt = np.arange(2 * 3 * 2, dtype=float).reshape(2, 3, 2)
     est = -np.ones_like(gt)
     gt[0, 1, 1] = np.nan                      # one coordinate missing: the whole joint is filled
     gt[1, 2] = np.nan
-    out, n = fill_missing_joints(gt, est)
+    out, n = annotated_or_estimated(gt, est)
     assert n == 2
     assert (out[0, 1] == -1).all() and (out[1, 2] == -1).all()
     assert np.array_equal(out[0, 0], gt[0, 0]) and np.isfinite(out).all()
     with pytest.raises(ValueError, match="differ in shape"):
-        fill_missing_joints(gt, est[:, :2])
+        annotated_or_estimated(gt, est[:, :2])

@@ -14,7 +14,7 @@ from pedphone_lib.constants import ACTIVITIES
 from pedphone_lib.data.schema import DatasetWriter, make_record
 from pedphone_lib.evaluate import EvaluateError, evaluate_cli, load_spec, parse_spec, write_results
 from pedphone_lib.metrics import accuracy_summary
-from pedphone_lib.realphoto import balance_fusion, balanced_rows, read_images, upstream_files
+from pedphone_lib.realphoto import balance_fusion, balanced_rows, read_set_images, upstream_files
 from pedphone_lib.io import read_table
 from pedphone_lib.stanford40 import DEFAULT_CLASSES, load_stanford40, write_fake_stanford40
 
@@ -117,11 +117,11 @@ def test_square_crop_keeps_aspect():
 
 def test_baseline_learns_drawn_classes(fake):
     tr, te = load_stanford40(fake, split="train"), load_stanford40(fake, split="test")
-    F = person_hog(read_images(tr), tr.boxes, (64, 96))
+    F = person_hog(read_set_images(tr), tr.boxes, (64, 96))
     assert F.shape == (len(tr), 7 * 11 * 36) and np.isfinite(F).all()
-    m = HogSvmBaseline(size=(64, 96), Cs=(0.3, 3.0), inner_folds=2).fit(read_images(tr), tr.boxes, tr.activity)
+    m = HogSvmBaseline(size=(64, 96), Cs=(0.3, 3.0), inner_folds=2).fit(read_set_images(tr), tr.boxes, tr.activity)
     assert m.C_ in (0.3, 3.0) and set(m.inner_scores_) == {0.3, 3.0}
-    acc = np.mean(m.predict(read_images(te), te.boxes) == te.activity)
+    acc = np.mean(m.predict(read_set_images(te), te.boxes) == te.activity)
     assert acc >= 0.75, acc
     with pytest.raises(ValueError, match="at least two classes"):
         HogSvmBaseline().fit_features(F[:3], np.zeros(3, int))
@@ -214,7 +214,7 @@ def check_cross_validation_keeps_each_fold_out(root):
     from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate
 
     ds = load_stanford40(root, split="train")
-    images = read_images(ds)
+    images = read_set_images(ds)
     pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
     pipe.pose_ = pipe.pose_synthetic_
     joints = pipe.pose_.predict(images, ds.boxes)["joints"]

@@ -13,7 +13,7 @@ from pedphone_lib import paths
 from pedphone_lib.constants import ACTIVITY_ID, J, OBJECT_ID
 from pedphone_lib.stanford40 import (DEFAULT_CLASSES, Stanford40Error, Stanford40Set, available_classes,
                                      coco_to_paper, derive_gaze_targets, derive_objects, load_keypoints,
-                                     load_stanford40, parse_classes, skeleton_plausibility, stratified_folds,
+                                     load_stanford40, parse_classes, skeleton_plausibility, folds_by_label,
                                      write_fake_stanford40)
 
 
@@ -153,12 +153,12 @@ def test_derived_hand_objects_and_gaze():
 
 def test_stratified_folds():
     y = np.array([0] * 10 + [1] * 5 + [2] * 5)
-    f = stratified_folds(y, 5, seed=0)
+    f = folds_by_label(y, 5, seed=0)
     for k in range(5):
         assert np.bincount(y[f == k], minlength=3).tolist() == [2, 1, 1]
-    assert (stratified_folds(y, 5, seed=0) == f).all()
+    assert (folds_by_label(y, 5, seed=0) == f).all()
     with pytest.raises(ValueError, match="fewer than 5 folds"):
-        stratified_folds(np.array([0] * 10 + [1] * 3), 5)
+        folds_by_label(np.array([0] * 10 + [1] * 3), 5)
 
 
 def test_errors_name_what_and_where(fake, tmp_path):

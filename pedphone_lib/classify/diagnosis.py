@@ -28,7 +28,7 @@ CUE_SOURCES = ("pose", "hand", "gaze")
 SWAPS = ((), ("pose",), ("hand",), ("gaze",), ("pose", "hand", "gaze"))
 
 
-def fill_missing_joints(annotated, estimated) -> tuple[np.ndarray, int]:
+def annotated_or_estimated(annotated, estimated) -> tuple[np.ndarray, int]:
     """``annotated`` joints (N, J, 2) px with every joint that lacks an annotation (a NaN
     coordinate) taken from ``estimated`` (same shape); and how many joints were filled."""
     gt = np.asarray(annotated, dtype=np.float64)
@@ -41,8 +41,8 @@ def fill_missing_joints(annotated, estimated) -> tuple[np.ndarray, int]:
 
 def annotated_joints(cues: dict) -> tuple[np.ndarray, int]:
     """The annotated joints (N, 8, 2) px of ``cues["dataset"]``, missing ones filled with
-    the estimates (:func:`fill_missing_joints`); and how many were filled."""
-    return fill_missing_joints(cues["dataset"].joints, cues["joints"])
+    the estimates (:func:`annotated_or_estimated`); and how many were filled."""
+    return annotated_or_estimated(cues["dataset"].joints, cues["joints"])
 
 
 def load_annotated_scores(profile: str, seed: int, ids) -> np.ndarray | None:

@@ -30,12 +30,6 @@ from .fusion import (CUE_SETS, ExemplarIndex, HandScores, LateFusionSVM, Neighbo
                      cv_score_vectors, score_vectors, stratified_folds)
 
 METHODS = ("fusion", "map")
-# Per-profile settings of notebooks 05/06: pedestrians timed (batched and one at a time),
-# pedestrians timed with the plain-loop baseline, examples drawn in Fig. 8.
-SETTINGS = {
-    "smoke": {"n_timing": 20, "n_loop": 3, "n_examples": 8},
-    "full": {"n_timing": 100, "n_loop": 10, "n_examples": 16},
-}
 
 
 def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, features=None):

@@ -45,7 +45,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     Returns dict: ``p`` (N, 2, E) float32, ``p_annotated`` (N, 2, E), ``train_seconds`` the
     time to score the train rows, ``files`` the paths written.
     """
-    from ..classify.diagnosis import fill_missing_joints
+    from ..classify.diagnosis import annotated_or_estimated
 
     work = stage_dir(profile, seed)
     t0 = time.perf_counter()
@@ -60,7 +60,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     files = {"scores": save_npz(work / "scores_singles.npz", ids=ds.ids, p=p_all)}
     # the training windows already hold those of the train split when the exemplars were
     # fitted on annotated joints
-    joints_ann, _ = fill_missing_joints(ds.joints, joints)
+    joints_ann, _ = annotated_or_estimated(ds.joints, joints)
     p_ann = np.zeros_like(p_all)
     if exemplar_joints == "annotated" and np.isfinite(ds.joints[train]).all():
         p_ann[train] = ens.training_scores(train_features)

@@ -24,40 +24,13 @@ from .augment import DEFAULT_AUG
 # more pixels at the same cost (use 1.0 for boxes that hold only an upper body);
 # `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps);
 # `context_pool` is how the global-context vector pools the trunk (see cpm.CPM); a phase's
-# `balance` > 0 draws rare poses more often (see train.pose_balance_weights).  The full profile
-# fine-tunes for 48 epochs at lr 3e-3: after 24 epochs at 1e-3 the network still underfit
-# its own training split (the raised elbow of a phone call was within 0.1 box of the truth
-# for 40 % of the training calls), and the longer, faster schedule fits it better and
-# raised test PCK@0.1 from 0.84 to 0.89.  Fine-tuning mines hard keypoints (loss "ohkm":
-# the hard_k = 4 worst of the 8 joints of every crop, half of them as in Chen et al. 2018,
-# weigh three times the others, easy_weight = 0.5, i.e. the mean of the plain loss and the
-# mined one): the errors left after plain MSE were raised arms (phone calls, waves, a hand
-# in the hair) that the network drew hanging down, their gradient outvoted by the head,
-# neck and shoulders it already finds (test PCK@0.2 r_elbow 0.89 -> 0.92, r_wrist 0.81 ->
-# 0.84).  Mining alone (easy_weight 0) did as well on the single pedestrians but let the
-# shoulders and elbows of the sequence frames slip; pre-training keeps MSE, since mining
-# there left the shoulders worse.  `test_scales` are the framings averaged at test time
-# (factors of `pad`, see PoseEstimator.predict): the full profile's three, inside the
-# training zoom range, raised test r_wrist PCK@0.2 by 0.003 to 0.021 over one framing on
-# three trained networks, for three forward passes per person.  The full profile's
-# fine-tuning also occludes half of its crops (aug `erase`, see augment.augment_batch): on
-# two fine-tuning draws from the same pre-training it raised test r_wrist PCK@0.2 from
-# 0.826 / 0.831 to 0.846 / 0.841 and left the mean at 0.949 / 0.950 (0.948 / 0.947), at
-# no cost in time (a third draw: 0.828 -> 0.846, mean 0.948 -> 0.949).  On the test
-# sequence frames the same three pairs of networks gave mean PCK@0.2 0.892 -> 0.890,
-# 0.920 -> 0.895 and 0.899 -> 0.908: no effect there that three draws can separate from
-# the draw-to-draw spread (these draws were made on the earlier, confuser-heavier mix).
-# The numbers above were measured with the narrow network of earlier versions.  The full
-# profile's network is now twice as wide in the trunk (width 32, feat 64) and 1.5 times in
-# the stages (stage_width 48): 367 k parameters against the 142 k of width 16 / feat 32 /
-# stage_width 32.  The narrow network fitted the phone-call arm poorly even on its own
-# training split (right wrist PCK@0.2 0.83 there), so the rest of its right-wrist error was
-# capacity.  On three training draws of the same data (training seeds 0, 1, 2), narrow ->
-# wide, test PCK@0.2: r_wrist 0.851 / 0.851 / 0.871 -> 0.914 / 0.884 / 0.914, phone-call
-# right wrists 0.70 / 0.68 / 0.76 -> 0.87 / 0.80 / 0.89, l_wrist 0.876 / 0.899 / 0.899 ->
-# 0.907 / 0.891 / 0.922, mean 0.947 / 0.956 / 0.958 -> 0.967 / 0.958 / 0.970, for 1.6 to
-# 1.8 times the training time (250-280 s -> 444-452 s on 2 cores).  Wider stages still
-# (stage_width 64, 523 k parameters) gave no more on seed 0 (r_wrist 0.909, mean 0.965).
+# `balance` > 0 draws rare poses more often (see train.pose_balance_weights); `test_scales`
+# are the framings averaged at test time (factors of `pad`, see PoseEstimator.predict).
+# Why the full profile's values: the 48 epochs at lr 3e-3 fit the raised phone-call arm that
+# a shorter schedule underfit; hard-keypoint mining ("ohkm", hard_k 4, easy_weight 0.5)
+# lifts the raised arms that plain MSE draws hanging down; three test framings, occluding
+# half the fine-tuning crops (aug `erase`) and the wider network each raised the test wrist
+# PCK.  The measurements behind each choice: notebook 01, "Why these settings".
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,

@@ -9,9 +9,9 @@
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame
 from .pipeline import (SETTINGS, Cues, RealPhotoError, RealPhotoPipeline, balance_fusion, balanced_rows,
-                       classifier_variant, derived_objects, pose_targets, read_images, upstream_files)
+                       classifier_variant, derived_objects, pose_targets, read_set_images, upstream_files)
 
 __all__ = ["Cues", "RealPhotoError", "RealPhotoPipeline", "SETTINGS", "balance_fusion", "balanced_rows",
            "classifier_variant", "cross_validate", "derived_objects", "fold_cue_auc", "keypoint_joints",
-           "plot_confusions", "plot_examples", "pose_targets", "read_images", "show_in_image_frame",
+           "plot_confusions", "plot_examples", "pose_targets", "read_set_images", "show_in_image_frame",
            "upstream_files"]

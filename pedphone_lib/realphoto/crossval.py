@@ -33,13 +33,13 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     (N, 2) derived labels; ``cues`` the :class:`Cues`.
     """
     from ..classify.fusion import CUE_SETS
-    from ..stanford40 import stratified_folds
+    from ..stanford40 import folds_by_label
 
     cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
     y = np.asarray(ds.activity, int)
     boxes = np.asarray(ds.boxes, float)
     strat = ds.class_names if hasattr(ds, "class_names") else y
-    folds = stratified_folds(strat, n_folds, pipe.seed)
+    folds = folds_by_label(strat, n_folds, pipe.seed)
     cues = pipe.compute_cues(images, boxes, joints, training=True)
     objects = derived_objects(ds, joints)
     n = len(ds)
@@ -93,7 +93,7 @@ def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequenc
     """The estimated joints (N, J, 2) with the joints ``names`` (all when None) taken from
     ``keypoints`` (N, J, 2, NaN where missing) wherever those exist: the pose diagnosis's
     "what if these joints were as good as the detector's"."""
-    from ..classify.diagnosis import fill_missing_joints
+    from ..classify.diagnosis import annotated_or_estimated
     from ..constants import JOINTS
 
     est = np.asarray(estimated, float)
@@ -106,7 +106,7 @@ def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequenc
     jj = list(range(len(JOINTS))) if names is None else [JOINTS.index(n) for n in names]
     kp = np.full_like(est, np.nan)
     kp[:, jj] = kp_all[:, jj]
-    return fill_missing_joints(kp, est)[0]
+    return annotated_or_estimated(kp, est)[0]
 
 
 def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray], joints: np.ndarray,
@@ -114,11 +114,11 @@ def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np
     """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
     fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
     cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
-    from ..stanford40 import stratified_folds
+    from ..stanford40 import folds_by_label
 
     y = np.asarray(ds.activity, int)
     strat = ds.class_names if hasattr(ds, "class_names") else y
-    folds = stratified_folds(strat, n_folds, pipe.seed)
+    folds = folds_by_label(strat, n_folds, pipe.seed)
     tr, te = np.flatnonzero(folds != fold), np.flatnonzero(folds == fold)
     sub = [images[i] for i in np.concatenate([tr, te])]
     boxes = np.asarray(ds.boxes, float)

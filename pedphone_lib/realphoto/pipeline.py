@@ -29,41 +29,13 @@ from .. import paths
 from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
 
-# Per-profile settings of the real-photo pipeline.  The full profile fine-tunes the pose
-# network for 16 epochs at lr 3e-3 (the synthetic fine-tuning's rate): 4 epochs at 1e-3 had
-# left it underfitting the photos.  On the 800 Stanford 40 photos (cross-fitted halves,
-# agreement with the automatic keypoints, PCK@0.2) the mean rose 0.772 -> 0.827 and the
-# elbows 0.70 / 0.66 -> 0.79 / 0.80, the wrists only 0.64 / 0.58 -> 0.66 / 0.60, for about
-# 35 s more; 32 epochs at 1e-3 gave the same (0.826) at twice the time, flips with a
-# left/right swap the same (0.824), a square 96 x 96 input less (0.808, same schedule).
-# The wrists are limited by the 400 photos of a half, not by the schedule: 64 epochs fit the
-# training photos' right wrists far better (0.66 -> 0.80) but held-out ones hardly (0.66 ->
-# 0.67, left 0.64 -> 0.66).  Also no better: trim 0 or 0.1 (mean 0.833 / 0.834, the
-# classification no higher), test-time flips or five scales (0.830 / 0.826), starting from
-# the pre-trained instead of the pedestrian network (0.781), 30 % of each batch from the
-# pose pre-training corpus (0.816), pose-cluster balanced sampling (0.827).
-# The fusion SVMs are linear on the photos (the synthetic data's are RBF): with RBF the
-# three-cue fusion fell below pose alone, its weak hand and gaze columns fitted as noise by
-# 640 training photos.  Balanced accuracy of fusion / pose only over the 5 folds, on two
-# draws (seed 0; seed 1): RBF 0.434 / 0.463; 0.427 / 0.427.  Linear 0.474 / 0.453;
-# 0.473 / 0.474.  The kernel chosen in every fold by cross-validation on its own training
-# score vectors ("cv", see LateFusionSVM) 0.455 / 0.467; 0.458 / 0.452: that choice is
-# noisier than the fixed linear kernel on this little data.  K = 25 or 50 (seed 0) gives a
-# lower balanced accuracy than the paper's 100 (0.415 / 0.423 against 0.474), and so does
-# training on the automatic keypoints while testing on estimates (0.456: calls 0.61, but
-# texting 0.39), against the cross-fitted estimates for both.  All of these were measured
-# with the earlier, narrower pose network (142 k parameters, see pose.settings.SETTINGS); with
-# the wider one the same settings give PCK@0.2 mean 0.85 (wrists 0.70 / 0.66) and fusion
-# 0.483 balanced (notebook 10's tables).
-# With the pose pre-trained on real people (realphoto.pretrain; fusion 0.534 balanced, seed
-# 0) the hand and gaze terms were measured again.  Larger hand windows (alpha 0.10 -> 0.15 ->
-# 0.20 of the box height; photos' boxes are a median 299 px tall) move the hand term's AUC
-# for calls 0.44 -> 0.49 -> 0.55 and for texting 0.69 -> 0.65 -> 0.69, but not the fusion
-# (0.534 -> 0.535 -> 0.519), so the paper's alpha stays.  The gaze term saturates: eq. 7's
-# max over same-class neighbours puts every column near 1 (medians 0.92-0.98 for every
-# true class, a median gap of 0.10 between a photo's columns); centring the gaze features
-# before the cosine leaves its AUC where it was (texting 0.60 -> 0.61, calls 0.52) and the
-# fusion within noise (0.534 -> 0.542), so the head crops themselves say little here.
+# Per-profile settings of the real-photo pipeline.  Why the full profile's values: 16
+# fine-tuning epochs at lr 3e-3 (the synthetic fine-tuning's rate) fit the photos that 4 at
+# 1e-3 underfit; a trimmed loss (trim 0.2) since the automatic keypoints carry no
+# confidence; linear fusion SVMs, since with RBF the weak hand and gaze columns were fitted
+# as noise and the fusion fell below pose alone; the paper's K = 100 and alpha (larger hand
+# windows raised the hand term's AUC but not the fusion).  The measurements behind each
+# choice: notebook 10, "Why these settings".
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
               "fusion_kernel": "linear"},
@@ -76,7 +48,7 @@ class RealPhotoError(ValueError):
     """Photos the real-photo method cannot be trained on; the message says why."""
 
 
-def read_images(ds: PedestrianSet) -> list[np.ndarray]:
+def read_set_images(ds: PedestrianSet) -> list[np.ndarray]:
     """Every row's RGB image, read once (rows sharing a file share the array)."""
     from ..data.schema import read_image
 
@@ -202,7 +174,8 @@ class RealPhotoPipeline:
             ``trim`` is the fraction of worst-fitting joints the trimmed loss ignores in each
             batch; ``crossfit`` the folds of cross-fitted training-photo estimates (1 = the
             final network estimates its own training photos); ``max_finetune`` caps the
-            photos used for fine-tuning (None = all).
+            photos used for fine-tuning (the smoke profile's 120; the full profile's is None,
+            every photo; a number above the photo count also takes them all).
         finetune_pose: fine-tune the CPM on the training keypoints (False: synthetic-trained only).
         pose_upper: fraction of the box height (from the top) the fine-tuned CPM looks at
             (None: the synthetic network's setting); 1.0 = the whole box.
@@ -223,7 +196,7 @@ class RealPhotoPipeline:
     lr: float | None = None
     trim: float | None = None
     crossfit: int | None = None
-    max_finetune: int | None = -1
+    max_finetune: int | None = None
     fusion_kernel: str | None = None
     finetune_pose: bool = True
     pose_upper: float | None = 1.0
@@ -243,8 +216,7 @@ class RealPhotoPipeline:
         self.trim = st["trim"] if self.trim is None else float(self.trim)
         self.crossfit = st["crossfit"] if self.crossfit is None else int(self.crossfit)
         self.fusion_kernel = st["fusion_kernel"] if self.fusion_kernel is None else str(self.fusion_kernel)
-        if self.max_finetune == -1:
-            self.max_finetune = st["max_finetune"]
+        self.max_finetune = st["max_finetune"] if self.max_finetune is None else int(self.max_finetune)
 
     # ------------------------------------------------------------------ upstream models
     def load_upstream(self) -> "RealPhotoPipeline":
@@ -318,7 +290,7 @@ class RealPhotoPipeline:
 
         from ..io import load_npz, save_npz
         from ..pose.settings import settings_key
-        from ..stanford40 import stratified_folds
+        from ..stanford40 import folds_by_label
 
         self._need_upstream()
         t0 = time.perf_counter()
@@ -363,7 +335,7 @@ class RealPhotoPipeline:
             self.pose_ = self.finetune(images, boxes, targets)
             out["histories"]["all"] = self.pose_.history
         if self.crossfit >= 2 and len(ds) >= 2 * self.crossfit:
-            fold = stratified_folds(np.asarray(ds.activity), self.crossfit, self.seed) \
+            fold = folds_by_label(np.asarray(ds.activity), self.crossfit, self.seed) \
                 if np.bincount(ds.activity).min() >= self.crossfit else np.arange(len(ds)) % self.crossfit
             joints = np.full((len(ds), 8, 2), np.nan)
             for f in range(self.crossfit):
@@ -429,7 +401,7 @@ class RealPhotoPipeline:
 
     def fit(self, train: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> "RealPhotoPipeline":
         """Fit every stage on a training set (pose fine-tuning, ESVMs, classifier)."""
-        images = read_images(train) if images is None else list(images)
+        images = read_set_images(train) if images is None else list(images)
         est = self.estimate_joints(train, images)
         self.train_joints_ = est
         cues = self.compute_cues(images, train.boxes, est["joints"], training=True)
@@ -450,7 +422,7 @@ class RealPhotoPipeline:
         ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``."""
         if not hasattr(self, "classifier_"):
             raise RuntimeError("RealPhotoPipeline is not fitted: call fit() first")
-        images = read_images(test) if images is None else list(images)
+        images = read_set_images(test) if images is None else list(images)
         boxes = np.asarray(test.boxes, float)
         joints = self.pose_.predict(images, boxes)["joints"]
         cues = self.compute_cues(images, boxes, joints)

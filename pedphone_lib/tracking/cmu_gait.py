@@ -17,14 +17,9 @@ import numpy as np
 from .. import metrics
 from ..data import cmu
 from .gpdm import GPDM
+from .models import SETTINGS
 from .particle_filter import GPDMParticleFilter, simulate_measurements, track_sequence, tracking_features
 
-SETTINGS = {
-    "smoke": {"viewpoints": (0.0, 90.0), "max_train_frames": 100, "max_iter": 50, "max_test_walks": 2,
-              "n_particles": 100},
-    "full": {"viewpoints": (0.0, 90.0, 180.0, 270.0), "max_train_frames": 240, "max_iter": 100,
-             "max_test_walks": 5, "n_particles": 200},
-}
 HEIGHT_PX = 200.0
 MEASUREMENT = {"noise": 0.03, "outlier_rate": 0.05, "outlier_scale": 0.25}
 
@@ -72,7 +67,7 @@ def run_check(files, profile: str = "full", seed: int = 0, log=print) -> dict:
     {"viewpoints", "test_subjects", "train_files", "test_files", "models",
      "per_view": {vp: {"pred_untracked", "pred_tracked", "true", "boxes"}}, "fit_s", "track_ms"}.
     """
-    st = SETTINGS[profile]
+    st = {**SETTINGS[profile]["cmu_walks"], "n_particles": SETTINGS[profile]["n_particles"]}
     train, test, test_subjects = split_subjects(files, seed)
     test = test[: st["max_test_walks"]]
     vps = tuple(float(v) for v in st["viewpoints"])
@@ -140,4 +135,4 @@ def table_rows(result: dict, view_names=None, thr: float = 0.2):
     return rows
 
 
-__all__ = ["SETTINGS", "walker_views", "split_subjects", "run_check", "table_rows", "MEASUREMENT", "HEIGHT_PX"]
+__all__ = ["walker_views", "split_subjects", "run_check", "table_rows", "MEASUREMENT", "HEIGHT_PX"]

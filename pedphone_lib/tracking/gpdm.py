@@ -40,11 +40,6 @@ from typing import Sequence
 import numpy as np
 import torch
 
-SETTINGS = {
-    "smoke": {"max_iter": 120},
-    "full": {"max_iter": 300},
-}
-
 JITTER_START = 1e-8
 JITTER_MAX = 1e-2
 LOG_BOUND = 12.0  # hyperparameters live in [e^-12, e^12] ...
@@ -545,4 +540,4 @@ class GPDM:
         self._vgrid = None
 
 
-__all__ = ["GPDM", "GPDMError", "SETTINGS", "rbf_kernel", "pose_kernel", "dynamics_kernel", "safe_cholesky"]
+__all__ = ["GPDM", "GPDMError", "rbf_kernel", "pose_kernel", "dynamics_kernel", "safe_cholesky"]

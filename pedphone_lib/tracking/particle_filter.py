@@ -40,10 +40,6 @@ from ..pose.heatmaps import apply_affine, box_to_crop, compose, crop_to_heatmap,
 from .gpdm import GPDM
 
 MAX_RESIDUAL = 0.5  # the carried per-joint correction never exceeds half the box size
-SETTINGS = {
-    "smoke": {"n_particles": 100},
-    "full": {"n_particles": 200},
-}
 
 
 def features_to_joints(features: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -267,7 +263,7 @@ class GPDMParticleFilter:
         self.ess_fraction = float(ess_fraction)
         self.reseed_fraction = float(reseed_fraction)
         self.n_candidates = int(n_candidates)
-        self.refine_on = bool(refine)
+        self.refines = bool(refine)
         lo, hi = (refine_sigma, refine_sigma) if np.isscalar(refine_sigma) else refine_sigma
         self.refine_sigma = (float(lo), float(hi))
         self.mismatch_window = int(mismatch_window)
@@ -430,7 +426,7 @@ class GPDMParticleFilter:
         """Estimate at a measurement frame, refined per joint when enabled; updates the
         carried residual."""
         est = self.estimate(box)
-        if not self.refine_on:
+        if not self.refines:
             return est
         spread = np.sqrt(np.einsum("p,pj->j", self.weights,
                                    ((self.particle_joints(box) - est) ** 2).sum(-1)) / 2.0)
@@ -577,4 +573,4 @@ def simulate_measurements(joints, boxes, rng: np.random.Generator, noise: float 
 
 __all__ = ["blas_threads", "Measurement", "GPDMParticleFilter", "BoxTracker", "smooth_boxes", "tracking_features",
            "features_to_joints", "log_likelihood", "systematic_resample",
-           "track_sequence", "simulate_measurements", "pose_features", "SETTINGS"]
+           "track_sequence", "simulate_measurements", "pose_features"]
