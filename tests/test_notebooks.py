@@ -7,6 +7,8 @@ import pytest
 from pedphone_lib import runner
 
 NOTEBOOKS = runner.notebooks()
+# A code cell holds one step of the story (the library holds the logic): about 20 lines.
+MAX_CELL_LINES = 27
 
 
 def test_there_are_notebooks_and_the_report_runs_last():
@@ -31,6 +33,9 @@ def test_notebook_is_clean_and_parametrised(nb):
     assert 'profile = "full"' in src and "seed = 0" in src
     assert data["cells"][0]["cell_type"] == "markdown", f"{nb.name} should open with what it teaches"
     assert "Things to try" in "".join("".join(c["source"]) for c in data["cells"][-2:])
+    long = [(i, n) for i, c in enumerate(data["cells"]) if c["cell_type"] == "code"
+            and (n := len("".join(c["source"]).splitlines())) > MAX_CELL_LINES]
+    assert not long, f"{nb.name}: code cells (index, lines) over {MAX_CELL_LINES} lines: {long}"
 
 
 @pytest.mark.slow
