@@ -473,7 +473,7 @@ class ExemplarSVMEnsemble:
         self.platt_a = np.zeros(E)
         self.platt_b = np.zeros(E)
         self.muted = reason > 0
-        self._calibrate(feats, objects, is_cal, reason)
+        reason = self._calibrate(feats, objects, is_cal, reason)
         self.mute_reason = np.array([MUTE_REASONS[k] for k in reason])
         self.muted = reason > 0
         self.fit_seconds.update({"mining_and_svm": t_cal - t_start, "calibration": time.perf_counter() - t_cal,
@@ -590,8 +590,12 @@ class ExemplarSVMEnsemble:
             obj_out[es] = J.cpu().numpy()
         return W, b, beta_out, obj_out, steps_max
 
-    def _calibrate(self, feats: HandFeatures, objects, is_cal, reason):
-        """Platt sigmoid per exemplar on the best scores over held-out hand windows."""
+    def _calibrate(self, feats: HandFeatures, objects, is_cal, reason: np.ndarray) -> np.ndarray:
+        """Platt sigmoid per exemplar on the best scores over held-out hand windows.
+
+        ``reason`` (E,) are the mute reasons before calibration (0 = live); returns them
+        after it, with the exemplars whose sigmoid cannot be fitted marked (a new array)."""
+        reason = np.array(reason, copy=True)
         cal = np.flatnonzero(is_cal)
         raw = self.score_features(feats.subset(cal), raw=True)     # (Nc, 2, E)
         S = raw.reshape(-1, raw.shape[-1]).T                                           # (E, M)
@@ -613,6 +617,7 @@ class ExemplarSVMEnsemble:
         reason[idx[~bad_fit & (a <= 0)]] = 5
         self.calibration_scores = (S, lab, ok)
         self._calibration_raw = raw
+        return reason
 
     # ------------------------------------------------------------------- scoring
     def _check_fitted(self):
