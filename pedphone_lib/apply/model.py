@@ -105,7 +105,7 @@ class PedestrianActivityModel:
         """Train every stage on ``train`` (a ``PedestrianSet`` of single pedestrians, or a
         dataset spec string ``pedphone:DIR`` / ``stanford40:ROOT``)."""
         from ..evaluate import load_spec
-        from ..realphoto import RealPhotoPipeline, read_images
+        from ..realphoto import RealPhotoPipeline, read_set_images
 
         t0 = time.perf_counter()
         if isinstance(train, (str, os.PathLike)):
@@ -113,7 +113,7 @@ class PedestrianActivityModel:
             train = load_spec(spec, "train", seed=self.seed)
         if len(np.unique(train.activity)) < 2:
             raise ValueError(f"{spec or train.root}: the training set holds a single activity; need at least two")
-        images = read_images(train) if images is None else list(images)
+        images = read_set_images(train) if images is None else list(images)
         pipe = RealPhotoPipeline(profile=self.profile, seed=self.seed, upstream_profile=self.upstream_profile,
                                  upstream_seed=self.upstream_seed, device=self.device, log=self.log,
                                  **self.pipeline_params)
