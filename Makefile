@@ -1,25 +1,41 @@
-# Two commands do all the set-up on a fresh clone (only Python 3.11 and make needed):
+# Two commands do all the set-up on a fresh clone (Python 3.11, 3.12 or 3.13 and make needed):
 #   make reports [PROFILE=smoke|full]   regenerate every table and figure with papermill
 #   make test                           run the test suite
-PYTHON ?= python3.11
+# TORCH=cpu (with either) installs torch's CPU build instead of PyPI's CUDA build.
+# Without make, the same set-up: python -m pedphone_lib setup [--torch cpu].
+PYTHON ?=
+TORCH ?= default
 PROFILE ?= full
 SEED ?= 0
 VENV := .venv
 PY := $(VENV)/bin/python
-KERNEL := pedphone
 STAMP := $(VENV)/.setup-stamp
+# Tried in this order when PYTHON is not given and $(VENV) does not exist yet.
+PYTHON_CANDIDATES := python3 python3.13 python3.12 python3.11
+# Exits 0 on a supported Python (pedphone_lib/install.py: SUPPORTED_PYTHONS); any Python can run it.
+PY_OK := 'import sys; sys.exit(not ((3, 11) <= sys.version_info[:2] <= (3, 13)))'
 
 SEEDS ?= 0 1 2
 
-.PHONY: setup reports seeds test lab benchmarks clean-work
+.PHONY: setup reports seeds test lab benchmarks clean-work FORCE
 
-# Re-running set-up when the lock file and package metadata are unchanged is a no-op.
+# Set-up is `python -m pedphone_lib setup` (pedphone_lib/install.py), run by $(PYTHON) if given,
+# else by the environment's own python, else by the first supported candidate. make skips it
+# while the stamp is newer than the lock file and pyproject.toml and TORCH is unchanged.
+ifneq ($(shell sed -n 's/^torch=//p' $(STAMP) 2>/dev/null),$(TORCH))
+$(STAMP): FORCE
+endif
 $(STAMP): environment.lock pyproject.toml
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -r environment.lock
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
-	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (pedphone)" >/dev/null
-	touch $(STAMP)
+	@if [ -n "$(PYTHON)" ]; then try="$(PYTHON)"; elif [ -x $(PY) ]; then try=$(PY); \
+	else try="$(PYTHON_CANDIDATES)"; fi; \
+	py=; for p in $$try; do if $$p -c $(PY_OK) >/dev/null 2>&1; then py=$$p; break; fi; done; \
+	if [ -z "$$py" ]; then \
+	  echo "error: pedphone needs Python 3.11, 3.12 or 3.13; none of these is one:" >&2; \
+	  for p in $$try; do echo "  $$p: $$($$p --version 2>&1 | head -n 1)" >&2; done; \
+	  echo "Install one (python.org, or your system's packages), or name it: make test PYTHON=/path/to/python3.12" >&2; \
+	  exit 1; \
+	fi; \
+	$$py -m pedphone_lib setup --venv $(VENV) --torch $(TORCH)
 
 setup: $(STAMP)
 
@@ -41,3 +57,5 @@ benchmarks: $(STAMP)
 
 clean-work:
 	rm -rf data/work data/synthetic
+
+FORCE:

@@ -1,4 +1,4 @@
-"""Command line: ``python -m pedphone_lib {generate,reproduce,seeds,evaluate,fit,predict} ...``."""
+"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict} ...``."""
 from __future__ import annotations
 
 import argparse
@@ -59,7 +59,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=None, help="CPU threads for the networks (default: torch's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
+    # Set-up runs before the dependencies exist: its module uses the standard library only,
+    # and every other command imports its own modules only once it is chosen.
+    from .install import add_arguments as add_setup_arguments
+
+    add_setup_arguments(sub.add_parser("setup", help="create .venv: pinned packages, this package, Jupyter kernel"))
+
     args = ap.parse_args(argv)
+    if args.cmd == "setup":
+        from .install import setup_cli
+
+        return setup_cli(args)
     if args.cmd == "generate" and args.scene:
         from .data.scene import generate_scene
 

@@ -1,0 +1,160 @@
+"""The set-up command: supported Pythons, the pip commands it builds, its idempotence."""
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from pedphone_lib import install
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _pip_commands(commands):
+    return [c for c in commands if c[1:4] == ["-m", "pip", "install"]]
+
+
+def test_default_build_never_names_the_cpu_index():
+    commands = install.install_commands("/v/bin/python", ROOT, torch="default", platform="linux")
+    assert not any("--index-url" in c or "--extra-index-url" in c for c in commands)
+    assert not any(a.startswith("torch") for c in commands for a in c)
+    lock, editable = _pip_commands(commands)
+    assert lock[-2:] == ["-r", str(ROOT / "environment.lock")]
+    assert editable[-2:] == ["-e", str(ROOT)] and "--no-deps" in editable
+    assert commands[-1][1:4] == ["-m", "ipykernel", "install"] and "pedphone" in commands[-1]
+    assert all(c[0] == "/v/bin/python" for c in commands)
+
+
+def test_cpu_build_installs_the_pinned_torch_from_the_cpu_index_first():
+    pin = install.pinned_version(ROOT / "environment.lock", "torch")
+    assert re.fullmatch(r"\d+\.\d+\.\d+", pin)
+    commands = install.install_commands("/v/bin/python", ROOT, torch="cpu", platform="linux")
+    torch_cmd, lock, editable = _pip_commands(commands)
+    i = torch_cmd.index("--index-url")
+    assert torch_cmd[i + 1] == "https://download.pytorch.org/whl/cpu"
+    # Alone and with the CPU label, so a CUDA build already there is replaced and torch's own
+    # requirements come from the lock file at their pinned versions.
+    assert torch_cmd[-1] == f"torch=={pin}+cpu" and "--no-deps" in torch_cmd
+    assert lock[-2:] == ["-r", str(ROOT / "environment.lock")] and "--index-url" not in lock
+    # The CPU index's macOS wheels carry no local label.
+    mac = install.install_commands("/v/bin/python", ROOT, torch="cpu", platform="darwin")
+    assert _pip_commands(mac)[0][-1] == f"torch=={pin}"
+
+
+def test_unknown_torch_build_and_missing_pin_are_named(tmp_path):
+    with pytest.raises(install.SetupError, match=r"'cuda' is not one of \['cpu', 'default'\]"):
+        install.install_commands("py", ROOT, torch="cuda")
+    (tmp_path / "environment.lock").write_text("numpy==2.4.6\n# torch==1.0\n")
+    with pytest.raises(install.SetupError, match=r"environment.lock: no pin .* for 'torch'"):
+        install.install_commands("py", tmp_path, torch="cpu")
+
+
+def test_pins_are_read_with_normalised_names_markers_and_comments(tmp_path):
+    lock = tmp_path / "environment.lock"
+    lock.write_text("Typing_Extensions==4.16.0  # why\nzipp==3.1 ; python_version < '3.12'\n")
+    assert install.pinned_version(lock, "typing-extensions") == "4.16.0"
+    assert install.pinned_version(lock, "ZIPP") == "3.1"
+
+
+@pytest.mark.parametrize("version", [(3, 10, 13), (3, 14, 0), (2, 7, 18)])
+def test_unsupported_python_is_refused_with_the_versions_that_work(version):
+    with pytest.raises(install.SetupError, match=r"needs Python 3\.11, 3\.12 or 3\.13; this is Python"):
+        install.check_python(version, "/usr/bin/python3")
+
+
+def test_supported_versions_agree_with_pyproject_and_makefile():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    lowest = min(install.SUPPORTED_PYTHONS)
+    assert project["requires-python"] == f">={lowest[0]}.{lowest[1]}"
+    for version in install.SUPPORTED_PYTHONS:
+        install.check_python((*version, 0))
+    makefile = (ROOT / "Makefile").read_text()
+    low, high = min(install.SUPPORTED_PYTHONS), max(install.SUPPORTED_PYTHONS)
+    assert f"{low} <= sys.version_info[:2] <= {high}" in makefile
+
+
+def test_venv_python_and_version(tmp_path):
+    assert install.venv_python(tmp_path, "win32") == tmp_path / "Scripts" / "python.exe"
+    assert install.venv_python(tmp_path, "linux") == tmp_path / "bin" / "python"
+    assert install.venv_version(tmp_path) is None
+    (tmp_path / "pyvenv.cfg").write_text("home = /usr/bin\nversion_info = 3.12.1.final.0\n")
+    assert install.venv_version(tmp_path) == (3, 12, 1)
+
+
+def _checkout(tmp_path):
+    root = tmp_path / "checkout"
+    root.mkdir()
+    for name in ("environment.lock", "pyproject.toml"):
+        shutil.copy(ROOT / name, root / name)
+    return root
+
+
+def _fake_venv(venv):
+    python = install.venv_python(venv)
+    python.parent.mkdir(parents=True)
+    python.write_text("")
+    (venv / "pyvenv.cfg").write_text(f"version = {'.'.join(map(str, sys.version_info[:3]))}\n")
+
+
+def test_setup_installs_once_then_only_when_its_inputs_change(tmp_path):
+    root = _checkout(tmp_path)
+    ran, made, said = [], [], []
+    kw = dict(run=ran.append, create_venv=lambda v: (made.append(v), _fake_venv(v)), log=said.append)
+
+    python = install.setup(root, **kw)
+    assert made == [root / ".venv"] and python == install.venv_python(root / ".venv")
+    assert ran == install.install_commands(python, root, "default")
+    stamp = root / ".venv" / install.STAMP_NAME
+    assert "torch=default" in stamp.read_text()
+
+    ran.clear()
+    install.setup(root, **kw)
+    assert ran == [] and made == [root / ".venv"] and "up to date" in said[-1]
+
+    with open(root / "environment.lock", "a") as f:
+        f.write("six==1.17.0\n")
+    install.setup(root, **kw)
+    assert ran == install.install_commands(python, root, "default")
+
+    ran.clear()
+    install.setup(root, torch="cpu", **kw)
+    assert ran == install.install_commands(python, root, "cpu") and "torch=cpu" in stamp.read_text()
+    assert made == [root / ".venv"]  # the environment is kept, only refilled
+
+
+def test_setup_refuses_an_environment_of_an_unsupported_python(tmp_path):
+    root = _checkout(tmp_path)
+    venv = root / ".venv"
+    _fake_venv(venv)
+    (venv / "pyvenv.cfg").write_text("version = 3.10.13\n")
+    with pytest.raises(install.SetupError, match=r"unsupported Python.*Delete .*\.venv"):
+        install.setup(root, run=lambda c: None, create_venv=lambda v: None, log=lambda s: None)
+
+
+def test_setup_outside_a_checkout_is_refused(tmp_path):
+    with pytest.raises(install.SetupError, match="not a pedphone checkout"):
+        install.setup(tmp_path)
+
+
+def test_setup_command_runs_before_any_dependency_is_installed(tmp_path):
+    # -S hides site-packages: what `python -m pedphone_lib setup` sees on a fresh machine.
+    out = subprocess.run(
+        [sys.executable, "-S", "-m", "pedphone_lib", "setup", "--dry-run", "--torch", "cpu",
+         "--venv", str(tmp_path / "env")],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout
+    assert "--index-url https://download.pytorch.org/whl/cpu torch==" in out
+    assert f"-r {ROOT / 'environment.lock'}" in out
+    assert not (tmp_path / "env").exists()
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+def test_make_passes_torch_to_the_same_setup_command(tmp_path):
+    out = subprocess.run(
+        ["make", "-n", "setup", "TORCH=cpu", f"VENV={tmp_path / 'env'}"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout
+    assert f"-m pedphone_lib setup --venv {tmp_path / 'env'} --torch cpu" in out
