@@ -9,7 +9,7 @@ It runs before that environment exists, under whichever supported Python the use
 so this module uses the standard library only.
 
 Running it again is cheap: the environment keeps a stamp with a digest of what it was
-made from (lock file, ``pyproject.toml``, torch build, Python version); when none of them
+made from (checkout, lock file, ``pyproject.toml``, torch build, Python version); when none of them
 changed, nothing is installed.
 """
 from __future__ import annotations
@@ -122,8 +122,11 @@ def install_commands(python: Path | str, root: Path, torch: str = "default",
 
 
 def setup_digest(root: Path, torch: str, python_version: Sequence[int]) -> str:
-    """Digest of everything an environment is made from; a change means re-install."""
-    h = hashlib.sha256()
+    """Digest of everything an environment is made from; a change means re-install.
+
+    The checkout's path counts too: the package is installed editable, pointing at it.
+    """
+    h = hashlib.sha256(str(Path(root).resolve()).encode() + b"\0")
     for name in ("environment.lock", "pyproject.toml"):
         h.update(name.encode() + b"\0" + (Path(root) / name).read_bytes() + b"\0")
     h.update(f"torch={torch}\0python={'.'.join(map(str, python_version[:2]))}".encode())

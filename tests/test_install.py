@@ -86,7 +86,7 @@ def test_venv_python_and_version(tmp_path):
 
 def _checkout(tmp_path):
     root = tmp_path / "checkout"
-    root.mkdir()
+    root.mkdir(parents=True)
     for name in ("environment.lock", "pyproject.toml"):
         shutil.copy(ROOT / name, root / name)
     return root
@@ -123,6 +123,12 @@ def test_setup_installs_once_then_only_when_its_inputs_change(tmp_path):
     install.setup(root, torch="cpu", **kw)
     assert ran == install.install_commands(python, root, "cpu") and "torch=cpu" in stamp.read_text()
     assert made == [root / ".venv"]  # the environment is kept, only refilled
+
+    # The same environment used from another checkout points its editable install there.
+    other = _checkout(tmp_path / "elsewhere")
+    ran.clear()
+    install.setup(other, venv=root / ".venv", torch="cpu", **kw)
+    assert ran == install.install_commands(python, other, "cpu")
 
 
 def test_setup_refuses_an_environment_of_an_unsupported_python(tmp_path):
