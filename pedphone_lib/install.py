@@ -178,7 +178,8 @@ def setup(root: Path | str = REPO_ROOT, venv: Path | str | None = None, torch: s
         try:
             check_python(existing, str(python))
         except SetupError as err:
-            raise SetupError(f"{venv} was made with an unsupported Python: {err} Delete {venv} and run set-up again.") from None
+            raise SetupError(f"{venv} was made with an unsupported Python: {err} "
+                             f"Delete {venv} and run set-up again.") from None
         if tuple(existing[:2]) != tuple(sys.version_info[:2]):
             log(f"note: keeping {venv} (Python {'.'.join(map(str, existing))}); "
                 f"delete it to rebuild with Python {sys.version.split()[0]}")
