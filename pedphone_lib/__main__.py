@@ -86,8 +86,13 @@ def main(argv: list[str] | None = None) -> int:
         return predict_cli(args)
     if args.cmd == "generate":
         from .data.synthetic import generate_all
+        from .io import OutputDirError
 
-        generate_all(profile=args.profile, seed=args.seed, out=args.out, workers=args.workers)
+        try:
+            generate_all(profile=args.profile, seed=args.seed, out=args.out, workers=args.workers)
+        except OutputDirError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     elif args.cmd == "reproduce":
         from .runner import NotebookFailed, reproduce
 

@@ -27,7 +27,7 @@ import numpy as np
 from . import paths
 from .constants import ACTIVITIES, N_CLASSES
 from .data.schema import DatasetError, PedestrianSet, load_dataset
-from .io import write_json, write_table
+from .io import OutputDirError, check_output_dir, write_json, write_table
 from .metrics import accuracy_summary
 
 SPEC_KINDS = ("stanford40", "pedphone")
@@ -141,6 +141,12 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
 
     t0 = time.perf_counter()
+    if out is None:
+        out = paths.reports_dir("full") / "evaluate"
+    try:
+        check_output_dir(out, "output folder (--out)")   # before the work, so a bad folder does not lose the results
+    except OutputDirError as e:
+        raise EvaluateError(str(e)) from None
     train = load_spec(train_spec, "train", classes, seed=seed)
     test = load_spec(test_spec, "test", classes, seed=seed)
     overlap = len(set(train.image_paths.tolist()) & set(test.image_paths.tolist()))
@@ -152,6 +158,8 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if len(np.unique(train.activity)) < 2:
         raise EvaluateError(f"{train_spec}: the training set has a single activity "
                             f"({ACTIVITIES[int(train.activity[0])]}); choose --classes with at least two")
+    # read (and check against their records) every photo before the networks are loaded
+    tr_img, te_img = read_set_images(train), read_set_images(test)
     pipe = RealPhotoPipeline(profile=profile or "full", seed=seed, log=log)
     pipe.load_upstream()
     if profile is None and pipe.upstream_["profile"] != "full":
@@ -172,7 +180,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
             log(f"pose pre-trained on {pre.history['n_photos']} real people of {len(photos)} other photos")
         except PretrainError as e:
             log(f"no pose pre-training on real people: {e}")
-    tr_img, te_img = read_set_images(train), read_set_images(test)
     pipe.fit(train, tr_img)
     res = pipe.predict_set(test, te_img)
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
@@ -190,8 +197,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
               "pose_pretrained": pretrained, "methods": methods, "baseline_C": base.C_,
               "seconds": round(time.perf_counter() - t0, 1),
               "timings": {k: round(v, 2) for k, v in pipe.timings.items()}}
-    if out is None:
-        out = paths.reports_dir("full") / "evaluate"
     preds = {"multi_cue_fusion": res["pred"], "pose_only_fusion": pred_pose, "baseline_hog_svm": pred_base}
     extra = {"class": list(test.class_names)} if hasattr(test, "class_names") else None
     files = write_results(Path(out), result, preds, test.ids, test.activity, extra)

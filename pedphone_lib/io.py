@@ -86,6 +86,53 @@ def load_npz(path: Path | str) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
+def stored_key(arrays: dict, name: str = "key") -> str | None:
+    """The string an artefact stores under ``name`` (None when it stores none)."""
+    return str(arrays[name]) if name in arrays else None
+
+
+def read_npz_cache(path: Path | str, key: str | None = None) -> dict[str, np.ndarray] | None:
+    """The arrays of the cache file ``path`` when it can be used, else None.
+
+    None when the file is missing, damaged (empty, truncated, not an .npz: every member is
+    read here, so a half-readable file is never half-used) or, with ``key``, when the
+    ``key`` it stores differs (it was made from other inputs).  The caller rebuilds it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        arrays = load_npz(path)
+    except Exception:  # noqa: BLE001 -- zipfile, zlib, numpy and EOF errors alike mean "rebuild"
+        return None
+    if key is not None and stored_key(arrays) != key:
+        return None
+    return arrays
+
+
+class OutputDirError(ValueError):
+    """An output folder cannot be used: a file is in its place or it is not writable."""
+
+
+def check_output_dir(path: Path | str, what: str = "output folder") -> Path:
+    """Check that ``path`` is, or can be created as, a writable folder, creating nothing.
+
+    Commands call this before their work, so a bad ``--out`` fails in a second instead of
+    after the work with the results lost.  Raises :class:`OutputDirError`.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputDirError(f"{what} {path} is a file, not a folder")
+    probe = path
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise OutputDirError(f"{what} {path}: cannot create a folder there, {probe} is a file")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputDirError(f"{what} {path}: {probe} is not writable")
+    return path
+
+
 def save_torch(path: Path | str, obj) -> Path:
     import torch
 

@@ -24,6 +24,10 @@ class MissingStageOutput(FileNotFoundError):
     """An earlier stage's file is missing; the message names the notebook to run."""
 
 
+class StaleStageOutput(MissingStageOutput):
+    """An earlier stage's file was made from other inputs than the current ones."""
+
+
 def check_profile(profile: str) -> str:
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}: expected one of {PROFILES}")
@@ -122,3 +126,29 @@ def join_by_ids(ids, artefact_ids, what: str) -> np.ndarray:
         raise KeyError(f"{what}: {len(miss)} pedestrian id(s) missing, first {miss[0]!r}: "
                        "re-run the notebook that writes it on this dataset")
     return order[pos]
+
+
+def load_stage_npz(path: Path | str, notebook: str, what: str = "", made_from: str | None = None,
+                   inputs: str = "inputs") -> dict:
+    """The arrays of an earlier stage's .npz, checked: :class:`MissingStageOutput` when it is
+    missing, :class:`StaleStageOutput` when it is damaged or, with ``made_from``, when the key
+    of its inputs that it stores (``made_from``) is not that one; every message names the
+    ``notebook`` that writes it."""
+    from .io import read_npz_cache, stored_key
+
+    path = require(path, notebook, what)
+    arrays = read_npz_cache(path)
+    if arrays is None:
+        raise StaleStageOutput(f"{path} is damaged (empty, truncated or not an .npz): rerun {notebook}")
+    if made_from is not None:
+        require_made_from(stored_key(arrays, "made_from"), made_from, path, notebook, inputs)
+    return arrays
+
+
+def require_made_from(stored: str | None, expected: str, path: Path | str, notebook: str, what: str) -> None:
+    """Raise :class:`StaleStageOutput` unless the key an artefact ``stored`` (of the inputs it
+    was made from) equals ``expected`` (the key of the current inputs, ``what``)."""
+    if stored != expected:
+        was = "carries no key of its inputs (an older version wrote it)" if stored is None else \
+            f"was made from other {what} (key {stored!r}, current {expected!r})"
+        raise StaleStageOutput(f"{path} {was}: rerun {notebook} (notebooks/, same profile and seed)")

@@ -45,18 +45,19 @@ def annotated_joints(cues: dict) -> tuple[np.ndarray, int]:
     return annotated_or_estimated(cues["dataset"].joints, cues["joints"])
 
 
-def load_annotated_scores(profile: str, seed: int, ids) -> np.ndarray | None:
+def load_annotated_scores(profile: str, seed: int, ids, made_from: str | None = None) -> np.ndarray | None:
     """The exemplar scores on annotated-joint windows that notebook 03 stores
     (``03_esvm/scores_singles_annotated.npz``), in the order of ``ids``; None when that
-    file is absent (then :func:`annotated_cues` computes them)."""
+    file is absent, damaged or, with ``made_from`` (the key of the current pose estimates,
+    ``load_stage_cues(...)["estimates_key"]``), made from others (then
+    :func:`annotated_cues` computes them)."""
     from .. import paths
-    from ..io import load_npz
+    from ..io import read_npz_cache, stored_key
     from ..paths import join_by_ids
 
-    path = paths.work_dir(profile, seed, "03_esvm") / "scores_singles_annotated.npz"
-    if not path.is_file():
+    z = read_npz_cache(paths.work_dir(profile, seed, "03_esvm") / "scores_singles_annotated.npz")
+    if z is None or (made_from is not None and stored_key(z, "made_from") != made_from):
         return None
-    z = load_npz(path)
     return z["p"][join_by_ids(ids, z["ids"], "03_esvm/scores_singles_annotated.npz")]
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from .. import paths
 from ..paths import join_by_ids, stage_notebook
 from ..constants import N_CLASSES
-from ..io import atomic_path, load_npz
+from ..io import atomic_path
 from . import evidence as ev
 from .features import fill_missing_joints, mean_relative_joints, pose_features
 from .fusion import (CUE_SETS, ExemplarIndex, HandScores, LateFusionSVM, NeighbourEvidence,
@@ -329,18 +329,28 @@ class ActivityClassifier:
         return t
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path) -> Path:
-        """Pickle the fitted classifier (upstream models are not stored), atomically."""
+    def save(self, path, made_from: str | None = None) -> Path:
+        """Pickle the fitted classifier (upstream models are not stored), atomically, with
+        ``made_from`` (the key of the pose estimates its cues came from) when given."""
         keep = {k: v for k, v in self.__dict__.items() if k not in ("pose_estimator", "gaze_extractor", "ensemble")}
+        if made_from is not None:
+            keep["made_from_"] = str(made_from)
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 pickle.dump(keep, f, protocol=pickle.HIGHEST_PROTOCOL)
         return Path(path)
 
     @classmethod
-    def load(cls, path, pose_estimator=None, gaze_extractor=None, ensemble=None) -> "ActivityClassifier":
+    def load(cls, path, pose_estimator=None, gaze_extractor=None, ensemble=None,
+             made_from: str | None = None) -> "ActivityClassifier":
+        """Unpickle a classifier written by :meth:`save`; with ``made_from`` (the key of the
+        current pose estimates) raise :class:`~pedphone_lib.paths.StaleStageOutput`, naming
+        notebook 05, unless it was fitted on cues from those estimates."""
         with open(path, "rb") as f:
             state = pickle.load(f)
+        if made_from is not None:
+            paths.require_made_from(state.get("made_from_"), str(made_from), path, stage_notebook("05"),
+                                    "pose estimates (01_pose/estimates_singles.npz)")
         obj = cls.__new__(cls)
         obj.__dict__.update(state)
         obj.pose_estimator, obj.gaze_extractor, obj.ensemble = pose_estimator, gaze_extractor, ensemble
@@ -373,19 +383,25 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
     ``activity``, ``objects``, ``heights``, ``meta`` (list), ``image_paths``, ``joints``
     (estimated, (N, 8, 2)), ``gaze`` (N, 169), ``p`` (N, 2, E), ``exemplars`` (dict of
     the ensemble's per-exemplar arrays, ``exemplar_ped`` re-indexed to the train rows in
-    dataset order) and ``dataset`` (the ``PedestrianSet``).
+    dataset order), ``dataset`` (the ``PedestrianSet``) and ``estimates_key`` (the key of
+    the pose estimates every cue was made from).  Raises naming the notebook to rerun when
+    an artefact is missing, damaged or made from other estimates than the current ones.
     """
     from ..data import load_dataset
 
     ds = load_dataset(paths.require(paths.dataset_dir(profile, seed) / "singles", stage_notebook("00"),
                                     "the singles dataset"))
-    pose = load_npz(paths.require(paths.work_dir(profile, seed, "01_pose") / "estimates_singles.npz",
-                                  stage_notebook("01"), "estimated joints"))
+    from ..io import stored_key
+    from ..pose.stage import load_estimates
+
+    pose = load_estimates(profile, seed, "singles", dataset=ds)    # checked against the dataset
+    # each later artefact was made from these estimates and stores their key
+    made = {"made_from": stored_key(pose), "inputs": "pose estimates (01_pose/estimates_singles.npz)"}
     esvm_dir = paths.work_dir(profile, seed, "03_esvm")
-    ens = load_npz(paths.require(esvm_dir / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble"))
-    sc = load_npz(paths.require(esvm_dir / "scores_singles.npz", stage_notebook("03"), "ESVM scores"))
-    gz = load_npz(paths.require(paths.work_dir(profile, seed, "04_gaze") / "features_singles.npz",
-                                stage_notebook("04"), "gaze features"))
+    ens = paths.load_stage_npz(esvm_dir / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble", **made)
+    sc = paths.load_stage_npz(esvm_dir / "scores_singles.npz", stage_notebook("03"), "ESVM scores", **made)
+    gz = paths.load_stage_npz(paths.work_dir(profile, seed, "04_gaze") / "features_singles.npz",
+                              stage_notebook("04"), "gaze features", **made)
     ids = ds.ids
     joints = pose["joints"][join_by_ids(ids, pose["ids"], "01_pose/estimates_singles.npz")]
     p = sc["p"][join_by_ids(ids, sc["ids"], "03_esvm/scores_singles.npz")]
@@ -401,7 +417,7 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
                          f"re-run {stage_notebook('03')}")
     return {"ids": ids, "split": ds.split, "boxes": ds.boxes, "activity": ds.activity, "objects": ds.objects,
             "heights": ds.heights, "meta": ds.meta, "image_paths": ds.image_paths, "joints": joints,
-            "gaze": gaze, "p": p, "exemplars": exemplars, "dataset": ds}
+            "gaze": gaze, "p": p, "exemplars": exemplars, "dataset": ds, "estimates_key": stored_key(pose)}
 
 
 def load_stage_models(profile: str, seed: int = 0,

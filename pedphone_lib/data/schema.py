@@ -16,9 +16,11 @@ Joints are in the paper's order (:data:`pedphone_lib.constants.JOINTS`), each
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import posixpath
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +39,10 @@ REQUIRED = ("id", "image", "image_size", "box", "joints", "hands", "objects", "a
 # A labelled joint may lie this fraction of the box size outside the box (a raised
 # arm, a head cut by a tight box) before the record is rejected.
 BOX_MARGIN = 0.25
+# Any point (joint, hand, gaze target) may lie this fraction of the image size outside the
+# image (a hand cut by a tight crop, a gaze target just out of frame) before the record is
+# rejected: a point farther out is a unit or sign error, not an annotation.
+IMAGE_MARGIN = 0.5
 
 
 class DatasetError(ValueError):
@@ -104,8 +110,9 @@ class PedestrianSet:
         return self.boxes[:, 3]
 
     def image(self, i: int) -> np.ndarray:
-        """The image of row ``i`` as an RGB uint8 array (H, W, 3)."""
-        return read_image(self.image_paths[i])
+        """The image of row ``i`` as an RGB uint8 array (H, W, 3); raises
+        :class:`DatasetError` when its size is not the record's ``image_size``."""
+        return check_image_size(read_image(self.image_paths[i]), self, i)
 
     def sequences(self) -> dict[str, np.ndarray]:
         """For a sequence dataset: sequence id -> row indices in frame order."""
@@ -138,6 +145,46 @@ def read_image(path: str | Path) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
+def check_image_size(img: np.ndarray, ds: "PedestrianSet", i: int) -> np.ndarray:
+    """``img`` (H, W, 3), the image of row ``i`` of ``ds``, if its size is the record's
+    ``image_size``; else :class:`DatasetError` (every coordinate of the record is in the
+    pixels of an image of that size, so a mismatch puts the person somewhere else)."""
+    h, w = img.shape[:2]
+    W, H = (int(v) for v in ds.image_size[i])
+    if (w, h) != (W, H):
+        raise DatasetError(f"image {ds.image_paths[i]} (id {str(ds.ids[i])!r}) is {w}x{h} pixels but its "
+                           f"record's field 'image_size' says {W}x{H}: the box and joints would not lie "
+                           f"on the person")
+    return img
+
+
+def content_key(ps: "PedestrianSet") -> str:
+    """Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes (16 hex).
+
+    What an artefact made from these pedestrians stores, so a reader can tell a dataset
+    regenerated with the same ids from the one the artefact was made from.
+    """
+    h = hashlib.sha256()
+    h.update("\n".join(np.asarray(ps.ids).astype(str)).encode())
+    for a in (ps.boxes, np.nan_to_num(ps.joints, nan=-1e9), ps.joint_vis):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    for p in dict.fromkeys(np.asarray(ps.image_paths).astype(str)):
+        with open(p, "rb") as f:
+            h.update(hashlib.sha256(f.read()).digest())
+    return h.hexdigest()[:16]
+
+
+def images_key(images: Sequence[np.ndarray]) -> str:
+    """Hash of decoded images (their shapes and pixels), 16 hex: the content key of what a
+    cache was computed from when only the arrays are at hand."""
+    h = hashlib.sha256()
+    for im in images:
+        a = np.ascontiguousarray(im)
+        h.update(f"{a.shape}{a.dtype}".encode())
+        h.update(hashlib.sha256(a.tobytes()).digest())
+    return h.hexdigest()[:16]
+
+
 def encode_image(rgb: np.ndarray, ext: str = ".jpg", quality: int = 92) -> bytes:
     """Encode an RGB uint8 image deterministically (same array, same bytes)."""
     import cv2
@@ -164,10 +211,35 @@ def _num(w: _Where, fld: str, v, allow_none=False) -> float:
     if v is None and allow_none:
         return math.nan
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        w.fail(fld, f"expected a number, got {v!r}")
+        w.fail(fld, f"expected a number, got {v!r:.80}")
+    try:
+        v = float(v)
+    except OverflowError:  # an integer of hundreds of digits
+        w.fail(fld, f"number too large: {str(v)[:20]}... ({len(str(v))} digits)")
     if not math.isfinite(v):
         w.fail(fld, f"must be finite, got {v!r}")
-    return float(v)
+    return v
+
+
+def _on_image(w: _Where, fld: str, xy, iw: float, ih: float) -> None:
+    """Fail unless the point ``xy`` lies within the image enlarged by :data:`IMAGE_MARGIN`."""
+    x, y = xy
+    mx, my = IMAGE_MARGIN * iw, IMAGE_MARGIN * ih
+    if not (-mx <= x <= iw + mx and -my <= y <= ih + my):
+        w.fail(fld, f"({x:.6g}, {y:.6g}) lies far outside the {int(iw)}x{int(ih)} image "
+                    f"(more than {IMAGE_MARGIN:.0%} of its size)")
+
+
+def _inside_path(w: _Where, image: Any) -> str:
+    """The record's image path, normalised, if it names a file inside the dataset folder."""
+    if not isinstance(image, str) or not image:
+        w.fail("image", f"expected a relative file path, got {image!r:.80}")
+    norm = posixpath.normpath(image.replace("\\", "/"))
+    # checked on the text, so a folder the user links in on purpose still works
+    if posixpath.isabs(norm) or os.path.isabs(image) or norm == ".." or norm.startswith("../") or norm == ".":
+        w.fail("image", f"{image!r} must be a path inside the dataset folder, relative to it "
+                        f"(no absolute path, no '..' out of it)")
+    return norm
 
 
 def _points(w: _Where, fld: str, v, n: int, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -196,9 +268,7 @@ def validate_record(rec: Any, w: _Where, kind: str) -> dict:
     for k in need:
         if k not in rec:
             w.fail(k, "missing")
-    out: dict[str, Any] = {"id": str(rec["id"]), "image": rec["image"]}
-    if not isinstance(rec["image"], str) or not rec["image"]:
-        w.fail("image", f"expected a relative file path, got {rec['image']!r}")
+    out: dict[str, Any] = {"id": str(rec["id"]), "image": _inside_path(w, rec["image"])}
     size = rec["image_size"]
     if not isinstance(size, list) or len(size) != 2:
         w.fail("image_size", f"expected [width, height], got {size!r}")
@@ -223,12 +293,15 @@ def validate_record(rec: Any, w: _Where, kind: str) -> dict:
             w.fail(f"joints[{i}] ({JOINTS[i]})", f"({jx:.1f}, {jy:.1f}) lies outside the box {list(box)}")
     out["joints"], out["joint_vis"] = joints, jv
     hands, hv = _points(w, "hands", rec["hands"], 2, HANDS)
+    for fld, pts, names in (("joints", joints, JOINTS), ("hands", hands, HANDS)):
+        for i in np.flatnonzero(np.isfinite(pts).all(1)):
+            _on_image(w, f"{fld}[{i}] ({names[i]})", pts[i], iw, ih)
     out["hands"], out["hand_vis"] = hands, hv
     objs = rec["objects"]
     if not isinstance(objs, list) or len(objs) != 2:
         w.fail("objects", f"expected [right, left] object names, got {objs!r}")
     for i, o in enumerate(objs):
-        if o not in OBJECT_ID:
+        if not isinstance(o, str) or o not in OBJECT_ID:
             w.fail(f"objects[{i}]", f"{o!r} is not one of {OBJECTS}")
     out["objects"] = tuple(OBJECT_ID[o] for o in objs)
     act = rec["activity"]
@@ -240,6 +313,7 @@ def validate_record(rec: Any, w: _Where, kind: str) -> dict:
         out["gaze_target"] = (math.nan, math.nan)
     elif isinstance(g, list) and len(g) == 2:
         out["gaze_target"] = (_num(w, "gaze_target", g[0]), _num(w, "gaze_target", g[1]))
+        _on_image(w, "gaze_target", out["gaze_target"], iw, ih)
     else:
         w.fail("gaze_target", f"expected [x, y] or null, got {g!r}")
     out["viewpoint"] = _num(w, "viewpoint", rec["viewpoint"]) % 360.0
@@ -272,9 +346,13 @@ def load_dataset(root: str | Path, check_images: bool = True) -> PedestrianSet:
     if not mpath.is_file():
         raise DatasetError(f"{root}: no manifest.json: not a pedphone dataset folder (see data/README.md)")
     try:
-        manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as e:
+        manifest = json.loads(mpath.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise DatasetError(f"{mpath}: not UTF-8 text ({e})") from None
+    except ValueError as e:
         raise DatasetError(f"{mpath}: not valid JSON ({e})") from None
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{mpath}: expected a JSON object, got a {_json_type(manifest)}")
     if manifest.get("format") != FORMAT:
         raise DatasetError(f"{mpath}: field 'format' must be {FORMAT!r}, got {manifest.get('format')!r}")
     kind = manifest.get("kind")
@@ -283,33 +361,39 @@ def load_dataset(root: str | Path, check_images: bool = True) -> PedestrianSet:
     rpath = root / "records.jsonl"
     if not rpath.is_file():
         raise DatasetError(f"{root}: records.jsonl is missing")
-    parsed, seen = [], {}
-    with open(rpath) as f:
-        for line_no, line in enumerate(f, 1):
+    fps = _manifest_sequences(mpath, manifest) if kind == "sequences" else {}
+    parsed, seen, frames = [], {}, {}
+    with open(rpath, "rb") as f:
+        for line_no, raw in enumerate(f, 1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                raise DatasetError(f"{rpath}: record {line_no}: not UTF-8 text ({e})") from None
             if not line.strip():
                 continue
             try:
                 rec = json.loads(line)
-            except json.JSONDecodeError as e:
+            except ValueError as e:
                 raise DatasetError(f"{rpath}: record {line_no}: not valid JSON ({e})") from None
             w = _Where(rpath, line_no, rec.get("id") if isinstance(rec, dict) else None)
             p = validate_record(rec, w, kind)
             if p["id"] in seen:
                 w.fail("id", f"duplicate of record {seen[p['id']]}")
             seen[p["id"]] = line_no
-            img = root / p["image"]
+            if kind == "sequences":
+                if p["sequence"] not in fps:
+                    w.fail("sequence", f"{p['sequence']!r} is not listed (with its fps) in manifest.json")
+                at = (p["sequence"], p["frame"])
+                if at in frames:
+                    w.fail("frame", f"frame {p['frame']} of sequence {p['sequence']!r} is already record {frames[at]}")
+                frames[at] = line_no
+            img = root / p["image"]    # validated: inside the folder
             if check_images and not img.is_file():
                 w.fail("image", f"{img} does not exist")
             p["image_path"] = str(img)
             parsed.append(p)
     if not parsed:
         raise DatasetError(f"{rpath}: holds no records")
-    if kind == "sequences":
-        known = {s.get("id") for s in manifest.get("sequences", [])}
-        for p in parsed:
-            if p["sequence"] not in known:
-                raise DatasetError(f"{rpath}: record id {p['id']!r}: field 'sequence': "
-                                   f"{p['sequence']!r} is not listed (with its fps) in manifest.json")
 
     def arr(key, dtype=None):
         return np.array([p[key] for p in parsed], dtype=dtype)
@@ -325,6 +409,47 @@ def load_dataset(root: str | Path, check_images: bool = True) -> PedestrianSet:
         split=arr("split", object).astype(str), sequence=arr("sequence", object).astype(str),
         frame=arr("frame", np.int64), meta=[p["meta"] for p in parsed],
     )
+
+
+def _json_type(v) -> str:
+    return {list: "list", str: "string", int: "number", float: "number", bool: "boolean",
+            type(None): "null", dict: "object"}.get(type(v), type(v).__name__)
+
+
+def _check_fps(fps, fail) -> float:
+    """A sequence's frame rate as a positive finite float (``fail(msg)`` raises otherwise)."""
+    ok = not isinstance(fps, bool) and isinstance(fps, (int, float))
+    try:
+        ok = ok and math.isfinite(float(fps)) and float(fps) > 0
+    except OverflowError:
+        ok = False
+    if not ok:
+        fail(f"expected a positive number of frames per second, got {fps!r:.40}")
+    return float(fps)
+
+
+def _manifest_sequences(mpath: Path, manifest: dict) -> dict[str, float]:
+    """Check a sequence manifest's ``sequences`` list; return sequence id -> fps."""
+    seqs = manifest.get("sequences", [])
+    if not isinstance(seqs, list):
+        raise DatasetError(f"{mpath}: field 'sequences': expected a list of "
+                           f"{{\"id\", \"fps\", \"split\"}} objects, got a {_json_type(seqs)}")
+    out: dict[str, float] = {}
+    for i, sq in enumerate(seqs):
+        where = f"{mpath}: field 'sequences[{i}]"
+        if not isinstance(sq, dict):
+            raise DatasetError(f"{where}': expected an object {{\"id\": ..., \"fps\": ...}}, got {sq!r:.60}")
+        sid = sq.get("id")
+        if not isinstance(sid, str) or not sid:
+            raise DatasetError(f"{where}.id': expected a sequence id (a string), got {sid!r:.60}")
+        if sid in out:
+            raise DatasetError(f"{where}.id': sequence {sid!r} is listed twice")
+
+        def fail(msg, where=where):
+            raise DatasetError(f"{where}.fps': {msg}")
+
+        out[sid] = _check_fps(sq.get("fps"), fail)
+    return out
 
 
 # ------------------------------------------------------------------------------- writing
@@ -383,19 +508,23 @@ class DatasetWriter:
 
     def add(self, record: dict, image: np.ndarray | bytes | None = None, quality: int = 92) -> None:
         w = _Where(Path("<new record>"), len(self.lines) + 1, record.get("id"))
-        validate_record(record, w, self.kind)
+        parsed = validate_record(record, w, self.kind)
         if record["id"] in self._ids:
             w.fail("id", "duplicate id")
         self._ids.add(record["id"])
         if image is not None:
             ext = os.path.splitext(record["image"])[1] or ".jpg"
             data = image if isinstance(image, bytes) else encode_image(image, ext, quality)
-            dst = self.stage / record["image"]
+            dst = self.stage / parsed["image"]    # validated: inside the folder
             dst.parent.mkdir(parents=True, exist_ok=True)
             dst.write_bytes(data)
         self.lines.append(json.dumps(record, sort_keys=True, separators=(",", ":")))
 
     def add_sequence(self, sequence_id: str, fps: float, split: str, **extra) -> None:
+        def fail(msg):
+            raise DatasetError(f"sequence {sequence_id!r}: fps: {msg}")
+
+        fps = _check_fps(fps, fail)
         self.manifest.setdefault("sequences", []).append(
             {"id": sequence_id, "fps": float(fps), "split": split, **extra})
 

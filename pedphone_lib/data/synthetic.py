@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import paths
 from ..constants import ACTIVITIES
+from ..io import check_output_dir
 from .body import FWD, UP, landmark, sample_body, sample_look, unit
 from .gait import sample_gait
 from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_effects, draw_parts, draw_prim,
@@ -813,7 +814,7 @@ def generate_all(profile: str = "full", seed: int = 0, out: str | Path | None = 
     st = dict(SETTINGS[paths.check_profile(profile)])
     if settings:
         st.update(settings)
-    root = Path(out) if out is not None else paths.dataset_dir(profile, seed)
+    root = check_output_dir(Path(out) if out is not None else paths.dataset_dir(profile, seed), "output folder (--out)")
     root.mkdir(parents=True, exist_ok=True)
     workers = int(workers or os.cpu_count() or 1)
     h = settings_hash(st)

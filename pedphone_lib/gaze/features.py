@@ -93,7 +93,7 @@ class GazeFeatureExtractor:
         Returns features (N, 169) float32 and valid (N,) bool."""
         from tqdm import tqdm
 
-        from ..data.schema import read_image
+        from ..data.schema import check_image_size, read_image
 
         n = len(dataset.ids)
         joints = _check_joints(joints, n)
@@ -108,7 +108,7 @@ class GazeFeatureExtractor:
                 p = str(dataset.image_paths[i])
                 if p not in cache:
                     cache[p] = read_image(p)
-                imgs.append(cache[p])
+                imgs.append(check_image_size(cache[p], dataset, i) if hasattr(dataset, "image_size") else cache[p])
             feats[rows], valid[rows] = self.transform_with_flags(imgs, joints[rows], boxes[rows])
         return feats, valid
 
@@ -190,9 +190,11 @@ def stage_features(extractor: GazeFeatureExtractor, dataset, estimates: dict, wh
 
     ``estimates`` holds ``ids`` and ``joints`` (N, 8, 2) image px (``estimates_*.npz``).
     Returns the arrays of a ``features_*.npz`` artefact: ``ids`` (N,), ``features``
-    (N, 169) float32, ``valid`` (N,) bool (False: head joint unusable, uniform map).
+    (N, 169) float32, ``valid`` (N,) bool (False: head joint unusable, uniform map) and
+    ``made_from``, the ``key`` of ``estimates`` (later stages check it).
     """
     rows = rows_by_ids(dataset.ids, estimates["ids"], what)
     joints = np.asarray(estimates["joints"], np.float64)[rows]
     f, valid = extractor.transform_dataset(dataset, joints, progress=progress, desc=f"gaze features ({what})")
-    return {"ids": np.asarray(dataset.ids).astype(str), "features": f, "valid": valid}
+    return {"ids": np.asarray(dataset.ids).astype(str), "features": f, "valid": valid,
+            "made_from": np.array(str(estimates.get("key", "")))}

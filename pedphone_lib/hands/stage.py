@@ -5,6 +5,8 @@ What the notebook writes under ``paths.work_dir(profile, seed, "03_esvm")``:
 calibrated best score on each hand window of every single pedestrian, windows from the
 estimated joints) and ``scores_singles_annotated.npz`` (the same on the windows the
 annotated joints place; a diagnostic that notebook 06 reads, not used by the method).
+Each stores ``made_from``, the key of the pose estimates its windows came from, which
+``classify.pipeline.load_stage_cues`` checks.
 """
 from __future__ import annotations
 
@@ -46,8 +48,10 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     time to score the train rows, ``files`` the paths written.
     """
     from ..classify.diagnosis import annotated_or_estimated
+    from ..pose.stage import estimates_key
 
     work = stage_dir(profile, seed)
+    made_from = np.array(estimates_key(profile, seed, "singles", dataset=ds))   # what later stages check
     t0 = time.perf_counter()
     if exemplar_joints == "estimated":
         p_train = ens.training_scores(train_features)      # reuses the calibration part's raw scores
@@ -57,7 +61,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     p_all = np.zeros((len(ds), 2, len(ens.muted)), dtype=np.float32)
     p_all[train] = p_train
     p_all[test] = p_test
-    files = {"scores": save_npz(work / "scores_singles.npz", ids=ds.ids, p=p_all)}
+    files = {"scores": save_npz(work / "scores_singles.npz", ids=ds.ids, p=p_all, made_from=made_from)}
     # the training windows already hold those of the train split when the exemplars were
     # fitted on annotated joints
     joints_ann, _ = annotated_or_estimated(ds.joints, joints)
@@ -67,8 +71,10 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     else:
         p_ann[train] = ens.score_features(ens.features(ds, joints_ann, ds.boxes, rows=train))
     p_ann[test] = ens.score_features(ens.features(ds, joints_ann, ds.boxes, rows=test))
-    files["scores_annotated"] = save_npz(work / "scores_singles_annotated.npz", ids=ds.ids, p=p_ann)
-    files["ensemble"] = ens.save(work / "ensemble.npz", exemplar_ids=ds.ids[train][ens.exemplar_ped])
+    files["scores_annotated"] = save_npz(work / "scores_singles_annotated.npz", ids=ds.ids, p=p_ann,
+                                          made_from=made_from)
+    files["ensemble"] = ens.save(work / "ensemble.npz", exemplar_ids=ds.ids[train][ens.exemplar_ped],
+                                  made_from=made_from)
     return {"p": p_all, "p_annotated": p_ann, "train_seconds": train_seconds, "files": files}
 
 

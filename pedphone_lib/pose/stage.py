@@ -11,20 +11,25 @@ Artefacts under ``paths.work_dir(profile, seed, "01_pose")``:
 - ``estimates_sequences.npz`` every sequence frame: the same keys (without the pre-trained
   ones) plus ``sequence`` and ``frame``.
 
+Each estimates file stores ``key`` (models, data and settings: it is rewritten when any
+changes) and ``data_key`` (:func:`~pedphone_lib.data.schema.content_key` of the dataset it
+was made from); :func:`load_estimates` checks ``data_key`` against the current dataset, so
+a dataset regenerated with the same ids is not matched to old estimates.
+
 Each checkpoint stores a ``key``: a hash of the training data (ids, boxes, joints and image
 bytes), the settings that shape training, the seed and :data:`~.train.TRAIN_VERSION`.  A
 stored checkpoint is reused only when its key matches; any change retrains.
 """
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
 from .. import paths
 from ..data import load_dataset
-from ..io import load_npz, save_npz
+from ..data.schema import content_key
+from ..io import read_npz_cache, save_npz, stored_key
 from .estimator import PoseEstimator
 from .settings import model_config, resolve_settings, settings_key
 from .train import TRAIN_VERSION
@@ -41,16 +46,8 @@ def stage_dir(profile: str, seed: int) -> Path:
     return paths.work_dir(profile, seed, STAGE)
 
 
-def fingerprint(ps) -> str:
-    """Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes."""
-    h = hashlib.sha256()
-    h.update("\n".join(np.asarray(ps.ids).astype(str)).encode())
-    for a in (ps.boxes, np.nan_to_num(ps.joints, nan=-1e9), ps.joint_vis):
-        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-    for p in dict.fromkeys(np.asarray(ps.image_paths).astype(str)):
-        with open(p, "rb") as f:
-            h.update(hashlib.sha256(f.read()).digest())
-    return h.hexdigest()[:16]
+# Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes.
+fingerprint = content_key
 
 
 def _key(st: dict, phase: str, data_fp: str, seed: int, init_key: str | None = None) -> str:
@@ -138,22 +135,19 @@ def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstima
     out = {}
     for which in ("singles", "sequences"):
         ds = load_dataset(root / which)
+        data_key = fingerprint(ds)
         key = settings_key({"fin": fin.key, "pre": pre.key if which == "singles" else None,
-                            "data": fingerprint(ds), "settings": fin.settings})
+                            "data": data_key, "settings": fin.settings})
         path = stage_dir(profile, seed) / f"estimates_{which}.npz"
         out[which] = path
-        if path.is_file() and not force:
-            try:
-                old = load_npz(path)
-                if str(old.get("key", "")) == key:
-                    log(f"{path.name}: models and data unchanged, keeping it")
-                    continue
-            except (OSError, ValueError):
-                pass
+        old = None if force else read_npz_cache(path, key)   # damaged or stale: None, rebuilt
+        if old is not None and stored_key(old, "data_key") == data_key:
+            log(f"{path.name}: models and data unchanged, keeping it")
+            continue
         r = fin.predict_set(ds)
         arrays = dict(ids=r["ids"], split=np.asarray(ds.split).astype(str), joints=r["joints"],
                       scores=r["scores"], heatmaps=r["heatmaps"].astype(np.float16),
-                      crop_affine=r["crop_affine"], key=np.array(key))
+                      crop_affine=r["crop_affine"], key=np.array(key), data_key=np.array(data_key))
         if which == "singles":
             rp = pre.predict_set(ds)
             arrays.update(joints_pretrained=rp["joints"], scores_pretrained=rp["scores"])
@@ -164,9 +158,34 @@ def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstima
     return out
 
 
-def load_estimates(profile: str, seed: int, which: str = "singles") -> dict[str, np.ndarray]:
-    """Read ``estimates_<which>.npz`` written by notebook 01 (clear error when missing)."""
+def load_estimates(profile: str, seed: int, which: str = "singles", dataset=None) -> dict[str, np.ndarray]:
+    """Read ``estimates_<which>.npz`` written by notebook 01, checked against the current
+    dataset ``<which>`` (loaded when ``dataset`` is None): :class:`~pedphone_lib.paths.
+    MissingStageOutput` when missing, :class:`~pedphone_lib.paths.StaleStageOutput` when it
+    was made from another version of the dataset or is damaged; both name notebook 01."""
     if which not in ("singles", "sequences"):
         raise ValueError(f"which must be 'singles' or 'sequences', got {which!r}")
+    p = stage_dir(profile, seed) / f"estimates_{which}.npz"
+    est = paths.load_stage_npz(p, NOTEBOOK, "pose estimates")    # missing or damaged: names notebook 01
+    _check_data_key(p, stored_key(est, "data_key"), profile, seed, which, dataset)
+    return est
+
+
+def estimates_key(profile: str, seed: int, which: str = "singles", dataset=None) -> str:
+    """The ``key`` of ``estimates_<which>.npz``, checked as :func:`load_estimates` checks it,
+    without reading its arrays (what a later artefact stores as ``made_from``)."""
     p = paths.require(stage_dir(profile, seed) / f"estimates_{which}.npz", NOTEBOOK, "pose estimates")
-    return load_npz(p)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            key = str(z["key"])
+            data_key = str(z["data_key"]) if "data_key" in z.files else None
+    except Exception:  # noqa: BLE001 -- any read error: the file is damaged
+        raise paths.StaleStageOutput(f"{p} is damaged (empty, truncated or not an .npz): rerun {NOTEBOOK}") from None
+    _check_data_key(p, data_key, profile, seed, which, dataset)
+    return key
+
+
+def _check_data_key(path, data_key, profile, seed, which, dataset) -> None:
+    if dataset is None:
+        dataset = load_dataset(paths.dataset_dir(profile, seed) / which)
+    paths.require_made_from(data_key, fingerprint(dataset), path, NOTEBOOK, f"pedestrians (dataset {which})")

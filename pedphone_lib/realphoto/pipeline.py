@@ -49,15 +49,17 @@ class RealPhotoError(ValueError):
 
 
 def read_set_images(ds: PedestrianSet) -> list[np.ndarray]:
-    """Every row's RGB image, read once (rows sharing a file share the array)."""
-    from ..data.schema import read_image
+    """Every row's RGB image, read once (rows sharing a file share the array); each checked
+    against its record's ``image_size`` (:class:`~pedphone_lib.data.DatasetError` naming the
+    row otherwise)."""
+    from ..data.schema import check_image_size, read_image
 
     cache: dict[str, np.ndarray] = {}
     out = []
-    for p in ds.image_paths:
+    for i, p in enumerate(ds.image_paths):
         if p not in cache:
             cache[p] = read_image(p)
-        out.append(cache[p])
+        out.append(check_image_size(cache[p], ds, i))
     return out
 
 
@@ -288,7 +290,8 @@ class RealPhotoPipeline:
         """
         import json
 
-        from ..io import load_npz, save_npz
+        from ..data.schema import images_key
+        from ..io import read_npz_cache, save_npz
         from ..pose.settings import settings_key
         from ..stanford40 import folds_by_label
 
@@ -298,7 +301,8 @@ class RealPhotoPipeline:
         targets, usable = pose_targets(ds)
         key = None
         if cache is not None and not final:
-            key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "boxes": boxes.round(2).tolist(),
+            key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "images": images_key(images),
+                                "boxes": boxes.round(2).tolist(),
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
                                 "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,
                                 "crossfit": self.crossfit,
@@ -308,16 +312,12 @@ class RealPhotoPipeline:
                                 "test_scales": list(self.pose_synthetic_.test_scales()),
                                 "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
             cache = Path(cache)
-            if cache.is_file():
-                try:
-                    z = load_npz(cache)
-                except (OSError, ValueError):
-                    z = {}
-                if str(z.get("key", "")) == key:
-                    self.log(f"pose: photos, keypoints and settings unchanged; reusing {cache}")
-                    self.timings["pose"] = time.perf_counter() - t0
-                    return {"joints": z["joints"], "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
-                            "usable": z["usable"], "histories": json.loads(str(z["histories"]))}
+            z = read_npz_cache(cache, key)     # None when missing, damaged or made from other inputs
+            if z is not None:
+                self.log(f"pose: photos, keypoints and settings unchanged; reusing {cache}")
+                self.timings["pose"] = time.perf_counter() - t0
+                return {"joints": z["joints"], "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
+                        "usable": z["usable"], "histories": json.loads(str(z["histories"]))}
         out = {"joints_synthetic": self.pose_synthetic_.predict(images, boxes)["joints"],
                "fold": np.zeros(len(ds), np.int64), "usable": usable, "histories": {}}
         if not self.finetune_pose or usable.sum() < 2:
