@@ -142,6 +142,39 @@ def test_stage_cues_check_what_their_inputs_were_made_from(data_root):
         load_stage_cues("smoke", 0)
 
 
+class _FakeEnsemble:
+    """The parts of an ExemplarSVMEnsemble that the stage-03 writer calls (three exemplars)."""
+
+    muted, exemplar_ped = np.zeros(3, bool), np.arange(3)
+
+    def training_scores(self, rows):
+        return np.full((len(rows), 2, 3), 0.25, np.float32)
+
+    def features(self, ds, joints, boxes, rows):
+        return rows
+
+    def score_features(self, rows):
+        return np.full((len(rows), 2, 3), 0.75, np.float32)
+
+    def save(self, path, **extra):
+        return io.save_npz(path, weights=np.zeros((3, 4)), **extra)
+
+
+def test_esvm_stage_files_record_the_estimates_they_were_made_from(data_root):
+    from pedphone_lib.hands import stage as hands_stage
+
+    stage.write_estimates("smoke", 0, FakePose("fin"), FakePose("pre"), log=lambda *a: None)
+    ds = load_dataset(data_root / "singles")
+    train, test = np.flatnonzero(ds.split == "train"), np.flatnonzero(ds.split == "test")
+    joints = hands_stage.estimated_joints("smoke", 0, ds.ids)
+    out = hands_stage.write_scores("smoke", 0, ds, _FakeEnsemble(), joints, train, test, train,
+                                   np.full((len(test), 2, 3), 0.5, np.float32), "estimated")
+    key = stage.estimates_key("smoke", 0, "singles")
+    assert sorted(out["files"]) == ["ensemble", "scores", "scores_annotated"]
+    for f in out["files"].values():
+        assert str(io.load_npz(f)["made_from"]) == key
+
+
 def test_classifier_records_the_estimates_it_was_fitted_on(tmp_path):
     from pedphone_lib.classify import ActivityClassifier
 
@@ -269,3 +302,15 @@ def test_pose_stage_killed_mid_write_leaves_earlier_artefacts_and_next_run_is_ri
     new = stage.load_estimates("smoke", 0, "singles")
     ref = FakePose("fin-new").predict_set(load_dataset(data_root / "singles"))
     assert np.array_equal(new["joints"], ref["joints"])
+
+
+def test_gpdm_bank_records_the_sequences_it_was_fitted_on(tmp_path):
+    from pedphone_lib.tracking import models as tm
+
+    tm.save_bank(tmp_path / "keyed.npz", {}, made_from="SEQ-A")
+    tm.save_bank(tmp_path / "older.npz", {})
+    assert tm.load_bank(tmp_path / "keyed.npz", made_from="SEQ-A") == {}
+    assert tm.load_bank(tmp_path / "older.npz") == {}
+    for name in ("keyed.npz", "older.npz"):
+        with pytest.raises(paths.StaleStageOutput, match=f"{name}.*rerun 07_gpdm_tracking.ipynb"):
+            tm.load_bank(tmp_path / name, made_from="SEQ-B")

@@ -132,17 +132,29 @@ def fit_bank(runs: list[Run], min_frames: int = 40, max_frames: int = 300, max_i
     return bank
 
 
-def save_bank(path, bank: dict[str, GPDM]) -> Path:
-    """Write every model's state into one .npz (``<i>/<key>`` members plus the names)."""
+def save_bank(path, bank: dict[str, GPDM], made_from: str | None = None) -> Path:
+    """Write every model's state into one .npz (``<i>/<key>`` members plus the names), with
+    ``made_from`` (the content key of the sequences it was fitted on) when given."""
     arrays = {"names": np.array(list(bank))}
     for i, m in enumerate(bank.values()):
         for k, v in m.state().items():
             arrays[f"m{i}_{k}"] = v
+    if made_from is not None:
+        arrays["made_from"] = np.array(str(made_from))
     return io.save_npz(path, **arrays)
 
 
-def load_bank(path) -> dict[str, GPDM]:
-    z = io.load_npz(path)
+def load_bank(path, made_from: str | None = None) -> dict[str, GPDM]:
+    """The bank :func:`save_bank` wrote; with ``made_from`` (the content key of the current
+    sequences) raise :class:`~pedphone_lib.paths.StaleStageOutput`, naming notebook 07,
+    when it was fitted on other data or is damaged."""
+    from .. import paths
+
+    if made_from is None:
+        z = io.load_npz(path)
+    else:
+        z = paths.load_stage_npz(path, paths.stage_notebook("07"), "the GPDM bank", made_from=str(made_from),
+                                 inputs="sequences (dataset sequences)")
     bank = {}
     for i, name in enumerate(z["names"].tolist()):
         pre = f"m{i}_"
