@@ -196,7 +196,7 @@ def _finetuning(t: SeedTables) -> SeedEffect:
 def _hand_windows_small(t: SeedTables) -> SeedEffect:
     a = min(C.ALPHAS)
     r = t.row("table3_hand_windows", alpha=a)
-    n = 2 * t.n_test()
+    n = 2 * t.n_test()   # two hands per test pedestrian; the few unlabelled hands are not subtracted
     p_w, p_h = r["wrist_centred_test"], r["hand_centred_test"]
     return SeedEffect(p_h - p_w, binomial_variance(p_w, n) + binomial_variance(p_h, n), p_h,
                       ceiling=r["hand_centred_gt_joints"] - r["wrist_centred_gt_joints"])
@@ -414,7 +414,9 @@ def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = No
     claim, paper, ours as mean +- sd, effect with its interval, ceiling, verdict)."""
     tables_dir = Path(tables_dir)
     csv_path, md_path = write_table("claims", [[r[c] for c in COLUMNS] for r in rows], COLUMNS, tables_dir, digits=3)
-    md = ["**The paper's claims, judged over seeds**", "",
+    n_seeds = max((len(str(r["seeds"]).split()) for r in rows), default=0)
+    over = f"over {n_seeds} seeds" if n_seeds > 1 else "on one run (no spread over seeds)"
+    md = [f"**The paper's claims, judged {over}**", "",
           "| claim | paper | ours (mean +- sd over seeds) | effect [95 % interval] (bound) | "
           "with annotated joints | verdict |", "|---|---|---|---|---|---|"]
     for r in rows:
