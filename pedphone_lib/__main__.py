@@ -28,7 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     sd = sub.add_parser("seeds", help="run the workbook once per seed and judge the paper's claims over them")
     sd.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     sd.add_argument("--profile", default="full", choices=["smoke", "full"])
-    sd.add_argument("--only", nargs="*", default=None, help="notebook name prefixes, e.g. 00 01")
+    sd.add_argument("--only", nargs="*", default=None,
+                    help="notebook name prefixes (default: 00-09, the synthetic world and the report)")
     sd.add_argument("--kernel", default="pedphone")
     sd.add_argument("--aggregate-only", action="store_true",
                     help="judge the claims over the seeds already run, running nothing")

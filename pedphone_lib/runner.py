@@ -111,6 +111,12 @@ def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = Non
     return record
 
 
+# The paper's claims are judged on the synthetic world: a seeds run needs the notebooks that
+# build and measure it (00-08) and the report (09); the real photos (10) and the applied model
+# (11) are left to a single run, where they cost most of the time.
+SEED_NOTEBOOKS = tuple(f"{i:02d}" for i in range(10))
+
+
 def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNEL,
                     only: list[str] | None = None) -> Path:
     """Run the workbook once per seed, each seed's reports under ``reports/seeds/s<N>/``.
@@ -118,9 +124,11 @@ def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNE
     A seed changes the synthetic world and every training draw; stage artefacts stay under
     ``data/work/<profile>-s<N>/`` as in a single run, so a repeated seeds run reuses them.
     Afterwards the per-seed tables are aggregated (:func:`aggregate_seeds`) and the paper's
-    claims judged over them (:mod:`pedphone_lib.claims`).  Returns the seeds folder.
+    claims judged over them (:mod:`pedphone_lib.claims`).  ``only`` defaults to
+    :data:`SEED_NOTEBOOKS`.  Returns the seeds folder.
     """
     paths.check_profile(profile)
+    only = list(SEED_NOTEBOOKS) if only is None else only
     if not seeds:
         raise ValueError("reproduce_seeds: give at least one seed")
     root = paths.seeds_dir(profile)

@@ -59,3 +59,17 @@ def test_report_notebook_reads_the_record_of_this_run(tmp_path, monkeypatch, iso
     rec = runner.reproduce(profile="smoke", seed=5, kernel="pedphone")
     assert list(rec["notebooks"]) == ["00_a", "10_b", "09_report"]
     assert json.loads((rdir / "run.json").read_text())["notebooks"] == rec["notebooks"]
+
+
+def test_seeds_run_executes_the_synthetic_notebooks_only(monkeypatch, isolated_dirs):
+    """A seeds run needs notebooks 00-09; the real photos (10) and the applied model (11) are left out."""
+    calls = []
+    monkeypatch.setattr(runner, "reproduce", lambda profile, seed, only, kernel: calls.append((seed, only)))
+    monkeypatch.setattr(runner, "aggregate_seeds", lambda root: [])
+    runner.reproduce_seeds([3, 4], profile="smoke")
+    assert [s for s, _ in calls] == [3, 4]
+    names = [p.name for p in runner.notebooks(calls[0][1])]
+    assert names[0].startswith("00") and names[-1].startswith("09")
+    assert not any(n.startswith(("10", "11")) for n in names)
+    runner.reproduce_seeds([5], profile="smoke", only=["02"])
+    assert calls[-1] == (5, ["02"])
