@@ -37,7 +37,10 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate", help="train the pipeline on one dataset, evaluate on another")
     e.add_argument("--train", required=True, help="DATASET spec, e.g. stanford40:ROOT or pedphone:DIR")
     e.add_argument("--test", required=True)
-    e.add_argument("--classes", nargs="*", default=None)
+    e.add_argument("--classes", nargs="*", default=None,
+                   help="classes of both sets (name or name=activity; 'all': every class of the root, "
+                        "the unmapped ones as none)")
+    e.add_argument("--test-classes", nargs="*", default=None, help="classes of the test set (default: --classes)")
     e.add_argument("--out", default=None)
     e.add_argument("--seed", type=int, default=0)
 

@@ -1,7 +1,7 @@
 """Train the whole single-frame pipeline on one dataset and evaluate it on another.
 
-``python -m pedphone_lib evaluate --train SPEC --test SPEC [--classes ...] [--out DIR]
-[--seed N]`` where SPEC is ``stanford40:ROOT`` (the official Stanford 40 layout, see
+``python -m pedphone_lib evaluate --train SPEC --test SPEC [--classes ...] [--test-classes ...]
+[--out DIR] [--seed N]`` where SPEC is ``stanford40:ROOT`` (the official Stanford 40 layout, see
 :mod:`pedphone_lib.stanford40`) or ``pedphone:DIR`` (a dataset folder in the project's
 format).  A Stanford 40 training root is read from its ``*_train.txt`` lists, a test root
 from its ``*_test.txt`` lists (each falling back to the other list when a class has only
@@ -134,9 +134,13 @@ def format_results(result: dict) -> str:
 # ------------------------------------------------------------------------- the command
 def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = None,
              out: str | Path | None = None, seed: int = 0, profile: str | None = None,
-             log=print) -> dict:
+             log=print, test_classes: Sequence[str] | None = None) -> dict:
     """Train the multi-cue pipeline and the baseline on ``train_spec``, score both on
-    ``test_spec``, write the results under ``out`` and return them (see the module doc)."""
+    ``test_spec``, write the results under ``out`` and return them (see the module doc).
+
+    ``classes`` selects the classes of both sets (``["all"]``: every class of a Stanford 40
+    root, those without a phone mapping as none); ``test_classes``, when given, those of the
+    test set (e.g. train on all 40 classes, test on the default 8)."""
     from .baseline import HogSvmBaseline
     from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
 
@@ -148,7 +152,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     except OutputDirError as e:
         raise EvaluateError(str(e)) from None
     train = load_spec(train_spec, "train", classes, seed=seed)
-    test = load_spec(test_spec, "test", classes, seed=seed)
+    test = load_spec(test_spec, "test", classes if test_classes is None else test_classes, seed=seed)
     overlap = len(set(train.image_paths.tolist()) & set(test.image_paths.tolist()))
     if overlap:
         log(f"warning: {overlap} test photos are also training photos; their scores are not held-out")
@@ -209,7 +213,8 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
 def evaluate_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib evaluate`` (exit status 0 ok, 2 bad input)."""
     try:
-        evaluate(args.train, args.test, classes=args.classes, out=args.out, seed=args.seed)
+        evaluate(args.train, args.test, classes=args.classes, out=args.out, seed=args.seed,
+                 test_classes=getattr(args, "test_classes", None))
     except (DatasetError, EvaluateError, paths.MissingStageOutput, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

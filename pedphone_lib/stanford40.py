@@ -144,12 +144,18 @@ def available_classes(root: str | Path, split: str = "train") -> list[str]:
                   if len(p.name) > len(suffix))
 
 
+# The class selection that stands for every class a root has lists for.
+ALL_CLASSES = "all"
+
+
 def parse_classes(classes: Sequence[str] | None) -> tuple[list[str] | None, dict[str, int]]:
     """Class selection and activity mapping from strings.
 
     Each entry is ``name`` (activity from :data:`DEFAULT_ACTIVITY`, else none) or
     ``name=activity`` with ``activity`` one of ``none``, ``texting``, ``phone_call`` or
-    0/1/2.  ``None`` keeps every class of the root.  Returns (names or None, mapping).
+    0/1/2; the entry ``all`` (:data:`ALL_CLASSES`) stands for every class of the root
+    (:func:`load_stanford40` expands it; those without a mapping are none).  ``None`` keeps
+    the root's default selection.  Returns (names or None, mapping).
     """
     mapping = dict(DEFAULT_ACTIVITY)
     if classes is None:
@@ -443,7 +449,8 @@ def load_stanford40(root: str | Path, classes: Sequence[str] | None = None, spli
 
     Args:
         root: the dataset root (official layout, see the module docstring).
-        classes: class names, or ``name=activity`` strings (:func:`parse_classes`); None =
+        classes: class names, or ``name=activity`` strings (:func:`parse_classes`), or
+            ``"all"`` for every class the root has lists for; None =
             :data:`DEFAULT_CLASSES` that the root has lists for, else every class it has.
         split: ``"train"`` or ``"test"`` (which ``ImageSplits/<class>_<split>.txt`` to read).
         fallback_split: used for a class that has no list for ``split`` (e.g. a root holding
@@ -458,12 +465,16 @@ def load_stanford40(root: str | Path, classes: Sequence[str] | None = None, spli
     names, mapping = parse_classes(classes)
     if activity_map:
         mapping.update(activity_map)
-    if names is None:
+    if names is None or ALL_CLASSES in names:
         have = set(available_classes(root, split)) | (set(available_classes(root, fallback_split))
                                                        if fallback_split else set())
         if not have:
             raise Stanford40Error(f"{root}/ImageSplits has no *_{split}.txt lists")
-        names = [c for c in DEFAULT_CLASSES if c in have] or sorted(have)
+        if names is None:
+            names = [c for c in DEFAULT_CLASSES if c in have] or sorted(have)
+        else:  # "all": every class of the root, the ones named beside it keep their mapping
+            named = [c for c in names if c != ALL_CLASSES]
+            names = named + sorted(have - set(named))
     rng = np.random.default_rng(seed)
     rows = []
     used_split = {}

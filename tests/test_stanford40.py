@@ -59,6 +59,19 @@ def test_class_selection_and_custom_mapping(fake):
     assert available_classes(fake) == ["drinking", "phoning", "texting_message"]
 
 
+def test_all_classes_of_a_root_the_unmapped_ones_as_none(tmp_path):
+    root = write_fake_stanford40(tmp_path / "r", classes=("phoning", "drinking", "applauding"), n_train=2, seed=4)
+    # the default selection keeps the phone-question classes; "all" takes every class of the root
+    assert sorted(set(load_stanford40(root).class_names)) == ["drinking", "phoning"]
+    ds = load_stanford40(root, classes=["all"])
+    assert sorted(set(ds.class_names)) == ["applauding", "drinking", "phoning"]
+    assert set(ds.activity[ds.class_names == "applauding"]) == {ACTIVITY_ID["none"]}
+    assert set(ds.activity[ds.class_names == "phoning"]) == {ACTIVITY_ID["phone_call"]}
+    # a mapping named beside "all" is kept, and its class is not read twice
+    ds = load_stanford40(root, classes=["all", "applauding=texting"])
+    assert len(ds) == 6 and set(ds.activity[ds.class_names == "applauding"]) == {ACTIVITY_ID["texting"]}
+
+
 def test_fallback_split_for_a_test_only_root(fake, tmp_path):
     root = copy_root(fake, tmp_path)
     for p in (root / "ImageSplits").glob("*_train.txt"):

@@ -254,6 +254,9 @@ class LateFusionSVM:
     those choices maximise: "accuracy", or "balanced" (the mean of the per-class recalls).
     ``predict_proba`` normalises each class's Platt-scaled probability (a sigmoid fitted
     on out-of-fold decision values) over classes.
+    ``extra_columns`` k > 0: the score vectors are (N, 9 + k), the last k columns cues from
+    beyond the paper that every fit uses beside the ``cues`` subset (e.g. the real photos'
+    hand-object scores, :mod:`pedphone_lib.realphoto.hand_object`).
     A class with no train pedestrian (or all of them) gets no SVM: its decision value
     is -inf (never predicted) and a warning says so.
 
@@ -263,19 +266,23 @@ class LateFusionSVM:
     """
 
     def __init__(self, cues="pose_hands_gaze", C: float = 1.0, kernel: str = "rbf", gamma="scale",
-                 class_weight="cv", probability: bool = True, seed: int = 0, cv_scoring: str = "accuracy"):
+                 class_weight="cv", probability: bool = True, seed: int = 0, cv_scoring: str = "accuracy",
+                 extra_columns: int = 0):
         if cv_scoring not in ("accuracy", "balanced"):
             raise ValueError(f"cv_scoring must be 'accuracy' or 'balanced', got {cv_scoring!r}")
         self.cues, self.C, self.kernel, self.gamma = cues, C, kernel, gamma
         self.class_weight, self.cv_scoring = class_weight, cv_scoring
         self.probability, self.seed = probability, seed
+        # columns after the 9 evidence terms (cues beyond the paper's), always used
+        self.extra_columns = extra_columns
 
     def fit(self, S, y) -> "LateFusionSVM":
         S = np.asarray(S, dtype=np.float64)
         y = np.asarray(y, dtype=np.int64)
-        if S.ndim != 2 or S.shape[1] != 3 * N_CLASSES or len(S) != len(y):
-            raise ValueError(f"fusion needs score vectors (n, 9) and labels (n,), got {S.shape} and {y.shape}")
-        self.columns_ = cue_columns(self.cues)
+        width = 3 * N_CLASSES + self.extra_columns
+        if S.ndim != 2 or S.shape[1] != width or len(S) != len(y):
+            raise ValueError(f"fusion needs score vectors (n, {width}) and labels (n,), got {S.shape} and {y.shape}")
+        self.columns_ = np.concatenate([cue_columns(self.cues), 3 * N_CLASSES + np.arange(self.extra_columns)]).astype(np.int64)
         Z = S[:, self.columns_]
         self.mean_ = Z.mean(axis=0)
         sd = Z.std(axis=0)
@@ -387,8 +394,9 @@ class LateFusionSVM:
         S = np.asarray(S, dtype=np.float64)
         if S.ndim == 1:
             S = S[None]
-        if S.shape[1] != 3 * N_CLASSES:
-            raise ValueError(f"score vectors must be (N, 9), got {S.shape}")
+        width = 3 * N_CLASSES + getattr(self, "extra_columns", 0)
+        if S.shape[1] != width:
+            raise ValueError(f"score vectors must be (N, {width}), got {S.shape}")
         return (S[:, self.columns_] - self.mean_) / self.scale_
 
     def decision_function(self, S) -> np.ndarray:

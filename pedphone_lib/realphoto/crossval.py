@@ -9,13 +9,14 @@ import numpy as np
 from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
 from ..metrics import accuracy_summary, cue_auc
+from .hand_object import extended_fusion
 from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects
 
 
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
                    joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
-                   progress=None) -> dict:
+                   progress=None, extra: dict | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -31,6 +32,11 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     hand best (-1 none), ``best_exemplar_hand`` (N, 2) which of its hands, ``best_p`` (N, 2)
     the calibrated score; ``objects``
     (N, 2) derived labels; ``cues`` the :class:`Cues`.
+
+    ``extra`` {name: cross-fitted scores of a cue beyond the paper's, as
+    :func:`.hand_object.nested_scores` returns them for these ``folds``} adds the predictions
+    "fusion/pose_hands_gaze+<name>", "fusion/pose_only+<name>" and "fusion/<name>_only": the
+    fusion SVMs of the same kind with those columns beside the paper's.
     """
     from ..classify.fusion import CUE_SETS
     from ..stanford40 import folds_by_label
@@ -65,6 +71,12 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
             for c in cue_sets:
                 same = m == clf.method and c == clf.cues
                 pred[f"{m}/{c}"][te] = (clf if same else classifier_variant(clf, c, m, pipe.balance)).decide(t)
+        for name, sc in (extra or {}).items():
+            for c, key in (("pose_hands_gaze", f"pose_hands_gaze+{name}"), ("pose_only", f"pose_only+{name}"),
+                           ((), f"{name}_only")):
+                fu = extended_fusion(clf, sc["train"][f][tr], c, pipe.balance)
+                pred.setdefault(f"fusion/{key}", np.full(n, -1))[te] = fu.predict(
+                    np.hstack([t["scores"], sc["test"][te]]))
         if unbalanced:
             pred["fusion/pose_hands_gaze/unbalanced"][te] = classifier_variant(
                 clf, "pose_hands_gaze", "fusion", balance=False).decide(t)
