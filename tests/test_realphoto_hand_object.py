@@ -62,9 +62,9 @@ def test_classifier_tells_the_drawn_phone_from_the_cup(fake):
     folds = folds_by_label(fake.class_names, 4, 0)
     sc = ho.nested_scores(F, V, lab, folds, C=0.05)
     assert sc["test"].shape == (len(fake), len(ho.HAND_OBJECT_LABELS))
-    auc = {(a, b): v for a, b, v, _ in ho.object_auc(sc["test"], fake.class_names,
-                                                      pairs=(("phoning", "drinking"),))}
-    assert auc[("phoning", "drinking")] > 0.8
+    (row,) = ho.object_auc(sc["test"], fake.class_names, pairs=(("phoning", "drinking"),))
+    assert row[:2] == ["phoning", "drinking"] and row[-1] == 20
+    assert row[2] > 0.8 and row[3] > 0.8
     for f, tr in sc["train"].items():
         assert np.isnan(tr[folds == f]).all() and np.isfinite(tr[folds != f]).all()
     again = ho.nested_scores(F, V, lab, folds, C=0.05)

@@ -5,6 +5,8 @@
 - :mod:`.crossval` k-fold cross-validated predictions over photos and one-fold cue AUCs;
 - :mod:`.figures` photos with their cues, confusion panels;
 - :mod:`.pretrain` pose pre-training on the real people of the photos that are not evaluated.
+- :mod:`.hand_object` beyond the paper: a classifier of the object in a hand window, cross-fitted,
+  whose scores the fusion may read beside the paper's cues.
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame

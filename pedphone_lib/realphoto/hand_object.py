@@ -233,15 +233,19 @@ def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze",
 
 def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_message", "reading"),
                ("texting_message", "taking_photos"), ("phoning", "drinking"), ("phoning", "smoking"))) -> list:
-    """ROC AUC of the photo's "phone" score separating each (phone class, confuser) pair:
-    rows [phone class, confuser, AUC, photos]."""
+    """How well the photo scores separate each (phone class, confuser) pair: rows [phone
+    class, confuser, ROC AUC of the "phone" score, ROC AUC of "phone" minus the confuser's
+    own object (cup, cigarette, book, camera ...), photos]."""
     from sklearn.metrics import roc_auc_score
 
     names = np.asarray(class_names).astype(str)
-    phone = np.asarray(scores)[:, HAND_OBJECT_LABELS.index("phone")]
+    scores = np.asarray(scores)
+    phone = scores[:, HAND_OBJECT_LABELS.index("phone")]
     out = []
     for a, b in pairs:
         m = (names == a) | (names == b)
         if (names == a).any() and (names == b).any():
-            out.append([a, b, float(roc_auc_score(names[m] == a, phone[m])), int(m.sum())])
+            other = scores[:, HAND_OBJECT_LABELS.index(CLASS_HAND_OBJECT.get(b, "other"))]
+            out.append([a, b, float(roc_auc_score(names[m] == a, phone[m])),
+                        float(roc_auc_score(names[m] == a, (phone - other)[m])), int(m.sum())])
     return out
