@@ -117,3 +117,23 @@ def test_fusion_uses_the_extra_columns():
         wide.fit(S, y)
     with pytest.raises(ValueError, match=r"\(N, 12\)"):
         wide.predict(S)
+
+
+def test_photo_scores_are_cached_by_content(fake, tmp_path):
+    ev = fake.subset(np.flatnonzero(fake.class_names != "applauding"))
+    others = fake.subset(np.flatnonzero(fake.class_names == "applauding"))
+    folds = folds_by_label(ev.class_names, 3, 0)
+    cache = tmp_path / "scores.npz"
+    logs = []
+    a = ho.photo_scores_cv(ev, ev.joints, folds, others, others.joints, profile="smoke", cache=cache,
+                           log=logs.append)
+    assert cache.is_file() and not logs and a["n_other_hands"] == 2 * len(others)
+    b = ho.photo_scores_cv(ev, ev.joints, folds, others, others.joints, profile="smoke", cache=cache,
+                           log=logs.append)
+    assert len(logs) == 1 and "reusing" in logs[0]
+    np.testing.assert_array_equal(a["test"], b["test"])
+    np.testing.assert_array_equal(a["train"][1], b["train"][1])
+    moved = np.array(ev.joints, float)
+    moved[:, 4] += 5.0                                           # other joints: recomputed
+    ho.photo_scores_cv(ev, moved, folds, others, others.joints, profile="smoke", cache=cache, log=logs.append)
+    assert len(logs) == 1

@@ -22,6 +22,7 @@ SVM that reads them is trained on scores as noisy as the held-out ones.
 """
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -248,4 +249,56 @@ def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_
             other = scores[:, HAND_OBJECT_LABELS.index(CLASS_HAND_OBJECT.get(b, "other"))]
             out.append([a, b, float(roc_auc_score(names[m] == a, phone[m])),
                         float(roc_auc_score(names[m] == a, (phone - other)[m])), int(m.sum())])
+    return out
+
+
+def _array_key(a) -> str:
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(np.nan_to_num(np.asarray(a, float), nan=-1e9)).tobytes()).hexdigest()[:16]
+
+
+def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, others_joints: np.ndarray | None = None,
+                    profile: str = "full", seed: int = 0, cache=None, log=print) -> dict:
+    """The whole step for a cross-validation: hand-window features of the evaluated photos
+    ``ds`` (at their estimated ``joints``) and of the ``others`` (photos never evaluated, all
+    "other", at ``others_joints``), labels by :func:`hand_labels`, and :func:`nested_scores`
+    on ``folds`` with the profile's :data:`SETTINGS`.
+
+    ``cache``: an .npz path; its key hashes both sets (ids, boxes, keypoints, image bytes),
+    the joints, the folds, the settings and the seed, so a re-run with nothing changed reads
+    the scores instead of recomputing them.  Returns :func:`nested_scores`' dict plus
+    ``n_hands`` (evaluated windows) and ``n_other_hands``.
+    """
+    from ..data.schema import content_key
+    from ..io import read_npz_cache, save_npz
+    from ..pose.settings import settings_key
+
+    st = SETTINGS[profile]
+    folds = np.asarray(folds)
+    key = None
+    if cache is not None:
+        key = settings_key({"what": "hand-object scores", "labels": HAND_OBJECT_LABELS, "settings": st,
+                            "seed": int(seed), "photos": content_key(ds), "joints": _array_key(joints),
+                            "folds": folds.tolist(), "others": None if others is None else content_key(others),
+                            "others_joints": None if others is None else _array_key(others_joints)})
+        z = read_npz_cache(cache, key)
+        if z is not None:
+            log(f"hand-object scores: photos, joints and settings unchanged; reusing {Path(cache).name}")
+            ids = np.unique(folds)
+            return {"test": z["test"], "train": {int(f): z[f"train{int(f)}"] for f in ids},
+                    "n_hands": int(z["n_hands"]), "n_other_hands": int(z["n_other_hands"])}
+    feats, valid = set_patch_features(ds, np.asarray(joints, float), st["alpha"], st["patch_size"])
+    extra = None
+    if others is not None and len(others):
+        fo, vo = set_patch_features(others, np.asarray(others_joints, float), st["alpha"], st["patch_size"])
+        extra = (fo, vo, np.zeros(vo.shape, np.int64))
+    out = nested_scores(feats, valid, hand_labels(joints, ds.class_names), folds, extra=extra, C=st["C"],
+                        max_iter=st["max_iter"], seed=seed)
+    out["n_hands"] = int(valid.sum())
+    out["n_other_hands"] = 0 if extra is None else int(extra[1].sum())
+    if cache is not None:
+        save_npz(cache, key=np.array(key), test=out["test"], n_hands=np.array(out["n_hands"]),
+                 n_other_hands=np.array(out["n_other_hands"]),
+                 **{f"train{f}": v for f, v in out["train"].items()})
     return out
