@@ -137,3 +137,37 @@ def test_photo_scores_are_cached_by_content(fake, tmp_path):
     moved[:, 4] += 5.0                                           # other joints: recomputed
     ho.photo_scores_cv(ev, moved, folds, others, others.joints, profile="smoke", cache=cache, log=logs.append)
     assert len(logs) == 1
+
+
+def _have_upstream() -> bool:
+    from pedphone_lib.realphoto import upstream_files
+
+    try:
+        upstream_files("smoke")
+        return True
+    except (FileNotFoundError, ImportError):
+        return False
+
+
+@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
+def test_cross_validation_adds_the_hand_object_fusions(fake):
+    """The '+ hand object' predictions come beside the paper's, every row predicted, and the
+    paper's own predictions do not change when the extra cue is added."""
+    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate, read_set_images
+
+    ds = fake.subset(np.flatnonzero(fake.class_names != "applauding"))
+    others = fake.subset(np.flatnonzero(fake.class_names == "applauding"))
+    images = read_set_images(ds)
+    pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
+    joints = pipe.pose_synthetic_.predict(images, ds.boxes)["joints"]
+    folds = folds_by_label(ds.class_names, 3, pipe.seed)
+    sc = ho.photo_scores_cv(ds, joints, folds, others, others.joints, profile="smoke")
+    kw = dict(n_folds=3, methods=("fusion",), unbalanced=False, cue_sets=("pose_only", "pose_hands_gaze"))
+    with_extra = cross_validate(pipe, ds, images, joints, extra={"hand_object": sc}, **kw)
+    without = cross_validate(pipe, ds, images, joints, **kw)
+    assert {"fusion/pose_hands_gaze+hand_object", "fusion/pose_only+hand_object",
+            "fusion/hand_object_only"} <= set(with_extra["pred"])
+    for k, p in with_extra["pred"].items():
+        assert ((p >= 0) & (p < 3)).all(), k
+    for k, p in without["pred"].items():
+        np.testing.assert_array_equal(p, with_extra["pred"][k])
