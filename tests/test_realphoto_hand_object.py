@@ -163,7 +163,10 @@ def test_cross_validation_adds_the_hand_object_fusions(fake):
     folds = folds_by_label(ds.class_names, 3, pipe.seed)
     sc = ho.photo_scores_cv(ds, joints, folds, others, others.joints, profile="smoke")
     kw = dict(n_folds=3, methods=("fusion",), unbalanced=False, cue_sets=("pose_only", "pose_hands_gaze"))
-    with_extra = cross_validate(pipe, ds, images, joints, extra={"hand_object": sc}, **kw)
+    cols = ho.fusion_columns(sc)
+    assert cols["test"].shape == (len(ds), len(ho.FUSION_LABELS))
+    np.testing.assert_array_equal(cols["test"][:, 0], sc["test"][:, PHONE])
+    with_extra = cross_validate(pipe, ds, images, joints, extra={"hand_object": cols}, **kw)
     without = cross_validate(pipe, ds, images, joints, **kw)
     assert {"fusion/pose_hands_gaze+hand_object", "fusion/pose_only+hand_object",
             "fusion/hand_object_only"} <= set(with_extra["pred"])

@@ -38,12 +38,24 @@ CLASS_HAND_OBJECT = {
     "walking_the_dog": "leash",
 }
 # Window side as a fraction of the box height: larger than the paper's alpha = 0.10, since an
-# object reaches beyond the hand (a phone at the ear, a book held in both hands).
+# object reaches beyond the hand (a phone at the ear, a book held in both hands).  Measured on
+# the 800 eight-class photos (seed 0, 5-fold CV, the 3,092 other photos' hands as "other"):
+# the held-out AUC of phone minus the confuser's own object is 0.58 / 0.58 / 0.48 / 0.46
+# (texting against reading / taking photos, a call against drinking / smoking) at 0.2, 0.59 /
+# 0.60 / 0.59 / 0.52 at 0.3, and with the windows placed by the automatic keypoints instead of
+# the estimated joints near chance too (0.55 / 0.52 / 0.54 / 0.51 for the phone score at 0.2); a
+# window over the head (side 0.35 h) 0.47 / 0.53 / 0.47 / 0.45.  The fusion with the phone
+# column beside the paper's 9: balanced 0.543 at 0.2 (0.540 at 0.3) against 0.534 without,
+# bootstrap difference +0.009 (95 % interval -0.018 to +0.036); with all 8 label columns 0.479
+# (-0.054, interval -0.095 to -0.014: the noisy columns cost the linear SVMs more than they
+# tell), so only :data:`FUSION_LABELS` go to the fusion.
 SETTINGS = {
     "smoke": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
     "full": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
 }
 HUE_BINS, SAT_BINS = 12, 4
+# The labels whose photo scores the fusion reads (the others are for the diagnosis).
+FUSION_LABELS = ("phone",)
 
 
 def hand_labels(joints: np.ndarray, class_names: Sequence[str]) -> np.ndarray:
@@ -216,6 +228,13 @@ def nested_scores(feats: np.ndarray, valid: np.ndarray, labels: np.ndarray, fold
             train[int(f)][sg] = clf.photo_scores(feats[sg], valid[sg])
             train[int(g)][sf] = clf.photo_scores(feats[sf], valid[sf])
     return {"test": test, "train": train}
+
+
+def fusion_columns(scores: dict, labels: Sequence[str] = FUSION_LABELS) -> dict:
+    """The :func:`nested_scores` dict cut to the columns of ``labels`` (what the fusion reads)."""
+    cols = [HAND_OBJECT_LABELS.index(k) for k in labels]
+    return {"test": np.asarray(scores["test"])[:, cols],
+            "train": {f: np.asarray(v)[:, cols] for f, v in scores["train"].items()}}
 
 
 def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True):
