@@ -282,7 +282,8 @@ class LateFusionSVM:
         width = 3 * N_CLASSES + self.extra_columns
         if S.ndim != 2 or S.shape[1] != width or len(S) != len(y):
             raise ValueError(f"fusion needs score vectors (n, {width}) and labels (n,), got {S.shape} and {y.shape}")
-        self.columns_ = np.concatenate([cue_columns(self.cues), 3 * N_CLASSES + np.arange(self.extra_columns)]).astype(np.int64)
+        extra = 3 * N_CLASSES + np.arange(self.extra_columns)
+        self.columns_ = np.concatenate([cue_columns(self.cues), extra]).astype(np.int64)
         Z = S[:, self.columns_]
         self.mean_ = Z.mean(axis=0)
         sd = Z.std(axis=0)

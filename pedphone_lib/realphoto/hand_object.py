@@ -274,7 +274,8 @@ def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_
 def _array_key(a) -> str:
     import hashlib
 
-    return hashlib.sha256(np.ascontiguousarray(np.nan_to_num(np.asarray(a, float), nan=-1e9)).tobytes()).hexdigest()[:16]
+    a = np.ascontiguousarray(np.nan_to_num(np.asarray(a, float), nan=-1e9))
+    return hashlib.sha256(a.tobytes()).hexdigest()[:16]
 
 
 def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, others_joints: np.ndarray | None = None,
