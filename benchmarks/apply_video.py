@@ -1,11 +1,14 @@
 """A trained model on street-scene video (paper IV, V-A): the pedestrian scheduling against
 running every stage on every pedestrian in every frame, the frame rate with the detector,
-and the detector's recall by pedestrian height.
+and the detectors' recall by pedestrian height.
 
     .venv/bin/python benchmarks/apply_video.py [--profile full] [--seed 0] [--model DIR]
         [--people 1 4 16 32] [--frames 40] [--budget 2] [--esvm-every 50] [--detect-every 10]
+        [--parts 1 2 3]
 
-Prints, measured in this run on the same frames:
+Prints, measured in this run on the same frames (CPU milliseconds are this process's CPU
+time, which other programs on a shared machine do not inflate; wall milliseconds are what
+a user waits):
 
 1. for N pedestrians: milliseconds per frame and per-frame activity accuracy (person-frames
    against the scene's ground truth, boxes given) of the scheduler (``--budget`` pose-network
@@ -14,9 +17,14 @@ Prints, measured in this run on the same frames:
    the cost per added pedestrian (slope of ms/frame over N) of both and its ratio
    (goal: at most 1/5, for an accuracy drop of at most 0.05);
 2. frames per second for 4 pedestrians at 640 x 480 with the detector (every
-   ``--detect-every`` frames, the tracks carrying the boxes between) (goal: 30 on 2 cores);
-3. the HOG detector's recall (IoU >= 0.5) by true pedestrian height, and its precision, on
-   the scene of the largest N.
+   ``--detect-every`` frames, the tracks carrying the boxes between), the whole loop of
+   ``predict``: decoding the video, detector, association, pose and gaze networks, GPDM
+   filters, exemplar SVMs and fusion, drawing and encoding the annotated video; by stage
+   (goal: 30 on 2 cores);
+3. OpenCV's HOG detectors (INRIA 64 x 128 and Daimler 48 x 96 windows, several scales
+   and thresholds): recall (IoU >= 0.5) by true pedestrian height, precision and CPU time
+   per frame, on scenes of 4 people (depth 3.5-12 m), 6 people (3.5-22 m, far and small
+   ones) and the largest N, every 2nd frame.
 
 The model is the bundle notebook 11 saves (``data/work/<run>/11_apply/model``), fitted here
 on the profile's synthetic singles when missing (needs notebooks 01, 04 and 07).  Scenes are
@@ -33,38 +41,161 @@ import numpy as np
 import torch
 
 from pedphone_lib import paths
-from pedphone_lib.apply import HogPedestrianDetector, MultiPedestrianTracker, PedestrianActivityModel, recall_by_height
+from pedphone_lib.apply import HogPedestrianDetector, MultiPedestrianTracker, PedestrianActivityModel, evaluate_detector
 from pedphone_lib.apply.model import default_model_path, fit_default_model
 from pedphone_lib.data.scene import generate_scene, load_scene, scene_settings
 
+DETECTORS = {   # label -> HogPedestrianDetector arguments
+    "inria, own scale (96 px), step 1.08": {"window": "inria", "min_height": 96},
+    "inria, upscaled for 64 px (default)": {},
+    "inria, own scale, step 1.05, threshold 0": {"window": "inria", "min_height": 96, "scale": 1.05,
+                                                 "min_score": 0.0},
+    "daimler, own scale (92 px), step 1.1": {"window": "daimler", "min_height": 92, "scale": 1.1,
+                                             "hit_threshold": 1.0, "min_score": 0.0},
+    "daimler, upscaled for 64 px": {"window": "daimler", "min_height": 64, "scale": 1.1, "hit_threshold": 1.0,
+                                    "min_score": 0.0},
+    "daimler, downscaled for 120 px": {"window": "daimler", "min_height": 120, "scale": 1.1, "hit_threshold": 1.0,
+                                       "min_score": 0.0},
+}
 
-def scene(profile: str, seed: int, n: int, frames: int) -> tuple:
-    root = paths.work_dir(profile, seed, "11_apply") / "bench" / f"scene_n{n}_f{frames}"
-    want = scene_settings("smoke", n_people=n, n_frames=frames)
+
+def scene(profile: str, seed: int, n: int, frames: int, depth=None) -> tuple:
+    tag = f"scene_n{n}_f{frames}" + (f"_z{depth[1]:g}" if depth else "")
+    root = paths.work_dir(profile, seed, "11_apply") / "bench" / tag
+    want = scene_settings("smoke", n_people=n, n_frames=frames, depth_m=depth)
     meta_path = root / "scene.json"
     if not (meta_path.is_file() and json.loads(meta_path.read_text()).get("settings") == json.loads(json.dumps(want))):
-        generate_scene("smoke", seed + 100 + n, root, n_people=n, n_frames=frames, workers=2, progress=False)
+        generate_scene("smoke", seed + 100 + n, root, n_people=n, n_frames=frames, depth_m=depth, workers=2,
+                       progress=False)
     meta, ds, video = load_scene(root)
     frames_rows = {int(f): np.flatnonzero(ds.frame == f) for f in np.unique(ds.frame)}
     images = {f: ds.image(int(r[0])) for f, r in frames_rows.items()}
-    return ds, frames_rows, images
+    return ds, frames_rows, images, video
 
 
 def run_given_boxes(model, ds, frames_rows, images, **kw) -> dict:
-    """ms per frame and accuracy over person-frames, boxes and identities from the ground truth."""
+    """ms per frame (wall and CPU) and accuracy over person-frames, boxes and identities
+    from the ground truth."""
     tr = MultiPedestrianTracker(model, None, **kw)
-    ms, right, total = [], 0, 0
+    ms, cpu, right, total = [], [], 0, 0
     for f in sorted(frames_rows):
         rows = frames_rows[f]
         ids = [int(s[1:]) for s in ds.sequence[rows]]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = tr.step(f, images[f], ds.boxes[rows], ids=ids)
         ms.append(1e3 * (time.perf_counter() - t0))
+        cpu.append(1e3 * (time.process_time() - c0))
         truth = dict(zip(ids, ds.activity[rows]))
         right += sum(int(r["pred"] == truth[r["track"]]) for r in res)
         total += len(res)
-    return {"ms": float(np.mean(ms)), "accuracy": right / max(total, 1), "person_frames": total,
-            "timings": {k: round(1e3 * v / len(ms), 2) for k, v in tr.timings.items()}}
+    return {"ms": float(np.mean(ms)), "cpu_ms": float(np.mean(cpu)), "accuracy": right / max(total, 1),
+            "person_frames": total, "pose_runs": tr.counts["pose_runs"] / len(ms),
+            "timings": {k: round(1e3 * v / len(ms), 1) for k, v in tr.timings.items()}}
+
+
+def part_scheduler(a, model, frames) -> None:
+    rows = []
+    print(f"\n1. scheduler (budget {a.budget} pose runs/frame, GPDM filter per track, "
+          f"ESVM every {a.esvm_every} frames) vs every stage on every pedestrian every frame; {frames} frames, "
+          "boxes given", flush=True)
+    print(f"{'N':>4} {'sched ms/frame':>15} {'(CPU)':>7} {'full ms/frame':>14} {'(CPU)':>7} {'CPU ratio':>10} "
+          f"{'sched acc':>10} {'full acc':>9} {'pose runs/frame':>16}")
+    for n in a.people:
+        ds, fr, imgs, _ = scene(a.profile, a.seed, n, frames)
+        s = run_given_boxes(model, ds, fr, imgs, budget=a.budget, esvm_every=a.esvm_every, use_tracker=True,
+                            seed=a.seed)
+        f = run_given_boxes(model, ds, fr, imgs, budget=None, esvm_every=1, use_tracker=False)
+        rows.append((n, s, f))
+        print(f"{n:4d} {s['ms']:15.1f} {s['cpu_ms']:7.1f} {f['ms']:14.1f} {f['cpu_ms']:7.1f} "
+              f"{s['cpu_ms'] / f['cpu_ms']:10.3f} {s['accuracy']:10.3f} {f['accuracy']:9.3f} "
+              f"{s['pose_runs']:8.2f} / {f['pose_runs']:.2f}", flush=True)
+        print(f"     wall ms/frame by stage: scheduler {s['timings']}; full {f['timings']}", flush=True)
+    ns = np.array([r[0] for r in rows], float)
+    if len(ns) >= 2:
+        pf = sum(r[1]["person_frames"] for r in rows)
+        acc_s = sum(r[1]["accuracy"] * r[1]["person_frames"] for r in rows) / pf
+        acc_f = sum(r[2]["accuracy"] * r[2]["person_frames"] for r in rows) / pf
+        for key, what in (("cpu_ms", "CPU"), ("ms", "wall")):
+            slope_s = np.polyfit(ns, [r[1][key] for r in rows], 1)[0]
+            slope_f = np.polyfit(ns, [r[2][key] for r in rows], 1)[0]
+            print(f"cost per added pedestrian ({what} ms): scheduler {slope_s:.2f}, full {slope_f:.2f}, ratio "
+                  f"{slope_s / slope_f:.3f} (goal <= 0.2)")
+        print(f"accuracy over all person-frames: scheduler {acc_s:.3f}, full {acc_f:.3f}, drop {acc_f - acc_s:+.3f} "
+              "(goal <= 0.05)")
+
+
+def part_frame_rate(a, model, frames) -> None:
+    import cv2
+
+    from pedphone_lib.apply.predict import annotate
+    from pedphone_lib.apply.tracks import result_records
+    from pedphone_lib.data.scene import open_video_writer
+
+    print(f"\n2. 4 pedestrians at 640 x 480, detector every {a.detect_every} frames, budget {a.budget}, "
+          f"{a.threads} threads: the whole loop (decode, track, draw, encode)", flush=True)
+    ds, fr, imgs, video = scene(a.profile, a.seed, 4, frames)
+    det = HogPedestrianDetector()
+    t0 = time.perf_counter()
+    tr = MultiPedestrianTracker(model, det, budget=a.budget, detect_every=a.detect_every, esvm_every=a.esvm_every,
+                                seed=a.seed)
+    setup = time.perf_counter() - t0
+    out = paths.work_dir(a.profile, a.seed, "11_apply") / "bench" / "annotated"
+    cap = cv2.VideoCapture(str(video))
+    writer, written = open_video_writer(out, 30.0, (640, 480))
+    wall = {k: 0.0 for k in ("decode", "track", "draw+encode")}
+    c0, w0, n, n_res = time.process_time(), time.perf_counter(), 0, 0
+    while True:
+        t = time.perf_counter()
+        ok, frame = cap.read()
+        if not ok:
+            break
+        rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+        t1 = time.perf_counter()
+        res = tr.step(n, rgb)
+        recs = result_records(res, model)
+        t2 = time.perf_counter()
+        writer.write(cv2.cvtColor(annotate(rgb, recs), cv2.COLOR_RGB2BGR))
+        t3 = time.perf_counter()
+        wall["decode"] += t1 - t
+        wall["track"] += t2 - t1
+        wall["draw+encode"] += t3 - t2
+        n += 1
+        n_res += len(res)
+    cpu, dt = time.process_time() - c0, time.perf_counter() - w0
+    cap.release()
+    writer.release()
+    written.unlink(missing_ok=True)
+    parts = {k: round(1e3 * v / n, 1) for k, v in {**wall, **tr.timings}.items()}
+    print(f"{n / dt:.1f} frames per second wall ({1e3 * dt / n:.1f} ms/frame); CPU {1e3 * cpu / n:.1f} ms/frame "
+          f"(over {a.threads} threads), i.e. {n / cpu:.1f} frames per CPU-second (goal >= 30 frames per second)")
+    print(f"  {n_res / n:.1f} tracks reported per frame; {tr.counts['detector_runs']} detector runs, "
+          f"{tr.counts['pose_runs'] / n:.2f} pose runs and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs per frame;"
+          f" filter set-up {setup:.2f} s once per video (not in the rate)")
+    print(f"  wall ms/frame by stage {parts}")
+
+
+def part_detectors(a, frames) -> None:
+    big = max(a.people)
+    print(f"\n3. HOG detectors: recall (IoU >= 0.5) by true pedestrian height, precision, CPU ms per 640 x 480 "
+          f"frame; scenes of 4 people, 6 people up to 22 m and {big} people, every 2nd frame", flush=True)
+    sets = [scene(a.profile, a.seed, 4, frames), scene(a.profile, a.seed, 6, frames, (3.5, 22.0)),
+            scene(a.profile, a.seed, big, frames)]
+    header = None
+    for label, kw in DETECTORS.items():
+        det = HogPedestrianDetector(**kw)
+        res = [evaluate_detector(det, ds, {f: imgs[f] for f in sorted(imgs)[::2]}) for ds, _, imgs, _ in sets]
+        n = np.array([[r["n"] for r in x["recall"]] for x in res])
+        hit = np.array([[r["n"] * (r["recall"] if r["n"] else 0) for r in x["recall"]] for x in res])
+        rec = hit.sum(0) / np.maximum(n.sum(0), 1)
+        if header is None:
+            bins = [r["height_px"] for r in res[0]["recall"]]
+            header = f"{'detector':42s} " + " ".join(f"{b:>8}" for b in bins) + f" {'all':>6} {'prec':>5} {'CPU ms':>7}"
+            print(f"{'true boxes per height bin':42s} " + " ".join(f"{int(v):8d}" for v in n.sum(0)))
+            print(header)
+        prec = np.mean([x["precision"] for x in res])
+        cpu = np.mean([x["cpu_ms"] for x in res])
+        print(f"{label:42s} " + " ".join(f"{v:8.2f}" for v in rec) + f" {hit.sum() / n.sum():6.2f} {prec:5.2f} "
+              f"{cpu:7.0f}", flush=True)
 
 
 def main() -> None:
@@ -77,6 +208,7 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=2)
     ap.add_argument("--esvm-every", type=int, default=50)
     ap.add_argument("--detect-every", type=int, default=10)
+    ap.add_argument("--parts", type=int, nargs="+", default=[1, 2, 3], help="which of the three measurements")
     ap.add_argument("--threads", type=int, default=2,
                     help="torch and OpenCV threads (1 is far faster on a machine other processes keep busy)")
     a = ap.parse_args()
@@ -85,75 +217,21 @@ def main() -> None:
 
     cv2.setNumThreads(a.threads)
     frames = a.frames or (30 if a.profile == "smoke" else 60)
-    path = Path(a.model) if a.model else default_model_path(a.profile, a.seed)
-    if not (path / "manifest.json").is_file():
-        print(f"fitting the model bundle {path} on the {a.profile} singles ...", flush=True)
-        fit_default_model(a.profile, a.seed, path)
-    model = PedestrianActivityModel.load(path, log=lambda *_: None)
-    print(f"model {path} ({model.manifest_['training_data']['n']} training pedestrians); "
-          f"GPDM bank: {'yes' if model.bank_ else 'no'}; torch threads {torch.get_num_threads()}")
-
-    rows = []
-    print(f"\n1. scheduler (budget {a.budget} pose runs/frame, GPDM filter per track, "
-          f"ESVM every {a.esvm_every} frames) "
-          f"vs every stage on every pedestrian every frame; {frames} frames, boxes given")
-    print(f"{'N':>4} {'sched ms/frame':>15} {'full ms/frame':>14} {'cost ratio':>11} {'sched acc':>10} {'full acc':>9}")
-    for n in a.people:
-        ds, fr, imgs = scene(a.profile, a.seed, n, frames)
-        s = run_given_boxes(model, ds, fr, imgs, budget=a.budget, esvm_every=a.esvm_every, use_tracker=True,
-                            seed=a.seed)
-        f = run_given_boxes(model, ds, fr, imgs, budget=None, esvm_every=1, use_tracker=False)
-        rows.append((n, s, f))
-        print(f"{n:4d} {s['ms']:15.1f} {f['ms']:14.1f} {s['ms'] / f['ms']:11.3f} {s['accuracy']:10.3f} "
-              f"{f['accuracy']:9.3f}   (sched parts ms/frame {s['timings']}; full {f['timings']})", flush=True)
-    ns = np.array([r[0] for r in rows], float)
-    if len(ns) >= 2:
-        slope_s = np.polyfit(ns, [r[1]["ms"] for r in rows], 1)[0]
-        slope_f = np.polyfit(ns, [r[2]["ms"] for r in rows], 1)[0]
-        pf = sum(r[1]["person_frames"] for r in rows)
-        acc_s = sum(r[1]["accuracy"] * r[1]["person_frames"] for r in rows) / pf
-        acc_f = sum(r[2]["accuracy"] * r[2]["person_frames"] for r in rows) / pf
-        print(f"cost per added pedestrian: scheduler {slope_s:.2f} ms, full {slope_f:.2f} ms, ratio "
-              f"{slope_s / slope_f:.3f} (goal <= 0.2); accuracy over all person-frames: scheduler {acc_s:.3f}, "
-              f"full {acc_f:.3f}, drop {acc_f - acc_s:+.3f} (goal <= 0.05)")
-
-    print(f"\n2. 4 pedestrians at 640 x 480, detector every {a.detect_every} frames, budget {a.budget}")
-    ds, fr, imgs = scene(a.profile, a.seed, 4, frames)
-    det = HogPedestrianDetector()
-    tr = MultiPedestrianTracker(model, det, budget=a.budget, detect_every=a.detect_every, esvm_every=a.esvm_every,
-                                seed=a.seed)
-    t0 = time.perf_counter()
-    n_res = 0
-    for f in sorted(imgs):
-        n_res += len(tr.step(f, imgs[f]))
-    dt = time.perf_counter() - t0
-    parts = {k: round(1e3 * v / len(imgs), 1) for k, v in tr.timings.items()}
-    print(f"{len(imgs) / dt:.1f} frames per second ({1e3 * dt / len(imgs):.1f} ms/frame; {n_res / len(imgs):.1f} "
-          f"tracks per frame; ms/frame by stage {parts}) (goal >= 30)")
-
-    big = max(a.people)
-    print(f"\n3. HOG detector recall (IoU >= 0.5) by true pedestrian height, {big}-pedestrian scene, every 2nd frame")
-    ds, fr, imgs = scene(a.profile, a.seed, big, frames)
-    keep = sorted(imgs)[::2]
-    B, F = [], []
-    t0 = time.perf_counter()
-    for f in keep:
-        b, _ = det(imgs[f])
-        B.append(b)
-        F += [f] * len(b)
-    det_ms = 1e3 * (time.perf_counter() - t0) / len(keep)
-    B = np.concatenate(B) if B else np.zeros((0, 4))
-    sel = np.isin(ds.frame, keep)
-    rec = recall_by_height(ds.boxes[sel], ds.frame[sel], B, F, bins=(0, 96, 128, 160, 240, 1e9))
-    from pedphone_lib.apply import iou_matrix
-
-    F = np.array(F)
-    good = [iou_matrix(ds.boxes[sel & (ds.frame == f)], B[F == f]).max(0, initial=0) >= 0.5
-            for f in keep if (F == f).any()]
-    prec = float(np.concatenate(good).mean()) if good else float("nan")
-    for r in rec:
-        print(f"  height {r['height_px']:>9} px: {r['n']:4d} boxes, recall {r['recall']:.3f}")
-    print(f"  precision {prec:.3f}; {det_ms:.0f} ms per 640 x 480 frame")
+    model = None
+    if {1, 2} & set(a.parts):
+        path = Path(a.model) if a.model else default_model_path(a.profile, a.seed)
+        if not (path / "manifest.json").is_file():
+            print(f"fitting the model bundle {path} on the {a.profile} singles ...", flush=True)
+            fit_default_model(a.profile, a.seed, path)
+        model = PedestrianActivityModel.load(path, log=lambda *_: None)
+        print(f"model {path} ({model.manifest_['training_data']['n']} training pedestrians); "
+              f"GPDM bank: {'yes' if model.bank_ else 'no'}; torch threads {torch.get_num_threads()}")
+    if 1 in a.parts:
+        part_scheduler(a, model, frames)
+    if 2 in a.parts:
+        part_frame_rate(a, model, frames)
+    if 3 in a.parts:
+        part_detectors(a, frames)
 
 
 if __name__ == "__main__":

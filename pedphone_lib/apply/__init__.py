@@ -5,9 +5,9 @@ fit / predict / predict_proba / save / load; ``detector``: OpenCV's HOG pedestri
 detector; ``tracks``: box association, the GPDM filter per track and the pose-network
 scheduling; ``predict``: the ``predict`` command on images, folders and videos.
 """
-from .detector import HogPedestrianDetector, iou_matrix, nms, recall_by_height
+from .detector import HogPedestrianDetector, evaluate_detector, iou_matrix, nms, recall_by_height
 from .model import ModelBundleError, PedestrianActivityModel, check_bundle
 from .tracks import MultiPedestrianTracker, associate, schedule
 
-__all__ = ["HogPedestrianDetector", "iou_matrix", "nms", "recall_by_height", "ModelBundleError",
+__all__ = ["HogPedestrianDetector", "evaluate_detector", "iou_matrix", "nms", "recall_by_height", "ModelBundleError",
            "PedestrianActivityModel", "check_bundle", "MultiPedestrianTracker", "associate", "schedule"]

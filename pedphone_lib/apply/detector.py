@@ -1,57 +1,93 @@
-"""Person boxes for unlabelled images: OpenCV's HOG + linear-SVM pedestrian detector.
+"""Person boxes for unlabelled images: OpenCV's HOG + linear-SVM pedestrian detectors.
 
-The paper (IV) takes its boxes from any generic pedestrian detector.  OpenCV 4.x ships
-one (Dalal and Triggs' HOG features with a linear SVM trained on INRIA people,
-``cv2.HOGDescriptor_getDefaultPeopleDetector``), so no weights are downloaded.  Its
-64 x 128 window holds a person about 96 px tall with a margin on every side, so the
-smallest pedestrian it finds in an image is about that tall; ``min_height`` rescales the
-image by ``96 / min_height`` so that smaller pedestrians reach the window (at the square of
-that cost) or, above 96, so that the search is cheaper and misses the smaller ones.  The
-window's margin is cut off the returned boxes (``shrink``) so that they hug the person
-as the dataset's boxes do.
+The paper (IV) takes its boxes from any generic pedestrian detector.  OpenCV 4.x ships two
+(Dalal and Triggs' HOG features with a linear SVM), so no weights are downloaded:
+
+- ``"daimler"``: a 48 x 96 window trained on the Daimler pedestrians
+  (``cv2.HOGDescriptor_getDaimlerPeopleDetector``); the person fills the window, so it
+  finds people from about 92 px tall at the image's own scale;
+- ``"inria"``: a 64 x 128 window trained on INRIA people
+  (``cv2.HOGDescriptor_getDefaultPeopleDetector``); the person is about 96 px tall inside
+  it, with a margin on every side.
+
+``min_height`` rescales the image by ``window person height / min_height`` so that smaller
+pedestrians reach the window (at the square of that cost) or, above it, so that the search
+is cheaper and misses the smaller ones.  The window's margin is cut off the returned boxes
+(``shrink``) so that they hug the person as the dataset's boxes do.  Which detector and
+settings are the default was chosen by measuring recall by pedestrian height, precision and
+time on the street scene (``benchmarks/apply_video.py`` prints that table): the INRIA
+window on the image upscaled for 64-px people finds most pedestrians of 64-96 px, which at
+the image's own scale it misses, with few false boxes; the Daimler window is twice as fast
+but one box in three it returns is not a person.
 """
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-WINDOW_PERSON_PX = 96.0     # height of the person inside the detector's 128-px window
+# per detector: window size (w, h) px, height of the person inside it px, default shrink
+# (the median offset of the window from the true box on the street scene,
+# :mod:`pedphone_lib.data.scene`: fractions x each side, top, bottom)
+WINDOWS = {
+    "inria": {"size": (64, 128), "person_px": 96.0, "shrink": (0.16, 0.11, 0.07)},
+    "daimler": {"size": (48, 96), "person_px": 92.0, "shrink": (0.05, 0.02, 0.02)},
+}
+WINDOW_PERSON_PX = WINDOWS["inria"]["person_px"]
+
+
+def _hog(window: str) -> cv2.HOGDescriptor:
+    if window == "inria":
+        hog = cv2.HOGDescriptor()
+        hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    else:
+        hog = cv2.HOGDescriptor(WINDOWS[window]["size"], (16, 16), (8, 8), (8, 8), 9)
+        hog.setSVMDetector(cv2.HOGDescriptor_getDaimlerPeopleDetector())
+    return hog
 
 
 class HogPedestrianDetector:
     """Pedestrian boxes (N, 4) ``[x, y, w, h]`` px and scores (N,) of an RGB image.
 
     Args:
+        window: ``"daimler"`` (48 x 96) or ``"inria"`` (64 x 128), see the module docstring.
         min_height: smallest pedestrian height (px) to find; the image is rescaled by
-            ``WINDOW_PERSON_PX / min_height``.
-        scale: pyramid step of ``detectMultiScale``.
+            ``person height in the window / min_height``.
+        scale: pyramid step of ``detectMultiScale`` (larger: fewer levels, faster, coarser).
         win_stride: window step in px.
-        hit_threshold: SVM score a window must exceed.
+        hit_threshold: SVM score a window must exceed (higher: fewer false boxes).
         min_score: drop grouped detections scoring lower.
-        shrink: fractions (x each side, top, bottom) of the window cut off the box; the
-            default is the median offset of the window from the true box on the street
-            scene (:mod:`pedphone_lib.data.scene`), so that boxes hug the person.
+        shrink: fractions (x each side, top, bottom) of the window cut off the box; None
+            takes the window's default (see ``WINDOWS``).
         nms_iou: boxes overlapping a better one by more than this are dropped.
     """
 
-    def __init__(self, min_height: float = 96.0, scale: float = 1.08, win_stride: int = 8, hit_threshold: float = 0.0,
-                 min_score: float = 0.5, shrink=(0.17, 0.12, 0.07), nms_iou: float = 0.5):
+    def __init__(self, window: str = "inria", min_height: float = 64.0, scale: float = 1.08, win_stride: int = 8,
+                 hit_threshold: float = 0.0, min_score: float = 0.5, shrink=None, nms_iou: float = 0.5):
+        if window not in WINDOWS:
+            raise ValueError(f"HogPedestrianDetector: window {window!r}, expected one of {sorted(WINDOWS)}")
+        if not min_height > 0 or not scale > 1 or int(win_stride) < 1:
+            raise ValueError(f"HogPedestrianDetector: need min_height > 0, scale > 1, win_stride >= 1; got "
+                             f"{min_height}, {scale}, {win_stride}")
+        self.window = window
         self.min_height = float(min_height)
         self.scale = float(scale)
         self.win_stride = int(win_stride)
         self.hit_threshold = float(hit_threshold)
         self.min_score = float(min_score)
-        self.shrink = tuple(float(v) for v in shrink)
+        self.shrink = tuple(float(v) for v in (WINDOWS[window]["shrink"] if shrink is None else shrink))
         self.nms_iou = float(nms_iou)
-        self._hog = cv2.HOGDescriptor()
-        self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+        self._hog = _hog(window)
+
+    def __repr__(self) -> str:
+        return (f"HogPedestrianDetector(window={self.window!r}, min_height={self.min_height:g}, scale={self.scale:g}, "
+                f"hit_threshold={self.hit_threshold:g})")
 
     def detect(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(boxes (N, 4) float px in the image's frame, scores (N,)), best first."""
         img = np.asarray(image)
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"HogPedestrianDetector.detect: expected an (H, W, 3) image, got {img.shape}")
-        up = WINDOW_PERSON_PX / self.min_height
+        up = WINDOWS[self.window]["person_px"] / self.min_height
         work = img if up == 1.0 else cv2.resize(img, None, fx=up, fy=up,
                                                  interpolation=cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA)
         gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
@@ -62,9 +98,7 @@ class HogPedestrianDetector:
             return np.zeros((0, 4)), np.zeros(0)
         rects = np.asarray(rects, float).reshape(-1, 4) / up
         scores = np.asarray(weights, float).reshape(-1)
-        sx, st, sb = self.shrink
-        boxes = np.stack([rects[:, 0] + sx * rects[:, 2], rects[:, 1] + st * rects[:, 3],
-                          (1 - 2 * sx) * rects[:, 2], (1 - st - sb) * rects[:, 3]], 1)
+        boxes = self._shrink(rects)
         keep = scores >= self.min_score
         boxes, scores = boxes[keep], scores[keep]
         order = nms(boxes, scores, self.nms_iou)
@@ -72,6 +106,48 @@ class HogPedestrianDetector:
         return clip_boxes(boxes[order], W, H), scores[order]
 
     __call__ = detect
+
+    def detect_near(self, image: np.ndarray, boxes, margin: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
+        """Search only around given boxes (N, 4), at sizes near theirs: for each, the best
+        detection (box (4,), score) in a window of ``margin`` box heights around it, at
+        pedestrian heights from 0.8 to about 1.15 times the box's; rows of NaN (score -inf)
+        where nothing is found.  About a tenth of a whole-frame search per box: what
+        carries a tracked box onto its person between whole-frame runs."""
+        img = np.asarray(image)
+        H, W = img.shape[:2]
+        win_w, win_h = WINDOWS[self.window]["size"]
+        person = WINDOWS[self.window]["person_px"]
+        out, score = np.full((len(boxes), 4), np.nan), np.full(len(boxes), -np.inf)
+        for k, (x, y, w, h) in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+            up = person / (0.8 * h)                 # the smallest size searched fills the window
+            pad_x, pad_y = margin * h + (win_w / up - w) / 2, margin * h / 2 + 0.15 * h
+            x0, y0 = int(max(x - max(pad_x, 0), 0)), int(max(y - pad_y, 0))
+            x1, y1 = int(min(x + w + max(pad_x, 0), W)), int(min(y + h + pad_y, H))
+            if (x1 - x0) * up < win_w or (y1 - y0) * up < win_h:
+                continue
+            roi = cv2.resize(np.ascontiguousarray(img[y0:y1, x0:x1]), None, fx=up, fy=up, interpolation=cv2.INTER_LINEAR)
+            gray = cv2.cvtColor(roi, cv2.COLOR_RGB2GRAY)
+            s = self.win_stride
+            rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),
+                                                        padding=(8, 8), scale=self.scale, groupThreshold=1)
+            if len(rects) == 0:
+                continue
+            r = self._shrink(np.asarray(rects, float).reshape(-1, 4) / up)
+            r[:, :2] += (x0, y0)
+            wts = np.asarray(weights, float).reshape(-1)
+            ok = wts >= self.min_score
+            if not ok.any():
+                continue
+            m = iou_matrix(np.array([[x, y, w, h]]), r)[0] + np.where(ok, 0.0, -np.inf)
+            best = int(np.argmax(m))
+            if m[best] > 0:
+                out[k], score[k] = clip_boxes(r[best], W, H)[0], wts[best]
+        return out, score
+
+    def _shrink(self, rects: np.ndarray) -> np.ndarray:
+        sx, st, sb = self.shrink
+        return np.stack([rects[:, 0] + sx * rects[:, 2], rects[:, 1] + st * rects[:, 3],
+                         (1 - 2 * sx) * rects[:, 2], (1 - st - sb) * rects[:, 3]], 1)
 
 
 def iou_matrix(a, b) -> np.ndarray:
@@ -132,3 +208,37 @@ def recall_by_height(truth_boxes, truth_frames, det_boxes, det_frames, bins=(0, 
         out.append({"height_px": f"{lo:g}-{hi:g}" if hi < 1e8 else f">={lo:g}", "n": int(sel.sum()),
                     "recall": float(hit[sel].mean()) if sel.any() else float("nan")})
     return out
+
+
+HEIGHT_BINS = (0, 64, 96, 128, 160, 240, 1e9)
+
+
+def evaluate_detector(detector, truth, images: dict, bins=HEIGHT_BINS, iou: float = 0.5) -> dict:
+    """Recall by true pedestrian height, precision and time of ``detector`` on scene frames.
+
+    Args:
+        detector: callable RGB image -> (boxes (N, 4), scores (N,)).
+        truth: the scene's ground truth (a ``PedestrianSet`` with ``frame`` and ``boxes``).
+        images: {frame: RGB image} of the frames to measure.
+    Returns ``recall`` (rows of :func:`recall_by_height`), ``precision`` (fraction of the
+    returned boxes overlapping a true one by IoU >= ``iou``), ``boxes_per_frame``, and
+    ``cpu_ms`` / ``wall_ms`` per frame (CPU time of this process: what the detector costs
+    whatever else the machine runs).
+    """
+    import time
+
+    frames = sorted(images)
+    B, F, good, cpu, wall = [], [], [], 0.0, 0.0
+    for f in frames:
+        c0, w0 = time.process_time(), time.perf_counter()
+        b, _ = detector(images[f])
+        cpu, wall = cpu + time.process_time() - c0, wall + time.perf_counter() - w0
+        B.append(np.asarray(b, float).reshape(-1, 4))
+        F += [f] * len(B[-1])
+        if len(B[-1]):
+            good.append(iou_matrix(truth.boxes[truth.frame == f], B[-1]).max(0, initial=0) >= iou)
+    sel = np.isin(truth.frame, frames)
+    rec = recall_by_height(truth.boxes[sel], truth.frame[sel], np.concatenate(B), np.array(F, int), bins, iou)
+    n = max(len(frames), 1)
+    return {"recall": rec, "precision": float(np.concatenate(good).mean()) if good else float("nan"),
+            "boxes_per_frame": len(F) / n, "cpu_ms": 1e3 * cpu / n, "wall_ms": 1e3 * wall / n}

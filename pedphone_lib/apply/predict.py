@@ -231,8 +231,8 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
         timings.update(tracker.timings, frames=t)
 
 
-def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detect_every: int = 5,
-                esvm_every: int = 50, min_height: float = 96.0, progress: bool = True, log=print) -> dict:
+def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detect_every: int = 10,
+                esvm_every: int = 50, min_height: float = 64.0, progress: bool = True, log=print) -> dict:
     """Everything ``predict`` does (see the module doc); returns {"ok": [...], "failed": {file: reason},
     "n_records": int, "files": {...}}."""
     from .. import io as pio

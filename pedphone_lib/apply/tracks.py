@@ -34,21 +34,38 @@ import numpy as np
 from .detector import clip_boxes, iou_matrix
 
 
-def associate(track_boxes, det_boxes, min_iou: float = 0.3):
-    """Optimal one-to-one matching of tracks to detections by IoU.
+def associate(track_boxes, det_boxes, min_iou: float = 0.3, max_shift: float | None = None,
+              max_scale: float = 1.5):
+    """Optimal one-to-one matching of tracks to detections.
+
+    A pair may match when its IoU is at least ``min_iou``, or, with ``max_shift`` set, when
+    the detection's centre lies within ``max_shift`` track heights of the track's and the two
+    heights differ by less than a factor ``max_scale`` (a box carried for several frames
+    between detector runs may have drifted off the person, yet still be the nearest).
+    Among the allowed pairs the assignment maximises the total IoU minus the centre shift in
+    track heights (``scipy.optimize.linear_sum_assignment``).
 
     Returns (matches (M, 2) int array of (track row, detection row), unmatched track rows,
-    unmatched detection rows); pairs overlapping less than ``min_iou`` are not matched.
+    unmatched detection rows).
     """
     from scipy.optimize import linear_sum_assignment
 
-    nt, nd = len(np.asarray(track_boxes).reshape(-1, 4)), len(np.asarray(det_boxes).reshape(-1, 4))
+    a, b = np.asarray(track_boxes, float).reshape(-1, 4), np.asarray(det_boxes, float).reshape(-1, 4)
+    nt, nd = len(a), len(b)
     if nt == 0 or nd == 0:
         return np.zeros((0, 2), int), np.arange(nt), np.arange(nd)
-    m = iou_matrix(track_boxes, det_boxes)
-    r, c = linear_sum_assignment(-m)
-    ok = m[r, c] >= min_iou
-    matches = np.stack([r[ok], c[ok]], 1).astype(int)
+    m = iou_matrix(a, b)
+    ok = m >= min_iou
+    score = m.copy()
+    if max_shift is not None:
+        ca, cb = a[:, :2] + a[:, 2:] / 2, b[:, :2] + b[:, 2:] / 2
+        shift = np.linalg.norm(ca[:, None] - cb[None], axis=2) / np.maximum(a[:, None, 3], 1e-6)
+        ratio = b[None, :, 3] / np.maximum(a[:, None, 3], 1e-6)
+        ok |= (shift <= max_shift) & (ratio < max_scale) & (ratio > 1 / max_scale)
+        score = m - shift
+    r, c = linear_sum_assignment(np.where(ok, -score, 1e6))
+    keep = ok[r, c]
+    matches = np.stack([r[keep], c[keep]], 1).astype(int)
     return matches, np.setdiff1d(np.arange(nt), matches[:, 0]), np.setdiff1d(np.arange(nd), matches[:, 1])
 
 
@@ -78,6 +95,8 @@ class Track:
     hand_term: np.ndarray | None = None
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(4))
     box_frame: int = 0
+    det_box: np.ndarray | None = None      # the last box a detection gave, and its frame
+    det_frame: int = 0
 
 
 class MultiPedestrianTracker:
@@ -88,22 +107,31 @@ class MultiPedestrianTracker:
         detector: a callable image -> (boxes, scores) (e.g. :class:`HogPedestrianDetector`),
             or None when boxes are always given to :meth:`step`.
         budget: pose-network runs per frame (None = every track every frame).
-        detect_every: run the detector on frames 0, n, 2n, ...
+        detect_every: run the detector every n frames (and ``confirm_gap`` frames after a
+            run that started tentative tracks, so that a new pedestrian is confirmed soon).
         esvm_every: exemplar-SVM period per track in frames (paper: 50).
         use_tracker: GPDM particle filter per track (needs ``model.bank_``); False keeps the
             last measured joints, moved with the box.
         n_particles: particles per filter.
-        min_iou: association threshold; max_misses: detector runs a track may go unmatched.
+        min_iou, max_shift: association thresholds (see :func:`associate`); max_misses:
+            detector runs a track may go unmatched.
         min_hits: a track started by the detector is tentative (not measured, not reported)
             until this many detector runs have matched it; a tentative track that misses one
             is dropped.  Detectors fire on background clutter now and then; a person is there
             at the next run too.  Given boxes start confirmed tracks.
+        confirm_gap: frames from a run that started tentative tracks to the search that may
+            confirm them: around each tentative box alone (the detector's ``detect_near``)
+            when the detector has it, else a whole-frame run.
+        refresh: search around the boxes of the tracks the pose network measures, in the
+            frames between whole-frame runs, so that the network sees a box on the person
+            rather than one carried at a constant velocity (needs ``detect_near``).
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
-    def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 5, esvm_every: int = 50,
-                 use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_misses: int = 2,
-                 min_hits: int = 2, seed: int = 0):
+    def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
+                 use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
+                 max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, refresh: bool = True,
+                 seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -112,62 +140,96 @@ class MultiPedestrianTracker:
         self.use_tracker = bool(use_tracker) and bool(getattr(model, "bank_", None))
         self.n_particles = int(n_particles)
         self.min_iou = float(min_iou)
+        self.max_shift = None if max_shift is None else float(max_shift)
+        self.confirm_gap = max(int(confirm_gap), 1)
+        self.refresh = bool(refresh)
+        self._local = hasattr(detector, "detect_near")
         self.max_misses = int(max_misses)
         self.min_hits = int(min_hits)
         self.seed = int(seed)
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
-        self.timings = {k: 0.0 for k in ("detector", "pose", "gaze", "tracker", "esvm_terms", "terms")}
+        self._next_detect = 0
+        self.timings = {k: 0.0 for k in ("detector", "local_search", "pose", "gaze", "tracker", "esvm_terms",
+                                         "terms")}
+        self.counts = {"frames": 0, "detector_runs": 0, "local_searches": 0, "pose_runs": 0, "esvm_runs": 0}
+        self._pf_template = None
+        if self.use_tracker:
+            from ..tracking.particle_filter import GPDMParticleFilter
+
+            # the filter's per-model caches (candidate poses, variance grids) are the same
+            # for every track: built once here, each track gets a shallow copy with its own state
+            t0 = time.perf_counter()
+            self._pf_template = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles,
+                                                   seed=self.seed)
+            self.setup_seconds = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ boxes
     def _new_track(self, box, frame: int, tid: int | None = None, confirmed: bool = False) -> Track:
-        from ..tracking.particle_filter import GPDMParticleFilter
-
         tid = self._next_id if tid is None else int(tid)
         self._next_id = max(self._next_id, tid + 1)
         pf = None
-        if self.use_tracker:
-            if not hasattr(self, "_pf_template"):
-                # the filter's per-model caches (candidate poses, variance grids) are the
-                # same for every track: build them once and give each track its own state
-                self._pf_template = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles,
-                                                       seed=self.seed)
+        if self._pf_template is not None:
             pf = copy.copy(self._pf_template)
             pf.seed = self.seed + tid
             pf.reset()
         tr = Track(tid, np.asarray(box, float), frame, pf, box_frame=frame,
-                   hits=self.min_hits if confirmed else 1)
+                   hits=self.min_hits if confirmed else 1, det_box=np.asarray(box, float), det_frame=frame)
         self.tracks[tid] = tr
         return tr
 
     def _predict_box(self, tr: Track, frame: int) -> np.ndarray:
         # the position moves at the track's velocity; the size stays (extrapolating a
         # shrinking box would soon collapse it)
-        b = tr.box.copy()
-        b[:2] += (frame - tr.box_frame) * tr.velocity[:2]
+        b = tr.det_box.copy()
+        b[:2] += (frame - tr.det_frame) * tr.velocity[:2]
         return b
 
     def _observe_box(self, tr: Track, frame: int, box) -> None:
         box = np.asarray(box, float)
-        dt = frame - tr.box_frame
+        dt = frame - tr.det_frame
         if dt > 0:
-            # a slow velocity estimate: detections jitter by several pixels
-            tr.velocity = 0.5 * tr.velocity + 0.5 * (box - tr.box) / dt
+            # a slow velocity estimate, from detection to detection (they jitter by several pixels)
+            tr.velocity = 0.5 * tr.velocity + 0.5 * (box - tr.det_box) / dt
         tr.box, tr.box_frame, tr.misses = box, frame, 0
+        tr.det_box, tr.det_frame = box, frame
         tr.hits += 1
+
+    def _search_near(self, frame: int, image, trs: list) -> list:
+        """The detector around each track's box; found boxes are observed.  Returns the
+        tracks it found nothing for."""
+        if not trs:
+            return []
+        t0 = time.perf_counter()
+        found, _ = self.detector.detect_near(image, np.stack([tr.box for tr in trs]))
+        self.timings["local_search"] += time.perf_counter() - t0
+        self.counts["local_searches"] += len(trs)
+        missed = []
+        for tr, b in zip(trs, found):
+            if np.isfinite(b).all():
+                self._observe_box(tr, frame, b)
+            else:
+                missed.append(tr)
+        return missed
 
     def update_boxes(self, frame: int, image, boxes=None, ids=None) -> None:
         """Detections (or given ``boxes``, with optional track ``ids``) matched to the tracks."""
         H, W = image.shape[:2]
-        if boxes is None and (self.detector is None or frame % self.detect_every != 0):
+        if boxes is None and (self.detector is None or frame < self._next_detect):
             for tr in self.tracks.values():
                 tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
+            if self.detector is not None and self._local:
+                due = [tr for tr in self.tracks.values()
+                       if tr.hits < self.min_hits and frame - tr.first_frame >= self.confirm_gap]
+                for tr in self._search_near(frame, image, due):
+                    del self.tracks[tr.id]
             return
         given = boxes is not None
         if boxes is None:
             t0 = time.perf_counter()
             boxes, _ = self.detector(image)
             self.timings["detector"] += time.perf_counter() - t0
+            self.counts["detector_runs"] += 1
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if ids is not None:
             seen = set()
@@ -181,7 +243,7 @@ class MultiPedestrianTracker:
             return
         tids = list(self.tracks)
         pred = np.array([self._predict_box(self.tracks[t], frame) for t in tids]).reshape(-1, 4)
-        matches, lost, new = associate(pred, boxes, self.min_iou)
+        matches, lost, new = associate(pred, boxes, self.min_iou, self.max_shift)
         for ti, di in matches:
             self._observe_box(self.tracks[tids[ti]], frame, boxes[di])
         for ti in lost:
@@ -194,11 +256,17 @@ class MultiPedestrianTracker:
                 del self.tracks[tids[ti]]
         for di in new:
             self._new_track(boxes[di], frame, confirmed=given)
+        if not given:
+            tentative = any(tr.hits < self.min_hits for tr in self.tracks.values())
+            gap = self.confirm_gap if tentative and not self._local else self.detect_every
+            self._next_detect = frame + min(gap, self.detect_every)
+            self._last_detect = frame
 
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
         """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
         self.update_boxes(frame, image, boxes, ids)
+        self.counts["frames"] += 1
         tids = sorted(t for t, tr in self.tracks.items() if tr.hits >= self.min_hits)
         if not tids:
             return []
@@ -207,11 +275,14 @@ class MultiPedestrianTracker:
         # a new track has no pose to carry yet: it is measured beyond the budget
         measure |= {t for t in tids if self.tracks[t].last_measured is None}
         mtr = [tr for tr in trs if tr.id in measure]
+        if self.refresh and self._local and boxes is None and getattr(self, "_last_detect", None) != frame:
+            self._search_near(frame, image, mtr)
         # pose network + gaze network on the scheduled tracks, in one batch each
         if mtr:
             t0 = time.perf_counter()
             mb = np.stack([tr.box for tr in mtr])
             pose = self.model.pose_.predict([image], mb)
+            self.counts["pose_runs"] += len(mtr)
             t1 = time.perf_counter()
             self.timings["pose"] += t1 - t0
         for k, tr in enumerate(mtr):
@@ -256,6 +327,7 @@ class MultiPedestrianTracker:
                 G = np.stack([tr.gaze for tr in group])
                 if group is due:
                     t = clf.cue_terms(J, B, G, images=[image] * len(group))
+                    self.counts["esvm_runs"] += len(group)
                 else:
                     t = clf.cue_terms(J, B, G, hand_term=np.stack([tr.hand_term for tr in group]))
                 pred, proba = clf.decide(t), clf.decide_proba(t)
