@@ -88,7 +88,9 @@ def run_given_boxes(model, ds, frames_rows, images, **kw) -> dict:
         truth = dict(zip(ids, ds.activity[rows]))
         right += sum(int(r["pred"] == truth[r["track"]]) for r in res)
         total += len(res)
-    return {"ms": float(np.mean(ms)), "cpu_ms": float(np.mean(cpu)), "accuracy": right / max(total, 1),
+    # frame 0 measures every pedestrian (a new track has no pose to carry): the steady state is after it
+    return {"ms": float(np.mean(ms)), "cpu_ms": float(np.mean(cpu)), "steady_cpu_ms": float(np.mean(cpu[1:] or cpu)),
+            "accuracy": right / max(total, 1),
             "person_frames": total, "pose_runs": tr.counts["pose_runs"] / len(ms),
             "timings": {k: round(1e3 * v / len(ms), 1) for k, v in tr.timings.items()}}
 
@@ -99,7 +101,7 @@ def part_scheduler(a, model, frames) -> None:
           f"ESVM every {a.esvm_every} frames) vs every stage on every pedestrian every frame; {frames} frames, "
           "boxes given", flush=True)
     print(f"{'N':>4} {'sched ms/frame':>15} {'(CPU)':>7} {'full ms/frame':>14} {'(CPU)':>7} {'CPU ratio':>10} "
-          f"{'sched acc':>10} {'full acc':>9} {'pose runs/frame':>16}")
+          f"{'sched acc':>10} {'full acc':>9} {'pose runs/frame':>16} {'CPU after frame 0: sched / full':>32}")
     for n in a.people:
         ds, fr, imgs, _ = scene(a.profile, a.seed, n, frames)
         s = run_given_boxes(model, ds, fr, imgs, budget=a.budget, esvm_every=a.esvm_every, use_tracker=True,
@@ -108,14 +110,15 @@ def part_scheduler(a, model, frames) -> None:
         rows.append((n, s, f))
         print(f"{n:4d} {s['ms']:15.1f} {s['cpu_ms']:7.1f} {f['ms']:14.1f} {f['cpu_ms']:7.1f} "
               f"{s['cpu_ms'] / f['cpu_ms']:10.3f} {s['accuracy']:10.3f} {f['accuracy']:9.3f} "
-              f"{s['pose_runs']:8.2f} / {f['pose_runs']:.2f}", flush=True)
+              f"{s['pose_runs']:8.2f} / {f['pose_runs']:<6.2f} {s['steady_cpu_ms']:17.1f} / {f['steady_cpu_ms']:.1f}",
+              flush=True)
         print(f"     wall ms/frame by stage: scheduler {s['timings']}; full {f['timings']}", flush=True)
     ns = np.array([r[0] for r in rows], float)
     if len(ns) >= 2:
         pf = sum(r[1]["person_frames"] for r in rows)
         acc_s = sum(r[1]["accuracy"] * r[1]["person_frames"] for r in rows) / pf
         acc_f = sum(r[2]["accuracy"] * r[2]["person_frames"] for r in rows) / pf
-        for key, what in (("cpu_ms", "CPU"), ("ms", "wall")):
+        for key, what in (("cpu_ms", "CPU"), ("steady_cpu_ms", "CPU after frame 0"), ("ms", "wall")):
             slope_s = np.polyfit(ns, [r[1][key] for r in rows], 1)[0]
             slope_f = np.polyfit(ns, [r[2][key] for r in rows], 1)[0]
             print(f"cost per added pedestrian ({what} ms): scheduler {slope_s:.2f}, full {slope_f:.2f}, ratio "
@@ -169,8 +172,8 @@ def part_frame_rate(a, model, frames) -> None:
     print(f"{n / dt:.1f} frames per second wall ({1e3 * dt / n:.1f} ms/frame); CPU {1e3 * cpu / n:.1f} ms/frame "
           f"(over {a.threads} threads), i.e. {n / cpu:.1f} frames per CPU-second (goal >= 30 frames per second)")
     print(f"  {n_res / n:.1f} tracks reported per frame; {tr.counts['detector_runs']} detector runs, "
-          f"{tr.counts['pose_runs'] / n:.2f} pose runs and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs per frame;"
-          f" filter set-up {setup:.2f} s once per video (not in the rate)")
+          f"{tr.counts['pose_runs'] / n:.2f} pose runs and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs "
+          f"per frame; filter set-up {setup:.2f} s once per video (not in the rate)")
     print(f"  wall ms/frame by stage {parts}")
 
 

@@ -81,6 +81,23 @@ def test_read_boxes_json_and_csv(tmp_path):
         read_boxes(c)
 
 
+def test_model_is_a_scikit_learn_estimator():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    m = PedestrianActivityModel(profile="smoke", seed=3, K=7, finetune_pose=False)
+    p = m.get_params()
+    assert p["K"] == 7 and p["seed"] == 3 and p["finetune_pose"] is False and "pipeline_params" not in p
+    c = clone(m).set_params(K=9)
+    assert c.K == 9 and m.K == 7
+    with pytest.raises(NotFittedError, match="not fitted"):
+        m.predict(np.zeros((10, 10, 3), np.uint8), [[0, 0, 5, 5]])
+    with pytest.raises(ValueError, match="profile"):
+        PedestrianActivityModel(profile="huge").fit("pedphone:/nowhere")
+    with pytest.raises(ValueError, match="K must be at least 1"):
+        PedestrianActivityModel(K=0).fit("pedphone:/nowhere")
+
+
 # ------------------------------------------------------------------ the street scene
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
@@ -155,6 +172,7 @@ def test_save_load_round_trip_gives_identical_predictions(bundle):
     np.testing.assert_array_equal(a["proba"], b["proba"])
     np.testing.assert_array_equal(a["joints"], b["joints"])
     assert loaded.predict_proba(images, ds.boxes).shape == (len(ds), 3)
+    assert loaded.K == 5 and loaded.finetune_pose is False and list(loaded.classes_) == list(bundle["model"].classes_)
     man = json.loads((bundle["path"] / "manifest.json").read_text())
     assert man["training_data"]["n"] == int((load_dataset(bundle["data"]).split == "train").sum())
     assert len(man["training_data"]["sha256"]) == 64 and man["library_version"]
@@ -283,3 +301,37 @@ def test_tracks_start_tentative_and_end_after_misses():
     assert seen[2][0] == (3, 104.0) and 2 in seen[2]
     assert 0 in seen[4] and 0 not in seen[5]        # a: missed at frames 3, 4, 5 -> gone after the third
     assert seen[5][2][0] == 4                      # c: matched at frames 2-5
+
+
+def test_tracks_between_detector_runs_are_confirmed_and_refreshed_by_a_local_search():
+    """A tentative track is confirmed (or dropped) by a search around its box two frames
+    later, not by another whole-frame run; whole-frame runs come every ``detect_every``."""
+    a, b = np.array([100, 100, 40, 100.0]), np.array([400, 100, 40, 100.0])
+
+    class Detector:
+        def __init__(self):
+            self.full, self.near = [], []
+
+        def __call__(self, image):
+            self.full.append(1)
+            return np.array([a, b]), np.ones(2)
+
+        def detect_near(self, image, boxes):
+            self.near.append(len(boxes))
+            # the person of track a has walked 6 px right; b was a false box: nothing there
+            out = np.array([a + [6, 0, 0, 0] if abs(bx[0] - a[0]) < 50 else [np.nan] * 4 for bx in boxes])
+            return out, np.where(np.isfinite(out[:, 0]), 1.0, -np.inf)
+
+    det = Detector()
+    tr = MultiPedestrianTracker(None, det, detect_every=10, confirm_gap=2)
+    img = np.zeros((480, 640, 3), np.uint8)
+    for f in range(10):
+        tr.update_boxes(f, img)
+        if f == 1:
+            assert set(tr.tracks) == {0, 1} and all(t.hits == 1 for t in tr.tracks.values())
+    assert len(det.full) == 1 and det.near == [2]        # one local search of both tentative boxes
+    assert set(tr.tracks) == {0} and tr.tracks[0].hits == 2 and tr.tracks[0].det_frame == 2
+    assert tr.tracks[0].velocity[0] > 0                    # moving right, carried between runs
+    assert tr.tracks[0].box[0] > a[0] + 6
+    tr.update_boxes(10, img)
+    assert len(det.full) == 2

@@ -78,16 +78,22 @@ class HogPedestrianDetector:
         self.nms_iou = float(nms_iou)
         self._hog = _hog(window)
 
+    @property
+    def window_height(self) -> float:
+        """Height (px) of the person the window holds: the smallest found at the image's own scale."""
+        return WINDOWS[self.window]["person_px"]
+
     def __repr__(self) -> str:
         return (f"HogPedestrianDetector(window={self.window!r}, min_height={self.min_height:g}, scale={self.scale:g}, "
                 f"hit_threshold={self.hit_threshold:g})")
 
-    def detect(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(boxes (N, 4) float px in the image's frame, scores (N,)), best first."""
+    def detect(self, image: np.ndarray, min_height: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(boxes (N, 4) float px in the image's frame, scores (N,)), best first;
+        ``min_height`` overrides the detector's for this image (a video's cheaper runs)."""
         img = np.asarray(image)
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"HogPedestrianDetector.detect: expected an (H, W, 3) image, got {img.shape}")
-        up = WINDOWS[self.window]["person_px"] / self.min_height
+        up = WINDOWS[self.window]["person_px"] / (self.min_height if min_height is None else float(min_height))
         work = img if up == 1.0 else cv2.resize(img, None, fx=up, fy=up,
                                                  interpolation=cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA)
         gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
@@ -125,7 +131,8 @@ class HogPedestrianDetector:
             x1, y1 = int(min(x + w + max(pad_x, 0), W)), int(min(y + h + pad_y, H))
             if (x1 - x0) * up < win_w or (y1 - y0) * up < win_h:
                 continue
-            roi = cv2.resize(np.ascontiguousarray(img[y0:y1, x0:x1]), None, fx=up, fy=up, interpolation=cv2.INTER_LINEAR)
+            roi = cv2.resize(np.ascontiguousarray(img[y0:y1, x0:x1]), None, fx=up, fy=up,
+                             interpolation=cv2.INTER_LINEAR)
             gray = cv2.cvtColor(roi, cv2.COLOR_RGB2GRAY)
             s = self.win_stride
             rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),

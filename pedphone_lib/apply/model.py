@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
 
 from .. import __version__, paths
 from ..constants import ACTIVITIES, N_CLASSES
@@ -71,33 +73,68 @@ def _cue_record(terms: dict, i: int) -> dict:
     return {k: [round(float(v), 5) for v in terms[k][i]] for k in ("gaze", "hand", "prior")}
 
 
-class PedestrianActivityModel:
-    """none / texting / phone call of person boxes in images, scikit-learn style.
+class PedestrianActivityModel(BaseEstimator):
+    """none / texting / phone call of person boxes in images, a scikit-learn estimator.
 
-    Args:
+    Args (stored as given; checked by :meth:`fit`):
         profile: settings profile ("smoke" or "full") of the training (see
-            ``evaluate.SETTINGS``); also which synthetic-trained pose and gaze networks it
+            ``realphoto.SETTINGS``); also which synthetic-trained pose and gaze networks it
             starts from when ``upstream_profile`` is None.
         seed: every random choice of the training.
         upstream_profile, upstream_seed: the synthetic stage outputs to start from.
+        K, finetune_epochs, lr, trim, crossfit, max_finetune, fusion_kernel: settings of the
+            training (:class:`~pedphone_lib.realphoto.RealPhotoPipeline`); None = the profile's.
+        finetune_pose: fine-tune the pose network on the training keypoints first.
+        pose_upper: fraction of the box height (from the top) the fine-tuned pose network sees.
+        balance: class-balanced fusion SVMs.
+        cues, method: which evidence and which decision rule (as ``ActivityClassifier``).
         device: torch device (None: CUDA when available, else CPU).
         log: print-like function for progress messages.
-        **pipeline_params: further settings of ``RealPhotoPipeline`` (K, finetune_epochs, ...).
 
     Fitted attributes: ``pose_`` (PoseEstimator), ``gaze_`` (GazeFeatureExtractor),
     ``ensemble_`` (ExemplarSVMEnsemble), ``classifier_`` (ActivityClassifier), ``bank_``
-    (dict name -> GPDM, or None), ``manifest_`` (what :meth:`save` writes).
+    (dict name -> GPDM, or None), ``classes_`` (the activity names), ``manifest_`` (what
+    :meth:`save` writes).
     """
 
     def __init__(self, profile: str = "smoke", seed: int = 0, upstream_profile: str | None = None,
-                 upstream_seed: int | None = None, device: str | None = None, log=print, **pipeline_params):
-        self.profile = paths.check_profile(profile)
-        self.seed = int(seed)
+                 upstream_seed: int | None = None, K: int | None = None, finetune_epochs: int | None = None,
+                 lr: float | None = None, trim: float | None = None, crossfit: int | None = None,
+                 max_finetune: int | None = None, fusion_kernel: str | None = None, finetune_pose: bool = True,
+                 pose_upper: float | None = 1.0, balance: bool = True, cues: str = "pose_hands_gaze",
+                 method: str = "fusion", device: str | None = None, log=print):
+        self.profile = profile
+        self.seed = seed
         self.upstream_profile = upstream_profile
         self.upstream_seed = upstream_seed
+        self.K = K
+        self.finetune_epochs = finetune_epochs
+        self.lr = lr
+        self.trim = trim
+        self.crossfit = crossfit
+        self.max_finetune = max_finetune
+        self.fusion_kernel = fusion_kernel
+        self.finetune_pose = finetune_pose
+        self.pose_upper = pose_upper
+        self.balance = balance
+        self.cues = cues
+        self.method = method
         self.device = device
         self.log = log
-        self.pipeline_params = dict(pipeline_params)
+
+    PIPELINE_PARAMS = ("K", "finetune_epochs", "lr", "trim", "crossfit", "max_finetune", "fusion_kernel",
+                       "finetune_pose", "pose_upper", "balance", "cues", "method")
+
+    def _validate_params(self) -> None:
+        paths.check_profile(self.profile)
+        if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool):
+            raise ValueError(f"PedestrianActivityModel: seed must be an integer, got {self.seed!r}")
+        if self.K is not None and int(self.K) < 1:
+            raise ValueError(f"PedestrianActivityModel: K must be at least 1, got {self.K!r}")
+        if self.pose_upper is not None and not 0 < float(self.pose_upper) <= 1:
+            raise ValueError(f"PedestrianActivityModel: pose_upper must be in (0, 1], got {self.pose_upper!r}")
+        if not callable(self.log):
+            raise ValueError("PedestrianActivityModel: log must be a print-like function")
 
     # ------------------------------------------------------------------ fitting
     def fit(self, train, images: Sequence[np.ndarray] | None = None,
@@ -107,6 +144,7 @@ class PedestrianActivityModel:
         from ..evaluate import load_spec
         from ..realphoto import RealPhotoPipeline, read_set_images
 
+        self._validate_params()
         t0 = time.perf_counter()
         if isinstance(train, (str, os.PathLike)):
             spec = str(train)
@@ -116,11 +154,12 @@ class PedestrianActivityModel:
         images = read_set_images(train) if images is None else list(images)
         pipe = RealPhotoPipeline(profile=self.profile, seed=self.seed, upstream_profile=self.upstream_profile,
                                  upstream_seed=self.upstream_seed, device=self.device, log=self.log,
-                                 **self.pipeline_params)
+                                 **{k: getattr(self, k) for k in self.PIPELINE_PARAMS})
         pipe.load_upstream()
         pipe.fit(train, images)
         self.pose_, self.gaze_ = pipe.pose_, pipe.gaze_
         self.ensemble_, self.classifier_ = pipe.ensemble_, pipe.classifier_
+        self.classes_ = np.array(ACTIVITIES)
         self._attach()
         self.bank_ = self._upstream_bank(pipe.upstream_["profile"], pipe.upstream_["seed"])
         settings = {k: getattr(pipe, k) for k in ("profile", "seed", "K", "finetune_epochs", "lr", "trim", "crossfit",
@@ -153,8 +192,7 @@ class PedestrianActivityModel:
         c.pose_estimator, c.gaze_extractor, c.ensemble = self.pose_, self.gaze_, self.ensemble_
 
     def _check_fitted(self):
-        if not hasattr(self, "classifier_"):
-            raise RuntimeError("PedestrianActivityModel is not fitted: call fit() or load() first")
+        check_is_fitted(self, "classifier_", msg="This %(name)s is not fitted yet: call fit() or load() first.")
 
     # ------------------------------------------------------------------ stages
     def estimate_pose(self, images, boxes) -> dict:
@@ -185,6 +223,7 @@ class PedestrianActivityModel:
     def predict_details(self, images, boxes) -> dict:
         """Per box: ``pred`` (N,), ``proba`` (N, 3), ``joints`` (N, 8, 2) px, ``joint_scores``
         (N, 8), and the evidence terms ``gaze``/``hand``/``prior`` (N, 3) (eqs. 7-9)."""
+        self._check_fitted()
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if len(boxes) == 0:
             z = np.zeros((0, N_CLASSES))
@@ -273,7 +312,10 @@ class PedestrianActivityModel:
         path = Path(path)
         man = check_bundle(path)
         st = man["settings"]
-        obj = cls(profile=st["profile"], seed=st["seed"], device=device, log=log)
+        up = man.get("upstream") or {}
+        obj = cls(profile=st["profile"], seed=st["seed"], upstream_profile=up.get("profile"),
+                  upstream_seed=up.get("seed"), device=device, log=log,
+                  **{k: st[k] for k in cls.PIPELINE_PARAMS if k in st})
         try:
             obj.pose_ = PoseEstimator.load(path / "pose.pt", device=device)
             obj.gaze_ = GazeFeatureExtractor.load(path / "gaze.pt", device=device)
@@ -288,13 +330,10 @@ class PedestrianActivityModel:
             raise ModelBundleError(f"model bundle {path}: a file passed its checksum but cannot be read "
                                    f"({type(e).__name__}: {e})") from None
         obj.gaze_path_ = path / "gaze.pt"
+        obj.classes_ = np.array(ACTIVITIES)
         obj.manifest_ = man
         obj._attach()
         return obj
-
-    def __repr__(self) -> str:
-        state = "fitted" if hasattr(self, "classifier_") else "not fitted"
-        return f"PedestrianActivityModel(profile={self.profile!r}, seed={self.seed}, {state})"
 
 
 def check_bundle(path: Path | str) -> dict:

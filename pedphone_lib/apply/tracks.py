@@ -97,6 +97,7 @@ class Track:
     box_frame: int = 0
     det_box: np.ndarray | None = None      # the last box a detection gave, and its frame
     det_frame: int = 0
+    near_misses: int = 0                   # searches around the box in a row that found nothing
 
 
 class MultiPedestrianTracker:
@@ -122,6 +123,10 @@ class MultiPedestrianTracker:
         confirm_gap: frames from a run that started tentative tracks to the search that may
             confirm them: around each tentative box alone (the detector's ``detect_near``)
             when the detector has it, else a whole-frame run.
+        small_every: of the whole-frame runs, every n-th searches down to the detector's
+            ``min_height``; the others at the detector window's own scale (for a detector with
+            ``window_height``: the upscaled search for small people costs 2-3 times more and
+            a far pedestrian is rarely new).  1 = every run.
         refresh: search around the boxes of the tracks the pose network measures, in the
             frames between whole-frame runs, so that the network sees a box on the person
             rather than one carried at a constant velocity (needs ``detect_near``).
@@ -130,8 +135,8 @@ class MultiPedestrianTracker:
 
     def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
-                 max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, refresh: bool = True,
-                 seed: int = 0):
+                 max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, small_every: int = 3,
+                 refresh: bool = True, seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -143,6 +148,7 @@ class MultiPedestrianTracker:
         self.max_shift = None if max_shift is None else float(max_shift)
         self.confirm_gap = max(int(confirm_gap), 1)
         self.refresh = bool(refresh)
+        self.small_every = max(int(small_every), 1)
         self._local = hasattr(detector, "detect_near")
         self.max_misses = int(max_misses)
         self.min_hits = int(min_hits)
@@ -181,17 +187,19 @@ class MultiPedestrianTracker:
     def _predict_box(self, tr: Track, frame: int) -> np.ndarray:
         # the position moves at the track's velocity; the size stays (extrapolating a
         # shrinking box would soon collapse it)
-        b = tr.det_box.copy()
-        b[:2] += (frame - tr.det_frame) * tr.velocity[:2]
+        b = tr.box.copy()
+        b[:2] += (frame - tr.box_frame) * tr.velocity[:2]
         return b
 
     def _observe_box(self, tr: Track, frame: int, box) -> None:
         box = np.asarray(box, float)
         dt = frame - tr.det_frame
         if dt > 0:
-            # a slow velocity estimate, from detection to detection (they jitter by several pixels)
-            tr.velocity = 0.5 * tr.velocity + 0.5 * (box - tr.det_box) / dt
-        tr.box, tr.box_frame, tr.misses = box, frame, 0
+            # a slow velocity estimate, from detection to detection: they jitter by several
+            # pixels, so detections a frame or two apart move it less than ones ten apart
+            gain = 0.5 * min(dt / 5.0, 1.0)
+            tr.velocity = (1 - gain) * tr.velocity + gain * (box - tr.det_box) / dt
+        tr.box, tr.box_frame, tr.misses, tr.near_misses = box, frame, 0, 0
         tr.det_box, tr.det_frame = box, frame
         tr.hits += 1
 
@@ -209,6 +217,9 @@ class MultiPedestrianTracker:
             if np.isfinite(b).all():
                 self._observe_box(tr, frame, b)
             else:
+                # not where the velocity put it: slow down rather than fly off across the frame
+                tr.near_misses += 1
+                tr.velocity *= 0.5
                 missed.append(tr)
         return missed
 
@@ -227,7 +238,10 @@ class MultiPedestrianTracker:
         given = boxes is not None
         if boxes is None:
             t0 = time.perf_counter()
-            boxes, _ = self.detector(image)
+            own = getattr(self.detector, "window_height", None)
+            cheap = (own is not None and own > self.detector.min_height
+                     and self.counts["detector_runs"] % self.small_every != 0)
+            boxes, _ = self.detector.detect(image, min_height=own) if cheap else self.detector(image)
             self.timings["detector"] += time.perf_counter() - t0
             self.counts["detector_runs"] += 1
         boxes = np.asarray(boxes, float).reshape(-1, 4)
