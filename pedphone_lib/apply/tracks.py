@@ -129,14 +129,15 @@ class MultiPedestrianTracker:
             a far pedestrian is rarely new).  1 = every run.
         refresh: search around the boxes of the tracks the pose network measures, in the
             frames between whole-frame runs, so that the network sees a box on the person
-            rather than one carried at a constant velocity (needs ``detect_near``).
+            rather than one carried at a constant velocity (needs ``detect_near``); a track
+            is searched for when its last detection is ``refresh_every`` frames old or more.
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
     def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
                  max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, small_every: int = 3,
-                 refresh: bool = True, seed: int = 0):
+                 refresh: bool = True, refresh_every: int = 4, seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -148,6 +149,7 @@ class MultiPedestrianTracker:
         self.max_shift = None if max_shift is None else float(max_shift)
         self.confirm_gap = max(int(confirm_gap), 1)
         self.refresh = bool(refresh)
+        self.refresh_every = max(int(refresh_every), 1)
         self.small_every = max(int(small_every), 1)
         self._local = hasattr(detector, "detect_near")
         self.max_misses = int(max_misses)
@@ -290,7 +292,7 @@ class MultiPedestrianTracker:
         measure |= {t for t in tids if self.tracks[t].last_measured is None}
         mtr = [tr for tr in trs if tr.id in measure]
         if self.refresh and self._local and boxes is None and getattr(self, "_last_detect", None) != frame:
-            self._search_near(frame, image, mtr)
+            self._search_near(frame, image, [tr for tr in mtr if frame - tr.det_frame >= self.refresh_every])
         # pose network + gaze network on the scheduled tracks, in one batch each
         if mtr:
             t0 = time.perf_counter()
