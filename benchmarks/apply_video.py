@@ -19,8 +19,10 @@ a user waits):
 2. frames per second for 4 pedestrians at 640 x 480 with the detector (every
    ``--detect-every`` frames, the tracks carrying the boxes between), the whole loop of
    ``predict``: decoding the video, detector, association, pose and gaze networks, GPDM
-   filters, exemplar SVMs and fusion, drawing and encoding the annotated video; by stage
-   (goal: 30 on 2 cores);
+   filters, exemplar SVMs and fusion, drawing and encoding the annotated video; by stage;
+   with the detector in the frame's own step and in a second thread (``--detector-lag``),
+   where the main thread's CPU time per frame bounds the rate on two cores (goal: 30 on 2
+   cores);
 3. OpenCV's HOG detectors (INRIA 64 x 128 and Daimler 48 x 96 windows, several scales
    and thresholds): recall (IoU >= 0.5) by true pedestrian height, precision and CPU time
    per frame, on scenes of 4 people (depth 3.5-12 m), 6 people (3.5-22 m, far and small
@@ -128,25 +130,29 @@ def part_scheduler(a, model, frames) -> None:
 
 
 def part_frame_rate(a, model, frames) -> None:
+    print(f"\n2. 4 pedestrians at 640 x 480, detector every {a.detect_every} frames, budget {a.budget}, "
+          f"{a.threads} thread(s) per library: the whole loop (decode, track, draw, encode)", flush=True)
+    ds, fr, imgs, video = scene(a.profile, a.seed, 4, frames)
+    for lag in sorted({0, a.detector_lag}):
+        frame_rate(a, model, video, lag)
+
+
+def frame_rate(a, model, video, lag: int) -> None:
     import cv2
 
     from pedphone_lib.apply.predict import annotate
     from pedphone_lib.apply.tracks import result_records
     from pedphone_lib.data.scene import open_video_writer
 
-    print(f"\n2. 4 pedestrians at 640 x 480, detector every {a.detect_every} frames, budget {a.budget}, "
-          f"{a.threads} threads: the whole loop (decode, track, draw, encode)", flush=True)
-    ds, fr, imgs, video = scene(a.profile, a.seed, 4, frames)
-    det = HogPedestrianDetector()
     t0 = time.perf_counter()
-    tr = MultiPedestrianTracker(model, det, budget=a.budget, detect_every=a.detect_every, esvm_every=a.esvm_every,
-                                seed=a.seed)
+    tr = MultiPedestrianTracker(model, HogPedestrianDetector(), budget=a.budget, detect_every=a.detect_every,
+                                esvm_every=a.esvm_every, detector_lag=lag, seed=a.seed)
     setup = time.perf_counter() - t0
     out = paths.work_dir(a.profile, a.seed, "11_apply") / "bench" / "annotated"
     cap = cv2.VideoCapture(str(video))
     writer, written = open_video_writer(out, 30.0, (640, 480))
     wall = {k: 0.0 for k in ("decode", "track", "draw+encode")}
-    c0, w0, n, n_res = time.process_time(), time.perf_counter(), 0, 0
+    c0, m0, w0, n, n_res = time.process_time(), time.thread_time(), time.perf_counter(), 0, 0
     while True:
         t = time.perf_counter()
         ok, frame = cap.read()
@@ -164,17 +170,26 @@ def part_frame_rate(a, model, frames) -> None:
         wall["draw+encode"] += t3 - t2
         n += 1
         n_res += len(res)
-    cpu, dt = time.process_time() - c0, time.perf_counter() - w0
+    tr.close()
+    cpu, main, dt = time.process_time() - c0, time.thread_time() - m0, time.perf_counter() - w0
     cap.release()
     writer.release()
     written.unlink(missing_ok=True)
-    parts = {k: round(1e3 * v / n, 1) for k, v in {**wall, **tr.timings}.items()}
-    print(f"{n / dt:.1f} frames per second wall ({1e3 * dt / n:.1f} ms/frame); CPU {1e3 * cpu / n:.1f} ms/frame "
-          f"(over {a.threads} threads), i.e. {n / cpu:.1f} frames per CPU-second (goal >= 30 frames per second)")
+    det = 1e3 * tr.timings["detector_cpu"] / n
+    what = "in the frame's own step" if lag == 0 else f"in a second thread, matched {lag} frames later"
+    print(f"  detector {what}:")
+    print(f"  {n / dt:.1f} frames per second wall ({1e3 * dt / n:.1f} ms/frame); CPU {1e3 * cpu / n:.1f} ms/frame "
+          f"(all threads: {n / cpu:.1f} frames per CPU-second), of which the detector {det:.1f}")
+    if lag:
+        print(f"  the main thread's CPU {1e3 * main / n:.1f} ms/frame, the detector thread's {det:.1f}: on two free "
+              f"cores the slower of the two sets the rate, {1e3 / max(1e3 * main / n, det):.1f} frames per second "
+              "(goal >= 30)")
     print(f"  {n_res / n:.1f} tracks reported per frame; {tr.counts['detector_runs']} detector runs, "
-          f"{tr.counts['pose_runs'] / n:.2f} pose runs and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs "
-          f"per frame; filter set-up {setup:.2f} s once per video (not in the rate)")
-    print(f"  wall ms/frame by stage {parts}")
+          f"{tr.counts['local_searches'] / n:.2f} searches around a box, {tr.counts['pose_runs'] / n:.2f} pose runs "
+          f"and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs per frame; filter set-up {setup:.2f} s once per "
+          "video (not in the rate)")
+    parts = {k: round(1e3 * v / n, 1) for k, v in {**wall, **tr.timings}.items()}
+    print(f"  wall ms/frame by stage {parts}", flush=True)
 
 
 def part_detectors(a, frames) -> None:
@@ -211,6 +226,8 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=2)
     ap.add_argument("--esvm-every", type=int, default=50)
     ap.add_argument("--detect-every", type=int, default=10)
+    ap.add_argument("--detector-lag", type=int, default=5,
+                    help="part 2 also runs the detector in a second thread, matched this many frames later")
     ap.add_argument("--parts", type=int, nargs="+", default=[1, 2, 3], help="which of the three measurements")
     ap.add_argument("--threads", type=int, default=2,
                     help="torch and OpenCV threads (1 is far faster on a machine other processes keep busy)")

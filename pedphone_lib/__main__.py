@@ -56,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget", type=int, default=2, help="video: pose-network runs per frame (scheduling)")
     p.add_argument("--detect-every", type=int, default=10, help="video: run the detector every n frames")
     p.add_argument("--esvm-every", type=int, default=50, help="video: exemplar SVMs per track every n frames")
+    p.add_argument("--detector-lag", type=int, default=5,
+                   help="video: the detector runs in a second thread, its boxes used n frames later (0: in step)")
     p.add_argument("--min-height", type=float, default=64.0, help="smallest pedestrian (px) the detector looks for")
     p.add_argument("--threads", type=int, default=None, help="CPU threads for the networks (default: torch's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

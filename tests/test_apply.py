@@ -335,3 +335,30 @@ def test_tracks_between_detector_runs_are_confirmed_and_refreshed_by_a_local_sea
     assert tr.tracks[0].box[0] > a[0] + 6
     tr.update_boxes(10, img)
     assert len(det.full) == 2
+
+
+def test_a_detector_in_a_second_thread_is_matched_a_fixed_number_of_frames_later():
+    """With ``detector_lag`` the run started at frame t is matched at t + lag against the
+    tracks' boxes of frame t, whatever the thread's speed: the same tracks every time."""
+    import time as _time
+
+    def detector(image):
+        _time.sleep(0.01)
+        x = 100 + 3 * image[0, 0, 0]                   # the person walks 3 px per frame
+        return np.array([[x, 100, 40, 100.0]]), np.ones(1)
+
+    def run():
+        tr = MultiPedestrianTracker(None, detector, detect_every=4, detector_lag=2, min_hits=2)
+        seen = []
+        for f in range(12):
+            tr.update_boxes(f, np.full((480, 640, 3), f, np.uint8))
+            seen.append({t: (k.hits, round(float(k.box[0]), 3)) for t, k in tr.tracks.items()})
+        tr.close()
+        return seen, tr.counts["detector_runs"]
+
+    seen, runs = run()
+    assert runs == 3                                     # started at frames 0, 4, 8
+    assert seen[1] == {} and set(seen[2]) == {0}         # frame 0's boxes arrive at frame 2
+    assert seen[6][0][0] == 2                            # frame 4's run confirms the track at frame 6
+    assert seen[6][0][1] > 100 + 3 * 4                   # carried on from where frame 4 saw it
+    assert run() == (seen, runs)

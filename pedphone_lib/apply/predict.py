@@ -221,6 +221,7 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
             ok, frame = cap.read()
         done = True
     finally:
+        tracker.close()
         cap.release()
         writer.release()
         bar.close()
@@ -232,7 +233,8 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
 
 
 def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detect_every: int = 10,
-                esvm_every: int = 50, min_height: float = 64.0, progress: bool = True, log=print) -> dict:
+                esvm_every: int = 50, min_height: float = 64.0, detector_lag: int = 5, progress: bool = True,
+                log=print) -> dict:
     """Everything ``predict`` does (see the module doc); returns {"ok": [...], "failed": {file: reason},
     "n_records": int, "files": {...}}."""
     from .. import io as pio
@@ -248,7 +250,8 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detec
     model = PedestrianActivityModel.load(model_path, log=log)   # a bad bundle raises ModelBundleError here
     out.mkdir(parents=True, exist_ok=True)
     detector = HogPedestrianDetector(min_height=min_height)
-    tracker_kw = {"budget": budget, "detect_every": detect_every, "esvm_every": esvm_every}
+    tracker_kw = {"budget": budget, "detect_every": detect_every, "esvm_every": esvm_every,
+                  "detector_lag": detector_lag}
     tmp = out / ".predictions.jsonl.partial"
     used: set = set()
     result = {"ok": [], "failed": {}, "n_records": 0, "files": {}}
@@ -297,7 +300,7 @@ def predict_cli(args) -> int:
     try:
         res = run_predict(args.model, args.inputs, args.out, boxes_file=args.boxes, budget=args.budget,
                           detect_every=args.detect_every, esvm_every=args.esvm_every, min_height=args.min_height,
-                          progress=not args.quiet)
+                          detector_lag=args.detector_lag, progress=not args.quiet)
     except (PredictError, ModelBundleError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -131,13 +131,17 @@ class MultiPedestrianTracker:
             frames between whole-frame runs, so that the network sees a box on the person
             rather than one carried at a constant velocity (needs ``detect_near``); a track
             is searched for when its last detection is ``refresh_every`` frames old or more.
+        detector_lag: 0 runs the whole-frame detector in the frame's own step; n > 0 runs it
+            in a second thread while the frames go on, its boxes matched n frames later
+            against where the tracks were in the frame it saw (a second core then does
+            the dearest stage beside the rest).
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
     def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
                  max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, small_every: int = 3,
-                 refresh: bool = True, refresh_every: int = 4, seed: int = 0):
+                 refresh: bool = True, refresh_every: int = 4, detector_lag: int = 0, seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -150,6 +154,8 @@ class MultiPedestrianTracker:
         self.confirm_gap = max(int(confirm_gap), 1)
         self.refresh = bool(refresh)
         self.refresh_every = max(int(refresh_every), 1)
+        self.detector_lag = max(int(detector_lag), 0)
+        self._pool, self._pending = None, None
         self.small_every = max(int(small_every), 1)
         self._local = hasattr(detector, "detect_near")
         self.max_misses = int(max_misses)
@@ -158,8 +164,8 @@ class MultiPedestrianTracker:
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
         self._next_detect = 0
-        self.timings = {k: 0.0 for k in ("detector", "local_search", "pose", "gaze", "tracker", "esvm_terms",
-                                         "terms")}
+        self.timings = {k: 0.0 for k in ("detector", "detector_cpu", "detector_wait", "local_search", "pose", "gaze",
+                                         "tracker", "esvm_terms", "terms")}
         self.counts = {"frames": 0, "detector_runs": 0, "local_searches": 0, "pose_runs": 0, "esvm_runs": 0}
         self._pf_template = None
         if self.use_tracker:
@@ -225,27 +231,42 @@ class MultiPedestrianTracker:
                 missed.append(tr)
         return missed
 
+    def _carry(self, frame: int, W: int, H: int) -> None:
+        for tr in self.tracks.values():
+            tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
+
+    def _confirm_tentative(self, frame: int, image) -> None:
+        if self.detector is not None and self._local:
+            due = [tr for tr in self.tracks.values()
+                   if tr.hits < self.min_hits and frame - tr.first_frame >= self.confirm_gap]
+            for tr in self._search_near(frame, image, due):
+                del self.tracks[tr.id]
+
+    def _detect(self, image) -> tuple[np.ndarray, float]:
+        """Whole-frame detections and the CPU seconds of the thread that ran them."""
+        c0 = time.thread_time()
+        own = getattr(self.detector, "window_height", None)
+        cheap = (own is not None and own > self.detector.min_height
+                 and self.counts["detector_runs"] % self.small_every != 0)
+        self.counts["detector_runs"] += 1
+        boxes, _ = self.detector.detect(image, min_height=own) if cheap else self.detector(image)
+        return np.asarray(boxes, float).reshape(-1, 4), time.thread_time() - c0
+
     def update_boxes(self, frame: int, image, boxes=None, ids=None) -> None:
         """Detections (or given ``boxes``, with optional track ``ids``) matched to the tracks."""
         H, W = image.shape[:2]
+        if boxes is None and self.detector is not None and self.detector_lag > 0:
+            return self._update_boxes_lagged(frame, image)
         if boxes is None and (self.detector is None or frame < self._next_detect):
-            for tr in self.tracks.values():
-                tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
-            if self.detector is not None and self._local:
-                due = [tr for tr in self.tracks.values()
-                       if tr.hits < self.min_hits and frame - tr.first_frame >= self.confirm_gap]
-                for tr in self._search_near(frame, image, due):
-                    del self.tracks[tr.id]
+            self._carry(frame, W, H)
+            self._confirm_tentative(frame, image)
             return
         given = boxes is not None
         if boxes is None:
             t0 = time.perf_counter()
-            own = getattr(self.detector, "window_height", None)
-            cheap = (own is not None and own > self.detector.min_height
-                     and self.counts["detector_runs"] % self.small_every != 0)
-            boxes, _ = self.detector.detect(image, min_height=own) if cheap else self.detector(image)
+            boxes, cpu = self._detect(image)
             self.timings["detector"] += time.perf_counter() - t0
-            self.counts["detector_runs"] += 1
+            self.timings["detector_cpu"] += cpu
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if ids is not None:
             seen = set()
@@ -259,24 +280,74 @@ class MultiPedestrianTracker:
             return
         tids = list(self.tracks)
         pred = np.array([self._predict_box(self.tracks[t], frame) for t in tids]).reshape(-1, 4)
-        matches, lost, new = associate(pred, boxes, self.min_iou, self.max_shift)
-        for ti, di in matches:
-            self._observe_box(self.tracks[tids[ti]], frame, boxes[di])
-        for ti in lost:
-            tr = self.tracks[tids[ti]]
-            tr.misses += 1
-            tr.box, tr.box_frame = clip_boxes(pred[ti], W, H)[0], frame
-            cx, cy = pred[ti, 0] + pred[ti, 2] / 2, pred[ti, 1] + pred[ti, 3] / 2
-            gone = not (0 <= cx < W and 0 <= cy < H)
-            if gone or tr.misses > self.max_misses or tr.hits < self.min_hits:
-                del self.tracks[tids[ti]]
-        for di in new:
-            self._new_track(boxes[di], frame, confirmed=given)
+        self._match(frame, frame, boxes, tids, pred, W, H, given)
         if not given:
             tentative = any(tr.hits < self.min_hits for tr in self.tracks.values())
             gap = self.confirm_gap if tentative and not self._local else self.detect_every
             self._next_detect = frame + min(gap, self.detect_every)
             self._last_detect = frame
+
+    def _match(self, frame: int, det_frame: int, boxes, tids: list, pred, W: int, H: int, given: bool) -> None:
+        """Detections of ``det_frame`` against the tracks ``tids`` whose boxes were ``pred``
+        then; the tracks are carried on to ``frame``."""
+        matches, lost, new = associate(pred, boxes, self.min_iou, self.max_shift)
+        for ti, di in matches:
+            tr = self.tracks[tids[ti]]
+            if tr.det_frame <= det_frame:       # not when a search found it since
+                self._observe_box(tr, det_frame, boxes[di])
+                tr.box, tr.box_frame = clip_boxes(self._predict_box(tr, frame), W, H)[0], frame
+            else:
+                tr.hits, tr.misses = tr.hits + 1, 0
+        for ti in lost:
+            tr = self.tracks[tids[ti]]
+            tr.misses += 1
+            b = self._predict_box(tr, frame)
+            tr.box, tr.box_frame = clip_boxes(b, W, H)[0], frame
+            cx, cy = b[0] + b[2] / 2, b[1] + b[3] / 2
+            gone = not (0 <= cx < W and 0 <= cy < H)
+            if gone or tr.misses > self.max_misses or tr.hits < self.min_hits:
+                del self.tracks[tids[ti]]
+        for di in new:
+            tr = self._new_track(boxes[di], det_frame, confirmed=given)
+            tr.box, tr.box_frame = clip_boxes(tr.box, W, H)[0], frame
+
+    def _update_boxes_lagged(self, frame: int, image) -> None:
+        """The detector in a second thread: a run started at frame t is matched at frame
+        t + ``detector_lag`` against the tracks' boxes of frame t (always then, waiting if it
+        is not done, so that the results do not depend on the machine's speed)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        H, W = image.shape[:2]
+        self._carry(frame, W, H)
+        if self._pending is not None and frame >= self._pending[1] + self.detector_lag:
+            fut, f0, tids, pred = self._pending
+            self._pending = None
+            t0 = time.perf_counter()
+            (boxes, cpu), wall = fut.result()
+            self.timings["detector_wait"] += time.perf_counter() - t0
+            self.timings["detector"] += wall
+            self.timings["detector_cpu"] += cpu
+            keep = [k for k, t in enumerate(tids) if t in self.tracks]
+            self._match(frame, f0, boxes, [tids[k] for k in keep], pred[keep].reshape(-1, 4), W, H, False)
+        if self._pending is None and frame >= self._next_detect:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pedestrian-detector")
+            tids = list(self.tracks)
+            pred = np.array([self.tracks[t].box for t in tids]).reshape(-1, 4)
+            self._pending = (self._pool.submit(self._timed_detect, np.array(image)), frame, tids, pred)
+            self._next_detect = frame + self.detect_every
+        self._confirm_tentative(frame, image)
+
+    def _timed_detect(self, image):
+        t0 = time.perf_counter()
+        out = self._detect(image)
+        return out, time.perf_counter() - t0
+
+    def close(self) -> None:
+        """Stop the detector thread (``detector_lag`` > 0), if any."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
