@@ -48,12 +48,13 @@ from pedphone_lib.apply.model import default_model_path, fit_default_model
 from pedphone_lib.data.scene import generate_scene, load_scene, scene_settings
 
 DETECTORS = {   # label -> HogPedestrianDetector arguments
-    "inria, own scale (96 px), step 1.08": {"window": "inria", "min_height": 96, "scale": 1.08, "min_score": 0.5},
-    "inria, own scale, step 1.05": {"window": "inria", "min_height": 96},
-    "inria, up for 80 px, step 1.05": {"window": "inria", "min_height": 80},
-    "inria, up for 64 px, step 1.08, score 0.5": {"window": "inria", "scale": 1.08, "min_score": 0.5},
-    "inria, up for 64 px, step 1.08": {"window": "inria", "scale": 1.08},
-    "inria, up for 64 px, step 1.05 (default)": {},
+    "inria, own scale (96 px), step 1.08": {"window": "inria", "min_height": 96},
+    "inria, own scale, step 1.05, score 0": {"window": "inria", "min_height": 96, "scale": 1.05, "min_score": 0.0},
+    "inria, up for 80 px, step 1.05, score 0": {"window": "inria", "min_height": 80, "scale": 1.05,
+                                                "min_score": 0.0},
+    "inria, up for 64 px, step 1.08 (default)": {},
+    "inria, up for 64 px, step 1.08, score 0": {"window": "inria", "min_score": 0.0},
+    "inria, up for 64 px, step 1.05, score 0": {"window": "inria", "scale": 1.05, "min_score": 0.0},
     "daimler, own scale (92 px), step 1.1": {"window": "daimler", "min_height": 92, "scale": 1.1,
                                              "hit_threshold": 1.0},
     "daimler, up for 64 px, step 1.1": {"window": "daimler", "min_height": 64, "scale": 1.1, "hit_threshold": 1.0},

@@ -16,11 +16,12 @@ is cheaper and misses the smaller ones.  The window's margin is cut off the retu
 (``shrink``) so that they hug the person as the dataset's boxes do.  Which detector and
 settings are the default was chosen by measuring recall by pedestrian height, precision and
 time on street scenes (``benchmarks/apply_video.py`` prints that table): the INRIA window
-on the image upscaled for 64-px people, with a fine pyramid step (1.05) and every grouped
-detection kept, finds the most pedestrians at every height (at the image's own scale it
-misses nearly all under 96 px), with about one box in four not a person and 4 times the
-cost of the coarse own-scale search; the Daimler window is cheaper but finds fewer and
-one box in three it returns is not a person.
+on the image upscaled for 64-px people finds pedestrians of 64-96 px, which at the image's
+own scale it nearly all misses.  A finer pyramid step (1.05) with every grouped detection
+kept (``scale=1.05, min_score=0``) finds more at every height, but its extra boxes include
+ones on trees and facades that come back at every run and so become tracks in a video;
+the default keeps the score threshold 0.5.  The Daimler window is cheaper but finds fewer
+and one box in three it returns is not a person.
 """
 from __future__ import annotations
 
@@ -63,8 +64,8 @@ class HogPedestrianDetector:
         nms_iou: boxes overlapping a better one by more than this are dropped.
     """
 
-    def __init__(self, window: str = "inria", min_height: float = 64.0, scale: float = 1.05, win_stride: int = 8,
-                 hit_threshold: float = 0.0, min_score: float = 0.0, shrink=None, nms_iou: float = 0.5):
+    def __init__(self, window: str = "inria", min_height: float = 64.0, scale: float = 1.08, win_stride: int = 8,
+                 hit_threshold: float = 0.0, min_score: float = 0.5, shrink=None, nms_iou: float = 0.5):
         if window not in WINDOWS:
             raise ValueError(f"HogPedestrianDetector: window {window!r}, expected one of {sorted(WINDOWS)}")
         if not min_height > 0 or not scale > 1 or int(win_stride) < 1:

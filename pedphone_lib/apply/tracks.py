@@ -125,7 +125,7 @@ class MultiPedestrianTracker:
             when the detector has it, else a whole-frame run.
         small_every: of the whole-frame runs, every n-th searches down to the detector's
             ``min_height``; the others at the detector window's own scale (for a detector with
-            ``window_height``: the upscaled search for small people costs about twice as much and
+            ``window_height``: the upscaled search for small people costs 2-3 times as much and
             a far pedestrian is rarely new).  1 = every run.
         refresh: search around the boxes of the tracks the pose network measures, in the
             frames between whole-frame runs, so that the network sees a box on the person
