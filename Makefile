@@ -49,7 +49,10 @@ seeds: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# The project's JupyterLab settings (jupyterlab/overrides.json: no news pop-up) become the
+# environment's defaults; settings a user changes in JupyterLab still win.
 lab: $(STAMP)
+	$(PY) -m pedphone_lib.labsettings
 	$(VENV)/bin/jupyter lab notebooks/
 
 benchmarks: $(STAMP)

@@ -174,6 +174,14 @@ def write_table(
     for r in rows:
         w.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else v for v in r])
     csv_path = write_text(tables_dir / f"{name}.csv", buf.getvalue())
+    md_path = write_text(tables_dir / f"{name}.md", markdown_table(rows, columns, digits, title, note))
+    return csv_path, md_path
+
+
+def markdown_table(rows: Sequence[Sequence], columns: Sequence[str], digits: int = 3, title: str | None = None,
+                   note: str | None = None) -> str:
+    """The Markdown of :func:`write_table`: an optional bold title, the table rounded to
+    ``digits`` (NaN as an empty cell) and an optional note under it."""
     md = []
     if title:
         md += [f"**{title}**", ""]
@@ -183,8 +191,7 @@ def write_table(
         md.append("| " + " | ".join(_fmt(v, digits) for v in r) + " |")
     if note:
         md += ["", note]
-    md_path = write_text(tables_dir / f"{name}.md", "\n".join(md) + "\n")
-    return csv_path, md_path
+    return "\n".join(md) + "\n"
 
 
 def read_table(path: Path | str) -> tuple[list[str], list[list[str]]]:

@@ -59,6 +59,18 @@ def _source_cell(notebook: Path, source: str) -> str:
     return f"{n} ({first!r})"
 
 
+def _kernel_config():
+    """Start the kernel on local (IPC) sockets where the platform has them.
+
+    Over TCP, ipykernel warns on every start that its messages go unencrypted; a kernel
+    that only this process talks to needs no network port at all.  Windows has no IPC
+    sockets, so it keeps TCP (and the warning).
+    """
+    from traitlets.config import Config
+
+    return Config({"KernelManager": {"transport": "ipc"}}) if os.name == "posix" else Config()
+
+
 def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str = KERNEL,
                  extra: dict | None = None, progress: bool = False) -> float:
     """Execute one notebook; return its wall time in seconds (raises :class:`NotebookFailed`)."""
@@ -69,7 +81,8 @@ def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str =
     t0 = time.perf_counter()
     try:
         pm.execute_notebook(str(nb), str(out_dir / nb.name), parameters=params, kernel_name=kernel,
-                            cwd=str(nb.parent), progress_bar=progress, log_output=False)
+                            cwd=str(nb.parent), progress_bar=progress, log_output=False,
+                            config=_kernel_config())
     except pm.PapermillExecutionError as e:
         where = _source_cell(nb, e.source)
         name = nb.relative_to(paths.REPO_ROOT) if nb.is_relative_to(paths.REPO_ROOT) else nb

@@ -10,7 +10,7 @@
 from .evidence import (gaze_evidence, gaze_similarity, hand_evidence, map_decision, map_posterior,
                        prior_evidence)
 from .features import ANGLE_TRIPLETS, FEATURE_NAMES, N_FEATURES, joint_angles, pose_features
-from .fusion import (CUE_SETS, SCORE_COLUMNS, ExemplarIndex, LateFusionSVM, NeighbourEvidence,
+from .fusion import (CUE_SET_LABELS, CUE_SETS, SCORE_COLUMNS, ExemplarIndex, LateFusionSVM, NeighbourEvidence,
                      cue_columns, cv_score_vectors, score_vectors, split_scores, stratified_folds)
 from .neighbours import PoseNeighbours
 from .pipeline import ActivityClassifier, ensemble_hand_scores, load_stage_cues
@@ -18,7 +18,7 @@ from .pipeline import ActivityClassifier, ensemble_hand_scores, load_stage_cues
 __all__ = [
     "ANGLE_TRIPLETS", "FEATURE_NAMES", "N_FEATURES", "joint_angles", "pose_features", "PoseNeighbours",
     "gaze_evidence", "gaze_similarity", "hand_evidence", "prior_evidence", "map_decision", "map_posterior",
-    "CUE_SETS", "SCORE_COLUMNS", "ExemplarIndex", "LateFusionSVM", "NeighbourEvidence", "cue_columns",
+    "CUE_SET_LABELS", "CUE_SETS", "SCORE_COLUMNS", "ExemplarIndex", "LateFusionSVM", "NeighbourEvidence", "cue_columns",
     "cv_score_vectors", "score_vectors", "split_scores", "stratified_folds", "ActivityClassifier",
     "ensemble_hand_scores", "load_stage_cues",
 ]

@@ -31,6 +31,9 @@ CUE_SETS = {
     "pose_hands": ("hand", "prior"),
     "pose_hands_gaze": ("gaze", "hand", "prior"),
 }
+# How the cue sets read in figures and prose (the paper's row names of Table IV).
+CUE_SET_LABELS = {"hand_only": "hand only", "pose_only": "pose only", "pose_hands": "pose + hands",
+                  "pose_hands_gaze": "pose + hands + gaze"}
 
 # Either the full score matrix (N, 2, E) of every exemplar on the [right, left] hand
 # windows of each query, or a function mapping the exemplars to score, (N, K, 2) int

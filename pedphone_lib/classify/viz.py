@@ -60,3 +60,40 @@ def confusion_panel(ax, cm: np.ndarray, title: str = "", labels=ACTIVITY_LABELS,
 
 def class_name(c: int) -> str:
     return ACTIVITIES[int(c)]
+
+
+def k_decision_figure(image, box, joints, y_true: int, y_neighbours, terms: dict, map_pred: int, fusion_pred: int,
+                      fusion_proba, K: int):
+    """One test pedestrian at one K: its crop, the classes of its K nearest train poses
+    (nearest first, one coloured cell each) and its evidence terms with both decisions.
+
+    ``y_neighbours`` (K,) classes of the neighbours; ``terms`` {"gaze", "hand", "prior"}
+    (3,) each, eqs. 7-9 at this K; ``map_pred`` the MAP class (eq. 10); ``fusion_pred`` and
+    ``fusion_proba`` (3,) the fusion SVM's class and class probabilities.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    fig = plt.figure(figsize=(11, 3.4), layout="constrained")
+    gs = fig.add_gridspec(2, 3, width_ratios=[0.7, 1.6, 1.6], height_ratios=[1, 3])
+    show_crop(fig.add_subplot(gs[:, 0]), image, box, joints, f"query: {ACTIVITY_LABELS[y_true]}", fontsize=9)
+    ax = fig.add_subplot(gs[0, 1:])
+    y_nb = np.asarray(y_neighbours, int)
+    ax.imshow(y_nb[None], cmap=ListedColormap(CLASS_COLOURS), vmin=-0.5, vmax=2.5, aspect="auto",
+              interpolation="nearest")
+    ax.set_yticks([])
+    ax.set_xlabel(f"its K = {K} nearest train poses, nearest first (colour = their class)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax = fig.add_subplot(gs[1, 1:])
+    prod = np.prod([np.asarray(terms[t], float) for t in ("gaze", "hand", "prior")], axis=0)
+    bars = {"gaze, eq. 7": terms["gaze"], "hand, eq. 8": terms["hand"], "prior, eq. 9": terms["prior"],
+            "MAP posterior (eq. 10, normalised)": prod / prod.sum() if prod.sum() > 0 else np.full(3, 1 / 3),
+            "fusion SVM probability": fusion_proba}
+    for k, (name, v) in enumerate(bars.items()):
+        ax.bar(np.arange(3) + (k - 2) * 0.16, v, 0.16, label=name)
+    ax.set_xticks(range(3), [f"{a} ({c})" for a, c in zip(ACTIVITY_LABELS, ("grey", "blue", "orange"))], fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    ax.set_title(f"K = {K}: MAP -> {ACTIVITY_LABELS[int(map_pred)]}, fusion -> {ACTIVITY_LABELS[int(fusion_pred)]} "
+                 f"(truth: {ACTIVITY_LABELS[y_true]})", fontsize=9)
+    return fig

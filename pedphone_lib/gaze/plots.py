@@ -47,3 +47,13 @@ def show_gaze(ax, image, box, gaze_map, frame_scale: float = 1.0, head=None, tar
     ax.set_yticks([])
     if title:
         ax.set_title(title, fontsize=9)
+
+
+def gaze_colorbar(fig, axes, label: str = "gaze map / its peak (cell colour and opacity)"):
+    """A colour bar for the maps :func:`show_gaze` draws (each map scaled to its own peak)
+    beside ``axes`` (one axis or an array of them)."""
+    import matplotlib
+    from matplotlib.cm import ScalarMappable
+
+    sm = ScalarMappable(norm=matplotlib.colors.Normalize(0, 1), cmap="inferno")
+    return fig.colorbar(sm, ax=np.atleast_1d(axes).ravel().tolist(), fraction=0.025, pad=0.02, label=label)

@@ -100,6 +100,8 @@ def object_transfer(truth: np.ndarray, transferred: np.ndarray, transferred_anno
     pred_ann = np.where(transferred_annotated >= 0, transferred_annotated, majority).ravel()
     labels = list(range(n_obj))
     prec, rec, _, support = precision_recall_fscore_support(truth, pred, labels=labels, zero_division=np.nan)
+    # F1 is 0 where an object is never true or never transferred (0/0 precision or recall)
+    f1 = precision_recall_fscore_support(truth, pred, labels=labels, zero_division=0)[2]
     _, rec_ann, _, _ = precision_recall_fscore_support(truth, pred_ann, labels=labels, zero_division=np.nan)
     cm = confusion_matrix(truth, pred, n_obj)
     cm_base = confusion_matrix(truth, np.full(truth.size, majority), n_obj)
@@ -107,10 +109,7 @@ def object_transfer(truth: np.ndarray, transferred: np.ndarray, transferred_anno
     acc, acc_base, acc_ann = (np.trace(m) / m.sum() for m in (cm, cm_base, cm_ann))
     rows = []
     for o, name in enumerate(OBJECTS):
-        n_pred = cm[:, o].sum()
-        # F1 as the harmonic mean of the two rates, 0 where either class count is empty
-        f1 = 2 * prec[o] * rec[o] / (prec[o] + rec[o]) if n_pred and support[o] and (prec[o] + rec[o]) > 0 else 0.0
-        rows.append([name, int(support[o]), rec[o], prec[o], f1, 1.0 if o == majority else 0.0, rec_ann[o]])
+        rows.append([name, int(support[o]), rec[o], prec[o], f1[o], 1.0 if o == majority else 0.0, rec_ann[o]])
     rows.append(["overall accuracy", int(cm.sum()), acc, np.nan, np.nan, acc_base, acc_ann])
     return {"rows": rows, "cm": cm, "cm_majority": cm_base, "cm_annotated": cm_ann, "accuracy": acc,
             "accuracy_majority": acc_base, "accuracy_annotated": acc_ann,

@@ -103,22 +103,38 @@ def training_runs(ds, split: str = "train", min_run: int = 6, mirror: bool = Tru
     return runs
 
 
-def fit_bank(runs: list[Run], min_frames: int = 40, max_frames: int = 300, max_iter: int = 150,
-             seed: int = 0, device: str | None = None, log=print) -> dict[str, GPDM]:
-    """One GPDM per group with at least ``min_frames`` frames (longest runs first, up to
-    ``max_frames`` frames per model).  Returns {group name: fitted GPDM}, sorted by name."""
+def chosen_runs(runs: list[Run], max_frames: int = 300) -> dict[str, list[tuple[Run, int]]]:
+    """The runs each group's GPDM is fitted on: longest first, until ``max_frames`` frames.
+
+    Returns {group name: [(run, frames used from its start), ...]}: what :func:`fit_bank`
+    fits, and so which walkers (and mirror images) a model has seen.
+    """
     groups: dict[str, list[Run]] = {}
     for r in runs:
         groups.setdefault(r.group, []).append(r)
-    bank = {}
-    for name in sorted(groups):
-        rs = sorted(groups[name], key=lambda r: (-len(r.features), r.sequence, r.mirrored, int(r.frames[0])))
+    out = {}
+    for name, rs in groups.items():
+        rs = sorted(rs, key=lambda r: (-len(r.features), r.sequence, r.mirrored, int(r.frames[0])))
         chosen, n = [], 0
         for r in rs:
             if n >= max_frames:
                 break
-            chosen.append(r.features[: max_frames - n])
-            n += len(chosen[-1])
+            k = min(len(r.features), max_frames - n)
+            chosen.append((r, k))
+            n += k
+        out[name] = chosen
+    return out
+
+
+def fit_bank(runs: list[Run], min_frames: int = 40, max_frames: int = 300, max_iter: int = 150,
+             seed: int = 0, device: str | None = None, log=print) -> dict[str, GPDM]:
+    """One GPDM per group with at least ``min_frames`` frames (longest runs first, up to
+    ``max_frames`` frames per model).  Returns {group name: fitted GPDM}, sorted by name."""
+    groups = chosen_runs(runs, max_frames)
+    bank = {}
+    for name in sorted(groups):
+        chosen = [r.features[:k] for r, k in groups[name]]
+        n = sum(len(c) for c in chosen)
         if n < min_frames:
             log(f"  {name:22s} {n:4d} frames: too few (< {min_frames}), no model")
             continue
@@ -187,4 +203,5 @@ def track_rates(bank: dict[str, GPDM], heatmaps, crop_affine, boxes, fps: float,
 
 
 __all__ = ["VIEW_BINS", "VIEW_CENTRES", "SETTINGS", "RATES_HZ", "view_bin", "mirror_joints", "Run",
-           "training_runs", "fit_bank", "save_bank", "load_bank", "measure_every", "track_rates", "group_name"]
+           "training_runs", "chosen_runs", "fit_bank", "save_bank", "load_bank", "measure_every", "track_rates",
+           "group_name"]

@@ -296,6 +296,7 @@ class GPDMParticleFilter:
         self.n_resets = 0
         self.n_resamples = 0
         self._feat = None
+        self.last_weighed = None    # (joints (P, 8, 2), log-likelihoods (P,)) of the last weighing
         self.residual = np.zeros((N_JOINTS, 2))  # per-joint correction, box-normalised units
         self._since = 0                           # frames since the last measurement
         self._innov = []                          # recent peak-to-estimate distances / box height
@@ -351,8 +352,13 @@ class GPDMParticleFilter:
         return features_to_joints(self._feat, np.asarray(box, float))
 
     def weigh(self, meas: Measurement, box) -> np.ndarray:
-        """Multiply the weights by eq. 13 (in log space); returns the (P,) log-likelihoods."""
-        ll = meas.log_likelihood(self.particle_joints(box), self.floor)
+        """Multiply the weights by eq. 13 (in log space); returns the (P,) log-likelihoods.
+
+        The particles' joints (P, 8, 2) and their log-likelihoods stay in ``last_weighed``
+        (for pictures of a filter step)."""
+        joints = self.particle_joints(box)
+        ll = meas.log_likelihood(joints, self.floor)
+        self.last_weighed = (joints, ll)
         logw = np.log(np.maximum(self.weights, 1e-300)) + ll
         top = np.max(logw)
         if not np.isfinite(top):

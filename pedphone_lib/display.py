@@ -1,0 +1,154 @@
+"""How the notebooks show results: tables as tables, numbers as plain numbers, short paths.
+
+In JupyterLab a table a stage wrote (:func:`pedphone_lib.io.write_table`) is shown
+rendered from its Markdown file; outside IPython (a plain script) the same text is printed.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import paths
+from .io import markdown_table, save_figure
+
+
+def plain(obj, digits: int | None = None):
+    """``obj`` with numpy scalars and arrays turned into Python numbers and lists.
+
+    Dicts, lists and tuples are converted item by item (a printed dict then reads
+    ``{'none': 0.91}``, not ``{'none': np.float64(0.91)}``); floats are rounded to
+    ``digits`` when given.
+    """
+    if isinstance(obj, dict):
+        return {plain(k): plain(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(plain(v, digits) for v in obj)
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist(), digits)
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if digits is not None and isinstance(obj, float):
+        return round(obj, digits)
+    return obj
+
+
+def short_path(path: Path | str) -> str:
+    """``path`` relative to the checkout (or the data folder) when it lies inside one."""
+    path = Path(path)
+    for root in (paths.REPO_ROOT, paths.data_root()):
+        try:
+            return str(path.resolve().relative_to(Path(root).resolve()))
+        except ValueError:
+            continue
+    return path.name if path.is_absolute() else str(path)
+
+
+def _in_ipython() -> bool:
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return False
+    return get_ipython() is not None
+
+
+def show_markdown(text: str) -> None:
+    """Render Markdown in a notebook; print it elsewhere."""
+    if _in_ipython():
+        from IPython.display import Markdown, display
+
+        display(Markdown(text))
+    else:
+        print(text)
+
+
+def show_rows(rows, columns, digits: int = 3, title: str | None = None) -> None:
+    """Show rows of numbers as a table (not written anywhere; :func:`show_table` shows a
+    table a stage wrote)."""
+    show_markdown(markdown_table(rows, columns, digits, title))
+
+
+def show_table(name: str, tables_dir: Path | str) -> None:
+    """Show the table ``<tables_dir>/<name>.md`` that a stage wrote.
+
+    The Markdown file is what a reader of ``reports/`` sees, so the notebook shows the
+    same table, not a second rendering of the numbers.
+    """
+    md = Path(tables_dir) / f"{name}.md"
+    if not md.is_file():
+        raise FileNotFoundError(f"table {name!r}: no {md.name} in {short_path(tables_dir)} (write_table writes it)")
+    show_markdown(md.read_text())
+
+
+def slider(lo, hi, step, value, description: str = ""):
+    """A slider spec for :func:`knobs`: ints give an integer slider, floats a float one."""
+    return {"kind": "int" if all(isinstance(v, int) for v in (lo, hi, step, value)) else "float",
+            "lo": lo, "hi": hi, "step": step, "value": value, "description": description}
+
+
+def choice(options, value, description: str = ""):
+    """A spec for :func:`knobs` that picks one of ``options`` (e.g. the K of a sweep)."""
+    options = list(options)
+    if value not in options:
+        raise ValueError(f"choice: default {value!r} is not one of {options}")
+    return {"kind": "choice", "options": options, "value": value, "description": description}
+
+
+def _widget(name: str, spec: dict):
+    import ipywidgets as w
+
+    common = dict(value=spec["value"], description=spec["description"] or name, continuous_update=False,
+                  style={"description_width": "initial"}, layout=w.Layout(width="420px"))
+    if spec["kind"] == "choice":
+        return w.SelectionSlider(options=spec["options"], **common)
+    cls = w.IntSlider if spec["kind"] == "int" else w.FloatSlider
+    return cls(min=spec["lo"], max=spec["hi"], step=spec["step"], **common)
+
+
+def knobs(draw, save_to: Path | str | None = None, **specs) -> None:
+    """Draw ``draw(**defaults)`` now, then sliders that redraw it in place.
+
+    ``draw`` returns a matplotlib figure; ``specs`` are :func:`slider` / :func:`choice`
+    specs, one per keyword of ``draw``.  The figure of the default values is an ordinary
+    output, so an executed copy (papermill, ``make reports``) keeps it as a static PNG;
+    in JupyterLab with ipywidgets, moving a slider replaces that figure.  Without ipywidgets
+    (or outside IPython) only the static figure is drawn.  ``save_to``: the default
+    figure is also written there (:func:`pedphone_lib.io.save_figure`).
+    """
+    import matplotlib.pyplot as plt
+
+    defaults = {k: s["value"] for k, s in specs.items()}
+    fig = draw(**defaults)
+    if save_to is not None:
+        save_figure(fig, save_to)
+    if not _in_ipython():
+        plt.show()
+        return
+    from IPython.display import display
+
+    try:
+        import ipywidgets as w
+    except ImportError:
+        display(fig)
+        plt.close(fig)
+        return
+    widgets = {k: _widget(k, s) for k, s in specs.items()}
+    display(w.HBox(list(widgets.values()), layout=w.Layout(flex_flow="row wrap")))
+    handle = display(fig, display_id=True)
+    plt.close(fig)
+
+    def redraw(_change) -> None:
+        new = draw(**{k: wd.value for k, wd in widgets.items()})
+        handle.update(new)
+        plt.close(new)
+
+    for wd in widgets.values():
+        wd.observe(redraw, names="value")
+
+
+def print_wrapped(text: str, width: int = 100, indent: str = "  ") -> None:
+    """Print ``text`` broken at spaces into lines of at most ``width`` characters (later
+    lines indented), so a long result line does not wrap mid-word in a narrow window."""
+    import textwrap
+
+    print(textwrap.fill(text, width=width, subsequent_indent=indent, break_on_hyphens=False))
