@@ -152,3 +152,17 @@ def print_wrapped(text: str, width: int = 100, indent: str = "  ") -> None:
     import textwrap
 
     print(textwrap.fill(text, width=width, subsequent_indent=indent, break_on_hyphens=False))
+
+
+def show_report(path: Path | str) -> None:
+    """Show a Markdown report with its figure links replaced by their names.
+
+    A notebook cannot show figures linked relative to ``reports/`` (JupyterLab resolves
+    links against the notebook's own folder, and serves nothing above the folder it was
+    started in), and embedding every figure would make the executed copy heavy; each
+    figure is shown by the notebook that draws it, and the report's HTML holds them all.
+    """
+    import re
+
+    text = Path(path).read_text()
+    show_markdown(re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", lambda m: f"*[figure `{m[2]}`]*", text))

@@ -92,8 +92,8 @@ def k_decision_figure(image, box, joints, y_true: int, y_neighbours, terms: dict
     for k, (name, v) in enumerate(bars.items()):
         ax.bar(np.arange(3) + (k - 2) * 0.16, v, 0.16, label=name)
     ax.set_xticks(range(3), [f"{a} ({c})" for a, c in zip(ACTIVITY_LABELS, ("grey", "blue", "orange"))], fontsize=8)
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    ax.set_ylim(0, 1.4)
+    ax.legend(fontsize=7, ncol=3, loc="upper center")
     ax.set_title(f"K = {K}: MAP -> {ACTIVITY_LABELS[int(map_pred)]}, fusion -> {ACTIVITY_LABELS[int(fusion_pred)]} "
                  f"(truth: {ACTIVITY_LABELS[y_true]})", fontsize=9)
     return fig

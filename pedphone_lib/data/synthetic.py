@@ -830,8 +830,9 @@ def generate_all(profile: str = "full", seed: int = 0, out: str | Path | None = 
             pool.terminate()
             pool.join()
     if progress:
-        print(f"generated {profile} seed {seed} in {time.time() - t0:.1f} s with {workers} workers -> {root} "
-              + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
+        # the folder's name only (paths.dataset_dir says where): a long absolute path wraps in a notebook
+        print(f"generated {profile} seed {seed} in {time.time() - t0:.1f} s with {workers} workers -> {root.name}")
+        print("  " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()))
     return root
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from .. import paths
 from ..data import load_dataset
 from ..data.schema import content_key
+from ..display import short_path
 from ..io import read_npz_cache, save_npz, stored_key
 from .estimator import PoseEstimator
 from .settings import model_config, resolve_settings, settings_key
@@ -154,7 +155,7 @@ def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstima
         else:
             arrays.update(sequence=np.asarray(ds.sequence).astype(str), frame=np.asarray(ds.frame))
         save_npz(path, **arrays)
-        log(f"wrote {path} ({len(ds)} {which})")
+        log(f"wrote {short_path(path)} ({len(ds)} {which})")
     return out
 
 
