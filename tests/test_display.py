@@ -89,14 +89,14 @@ def _model(n):
 def test_fig6_passes_over_a_mirror_image_of_a_panel_already_shown():
     bank = {"none/towards": _model(80), "none/left": _model(60), "texting/left": _model(40),
             "none/right": _model(60)}
-    sources = {"none/towards": frozenset({("s0", False)}), "none/right": frozenset({("s1", False)}),
-               "none/left": frozenset({("s1", True)}), "texting/left": frozenset({("s1", True)})}
+    sources = {"none/towards": frozenset({("s0", False, 0, 80)}), "none/right": frozenset({("s1", False, 0, 60)}),
+               "none/left": frozenset({("s1", True, 0, 60)}), "texting/left": frozenset({("s1", True, 60, 40)})}
     # left comes before right in the bins: the plain-walking left model is shown, and the right
     # one, its mirror image, still is (no other right model); add another right model: it wins
     assert fig6_models(bank, sources) == {"towards": "none/towards", "left": "none/left", "away": None,
                                           "right": "none/right"}
-    bank["phone_call/right"], sources["phone_call/right"] = _model(50), frozenset({("s2", False)})
-    assert fig6_models(bank, sources)["right"] == "phone_call/right"
+    bank["phone_call/right"], sources["phone_call/right"] = _model(50), frozenset({("s1", False, 120, 50)})
+    assert fig6_models(bank, sources)["right"] == "phone_call/right"     # the same walker, other frames
 
 
 def test_pick_matches_takes_right_and_wrong_transfers_once_per_exemplar():
@@ -117,3 +117,28 @@ def test_heatmap_extent_maps_cells_back_to_image_pixels():
     A = np.array([[0.5, 0.0, -10.0], [0.0, 0.5, -20.0]])     # heatmap = image / 2 - offset
     left, right, bottom, top = heatmap_extent(A, (4, 6))
     assert (left, top) == pytest.approx((19.0, 39.0)) and (right, bottom) == pytest.approx((31.0, 47.0))
+
+
+def test_knobs_in_a_notebook_redraw_the_figure_in_place(monkeypatch):
+    import ipywidgets
+    from IPython import display as ipy_display
+
+    monkeypatch.setattr(display, "_in_ipython", lambda: True)
+    boxes, updates, draws = [], [], []
+    real_box = ipywidgets.HBox
+    monkeypatch.setattr(ipywidgets, "HBox", lambda children, **kw: boxes.append(children) or real_box(children, **kw))
+    monkeypatch.setattr(ipy_display.DisplayHandle, "update", lambda self, obj, **kw: updates.append(obj))
+    # outside a kernel IPython's display() prints and returns no handle: stand in for the kernel's
+    monkeypatch.setattr(ipy_display, "display", lambda *o, display_id=None, **kw:
+                        ipy_display.DisplayHandle() if display_id else None)
+
+    def draw(alpha, K):
+        draws.append((alpha, K))
+        return plt.figure()
+
+    display.knobs(draw, alpha=display.slider(0.0, 1.0, 0.1, 0.3), K=display.choice([25, 100], 100))
+    alpha_slider, k_slider = boxes[0]
+    assert isinstance(alpha_slider, ipywidgets.FloatSlider) and isinstance(k_slider, ipywidgets.SelectionSlider)
+    k_slider.value = 25
+    assert draws == [(0.3, 100), (0.3, 25)] and len(updates) == 1
+    assert not plt.get_fignums()          # every drawn figure is closed: none is shown twice

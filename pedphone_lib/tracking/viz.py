@@ -11,8 +11,9 @@ VIEW_TITLES = {"towards": "walking towards", "left": "sideways (left side seen)"
 
 
 def model_sources(runs, max_frames: int = 300) -> dict[str, frozenset]:
-    """{group name: frozenset of (sequence id, mirrored)} of the runs its GPDM was fitted on."""
-    return {name: frozenset((r.sequence, bool(r.mirrored)) for r, _ in rs)
+    """{group name: frozenset of (sequence id, mirrored, first row, frames used)}: the runs
+    (dataset rows of a sequence) its GPDM was fitted on."""
+    return {name: frozenset((r.sequence, bool(r.mirrored), int(r.frames[0]), int(k)) for r, k in rs)
             for name, rs in chosen_runs(runs, max_frames).items()}
 
 
@@ -27,7 +28,7 @@ def fig6_models(bank: dict, sources: dict[str, frozenset]) -> dict[str, str | No
     shown, out = [], {}
     for vbin in VIEW_BINS:
         names = [n for n in bank if n.endswith("/" + vbin)]
-        mirrors = {frozenset((s, not m) for s, m in sources.get(n, ())) for n in shown}
+        mirrors = {frozenset((s, not m, *rest) for s, m, *rest in sources.get(n, ())) for n in shown}
         names.sort(key=lambda n: (sources.get(n) in mirrors, not n.startswith("none/"), -len(bank[n].X_), n))
         out[vbin] = names[0] if names else None
         if names:
@@ -36,8 +37,8 @@ def fig6_models(bank: dict, sources: dict[str, frozenset]) -> dict[str, str | No
 
 
 def describe_sources(src: frozenset) -> str:
-    """'seq00, seq03 mirrored' for a model's sources."""
-    return ", ".join(f"{s}{' mirrored' if m else ''}" for s, m in sorted(src))
+    """'seq00 (86 frames), seq00 mirrored (86 frames)' for a model's sources."""
+    return ", ".join(f"{s}{' mirrored' if m else ''} ({k} frames)" for s, m, _, k in sorted(src))
 
 
 def latent_space_panel(fig, ax, model, title: str, grid: int = 120) -> None:
@@ -120,7 +121,7 @@ def particle_step_figure(image, box, heatmaps, crop_affine, particle_joints, log
     lim = (x - pad, x + w + pad, y + 0.65 * h + pad, y - pad)   # the upper body and around it
     ext = heatmap_extent(crop_affine, np.asarray(heatmaps).shape[1:])
     order = np.argsort(log_lik)                                    # best particles drawn last
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 5.2))
     for ax in axes:
         ax.imshow(image)
     hm = np.maximum(np.asarray(heatmaps[joint], float), 0)
@@ -128,7 +129,7 @@ def particle_step_figure(image, box, heatmaps, crop_affine, particle_joints, log
     fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02, label=f"belief map h_j, {JOINT_LABELS[joint]} (/ peak)")
     ll = np.asarray(log_lik, float)
     sc = axes[0].scatter(*particle_joints[order, joint].T, c=ll[order], s=9, cmap="viridis", edgecolors="none")
-    fig.colorbar(sc, ax=axes[0], fraction=0.046, pad=0.1, label="particle log-likelihood (eq. 13)")
+    fig.colorbar(sc, ax=axes[0], location="bottom", fraction=0.05, pad=0.03, label="particle log-likelihood (eq. 13)")
     axes[0].set_title(f"particles' {JOINT_LABELS[joint]} on its belief map", fontsize=9)
     P = particle_joints.reshape(-1, 2)
     axes[1].plot(*P.T, ".", color="white", ms=1.5, alpha=0.35, label="particles (all joints)")
