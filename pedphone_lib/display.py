@@ -72,12 +72,24 @@ def show_table(name: str, tables_dir: Path | str) -> None:
     """Show the table ``<tables_dir>/<name>.md`` that a stage wrote.
 
     The Markdown file is what a reader of ``reports/`` sees, so the notebook shows the
-    same table, not a second rendering of the numbers.
+    same table, not a second rendering of the numbers.  Only the header row changes: its
+    underscores become spaces, so long column names can wrap and a wide table fits a
+    laptop window.
     """
     md = Path(tables_dir) / f"{name}.md"
     if not md.is_file():
         raise FileNotFoundError(f"table {name!r}: no {md.name} in {short_path(tables_dir)} (write_table writes it)")
-    show_markdown(md.read_text())
+    show_markdown(readable_header(md.read_text()))
+
+
+def readable_header(markdown: str) -> str:
+    """``markdown`` with the underscores of its first table row (the header) made spaces."""
+    lines = markdown.split("\n")
+    for k, line in enumerate(lines):
+        if line.startswith("|"):
+            lines[k] = line.replace("_", " ")
+            break
+    return "\n".join(lines)
 
 
 def slider(lo, hi, step, value, description: str = ""):
@@ -133,7 +145,13 @@ def knobs(draw, save_to: Path | str | None = None, **specs) -> None:
         plt.close(fig)
         return
     widgets = {k: _widget(k, s) for k, s in specs.items()}
-    display(w.HBox(list(widgets.values()), layout=w.Layout(flex_flow="row wrap")))
+    box = w.HBox(list(widgets.values()), layout=w.Layout(flex_flow="row wrap"))
+    # Where the sliders cannot be drawn (an executed copy JupyterLab does not trust, a
+    # static viewer) the text says what they are instead of the widget's repr.
+    bundle = box._repr_mimebundle_()
+    bundle["text/plain"] = ("sliders: " + ", ".join(f"{k} = {plain(v, digits=3)}" for k, v in defaults.items())
+                            + " (run the notebook in JupyterLab to move them)")
+    display(bundle, raw=True)
     handle = display(fig, display_id=True)
     plt.close(fig)
 

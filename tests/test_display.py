@@ -24,6 +24,9 @@ def test_plain_turns_numpy_values_into_python_ones():
 
 def test_show_table_shows_the_markdown_the_stage_wrote(tmp_path, capsys):
     io.write_table("t", [["a", 0.5, float("nan")]], ["name", "x", "y"], tmp_path, title="T", note="n")
+    io.write_table("u", [["a_b", 1]], ["long_name", "n"], tmp_path)
+    display.show_table("u", tmp_path)
+    assert capsys.readouterr().out == "| long name | n |\n|---|---|\n| a_b | 1 |\n\n"   # the header wraps
     display.show_table("t", tmp_path)
     shown = capsys.readouterr().out
     assert shown == (tmp_path / "t.md").read_text() + "\n"
