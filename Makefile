@@ -1,5 +1,6 @@
 # Two commands do all the set-up on a fresh clone (Python 3.11, 3.12 or 3.13 and make needed):
-#   make reports [PROFILE=smoke|full]   regenerate every table and figure with papermill
+#   make reports [PROFILE=smoke|class|full]   regenerate every table and figure with papermill
+#   make student                        the notebooks without their solution cells, in build/student/
 #   make test                           run the test suite
 # TORCH=cpu (with either) installs torch's CPU build instead of PyPI's CUDA build.
 # Without make, the same set-up: python -m pedphone_lib setup [--torch cpu].
@@ -17,7 +18,7 @@ PY_OK := 'import sys; sys.exit(not ((3, 11) <= sys.version_info[:2] <= (3, 13)))
 
 SEEDS ?= 0 1 2
 
-.PHONY: setup reports seeds test lab benchmarks clean-work FORCE
+.PHONY: setup reports seeds test lab student benchmarks clean-work FORCE
 
 # Set-up is `python -m pedphone_lib setup` (pedphone_lib/install.py), run by $(PYTHON) if given,
 # else by the environment's own python, else by the first supported candidate. make skips it
@@ -48,6 +49,10 @@ seeds: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# Student copies: the committed notebooks without the cells tagged "solution".
+student: $(STAMP)
+	$(PY) -m pedphone_lib student --out build/student
 
 # The project's JupyterLab settings (jupyterlab/overrides.json: no news pop-up) become the
 # environment's defaults; settings a user changes in JupyterLab still win.

@@ -220,7 +220,7 @@ def part_detectors(a, frames) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="full", choices=("smoke", "full"))
+    ap.add_argument("--profile", default="full", choices=paths.PROFILES)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--model", default=None, help="model bundle (default: notebook 11's, fitted when missing)")
     ap.add_argument("--people", type=int, nargs="+", default=[1, 4, 16, 32])

@@ -36,7 +36,7 @@ def _load() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="full", choices=("smoke", "full"))
+    ap.add_argument("--profile", default="full", choices=("smoke", "class", "full"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--K", type=int, default=100)
     ap.add_argument("--n", type=int, default=100, help="test pedestrians timed")

@@ -51,7 +51,7 @@ def training_sequences(n_frames: int, profile: str, seed: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="full", choices=("smoke", "full"))
+    ap.add_argument("--profile", default="full", choices=paths.PROFILES)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--particles", type=int, default=200)

@@ -25,7 +25,7 @@ from pedphone_lib.tracking.sequential import cost_summary, run_sequences
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="full", choices=("smoke", "full"))
+    ap.add_argument("--profile", default="full", choices=paths.PROFILES)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--esvm-every", type=int, default=50)
     ap.add_argument("--measurement-hz", type=float, default=10)

@@ -1,4 +1,4 @@
-"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict} ...``."""
+"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict,student} ...``."""
 from __future__ import annotations
 
 import argparse
@@ -10,7 +10,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     g = sub.add_parser("generate", help="write the synthetic corpora of a profile")
-    g.add_argument("--profile", default="full", choices=["smoke", "full"])
+    g.add_argument("--profile", default="full", choices=["smoke", "class", "full"])
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", default=None, help="output folder (default: data/synthetic/<profile>-s<seed>)")
     g.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
@@ -20,14 +20,14 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--frames", type=int, default=None, help="--scene: number of frames (default: the profile's)")
 
     r = sub.add_parser("reproduce", help="run every notebook in order with papermill")
-    r.add_argument("--profile", default="full", choices=["smoke", "full"])
+    r.add_argument("--profile", default="full", choices=["smoke", "class", "full"])
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--only", nargs="*", default=None, help="notebook name prefixes, e.g. 00 01")
     r.add_argument("--kernel", default="pedphone")
 
     sd = sub.add_parser("seeds", help="run the workbook once per seed and judge the paper's claims over them")
     sd.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    sd.add_argument("--profile", default="full", choices=["smoke", "full"])
+    sd.add_argument("--profile", default="full", choices=["smoke", "class", "full"])
     sd.add_argument("--only", nargs="*", default=None,
                     help="notebook name prefixes (default: 00-09, the synthetic world and the report)")
     sd.add_argument("--kernel", default="pedphone")
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     f = sub.add_parser("fit", help="train the single-frame pipeline on a dataset and save one model bundle")
     f.add_argument("--train", required=True, help="DATASET spec: pedphone:DIR or stanford40:ROOT")
     f.add_argument("--out", required=True, help="model bundle folder to write")
-    f.add_argument("--profile", default=None, choices=["smoke", "full"],
+    f.add_argument("--profile", default=None, choices=["smoke", "class", "full"],
                    help="training settings (default: those of the synthetic networks found, full before smoke)")
     f.add_argument("--seed", type=int, default=0)
     p = sub.add_parser("predict", help="apply a model bundle to images, folders and videos")
@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--min-height", type=float, default=64.0, help="smallest pedestrian (px) the detector looks for")
     p.add_argument("--threads", type=int, default=None, help="CPU threads for the networks (default: torch's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    st = sub.add_parser("student", help="write the notebooks without their solution cells (student copies)")
+    st.add_argument("--out", default=None, help="output folder (default: build/student)")
 
     # Set-up runs before the dependencies exist: its module uses the standard library only,
     # and every other command imports its own modules only once it is chosen.
@@ -120,6 +123,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 1
         print(f"claims over the seeds: {seeds_dir(args.profile) / 'claims.md'}")
+    elif args.cmd == "student":
+        from .student import DEFAULT_OUT, write_student_copies
+
+        written = write_student_copies(out=args.out or DEFAULT_OUT)
+        print(f"wrote {len(written)} student notebooks to {written[0].parent if written else args.out}")
     elif args.cmd == "evaluate":
         from .evaluate import evaluate_cli
 

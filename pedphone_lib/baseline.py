@@ -20,6 +20,7 @@ from .constants import N_CLASSES
 
 SETTINGS = {
     "smoke": {"size": (64, 96), "Cs": (0.3, 3.0), "inner_folds": 2},
+    "class": {"size": (64, 96), "Cs": (0.3, 3.0), "inner_folds": 2},
     "full": {"size": (64, 128), "Cs": (0.1, 0.3, 1.0, 3.0, 10.0), "inner_folds": 3},
 }
 

@@ -4,9 +4,12 @@ Every location can be moved with an environment variable, so tests and users can
 the workbook elsewhere without editing code:
 
 - ``PEDPHONE_DATA``     generated datasets and stage artefacts (default ``<repo>/data``)
-- ``PEDPHONE_REPORTS``  tables, figures, report (default ``<repo>/reports`` for the full
-  profile and ``<repo>/reports/<profile>`` for any other, so a smoke run never
-  overwrites the committed paper-scale results)
+- ``PEDPHONE_REPORTS``  tables, figures, report; by default, for the runs of
+  ``make reports`` (the runner sets ``PEDPHONE_WRITE_REPORTS=1``), ``<repo>/reports`` for
+  the full profile and ``<repo>/reports/<profile>`` for any other, so a smoke or class run
+  never overwrites the committed paper-scale results; for a notebook run by hand (JupyterLab,
+  a plain papermill call) ``<repo>/reports/interactive/<profile>``, so a student's run never
+  overwrites the committed reports either, unless ``PEDPHONE_WRITE_REPORTS=1`` asks for it
 - ``PEDPHONE_SHARED``   read-only real data (default ``<repo>/../shared/data``)
 """
 from __future__ import annotations
@@ -17,7 +20,10 @@ from pathlib import Path
 import numpy as np
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PROFILES = ("smoke", "full")
+# smoke: does every step run (minutes, numbers meaningless); class: a lab session (all
+# notebooks in a few minutes on 2 cores, the paper's trends visible); full: the paper's scale.
+PROFILES = ("smoke", "class", "full")
+WRITE_REPORTS_ENV = "PEDPHONE_WRITE_REPORTS"
 
 
 class MissingStageOutput(FileNotFoundError):
@@ -73,11 +79,20 @@ def work_dir(profile: str, seed: int, stage: str | None = None) -> Path:
 
 
 def reports_dir(profile: str = "full") -> Path:
+    """Tables, figures and report of ``profile`` (see the module docstring for the rule)."""
     env = os.environ.get("PEDPHONE_REPORTS")
     if env:
         return Path(env)
     root = REPO_ROOT / "reports"
+    if not writes_committed_reports():
+        return root / "interactive" / check_profile(profile)
     return root if check_profile(profile) == "full" else root / profile
+
+
+def writes_committed_reports() -> bool:
+    """True when this process writes the committed reports (``make reports`` runs, or
+    ``PEDPHONE_WRITE_REPORTS=1``), False for a notebook run by hand."""
+    return os.environ.get(WRITE_REPORTS_ENV, "") == "1"
 
 
 def tables_dir(profile: str = "full") -> Path:

@@ -1,7 +1,9 @@
 """Regenerate every report: run the numbered notebooks in order with papermill.
 
 Executed copies go to ``<reports>/executed/`` and per-notebook wall times to
-``<reports>/run.json`` (with the commit, profile and seed).  The first failing notebook
+``<reports>/run.json`` (with the commit, profile and seed).  The runner marks its runs
+(``PEDPHONE_WRITE_REPORTS=1`` in its own and its kernels' environment), so they write the
+committed reports; a notebook run by hand writes under ``reports/interactive/``.  The first failing notebook
 stops the run with a message naming it and the failing cell.
 """
 from __future__ import annotations
@@ -94,7 +96,19 @@ def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str =
 
 def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = None,
               kernel: str = KERNEL) -> dict:
+    """Run the numbered notebooks (``only``: those prefixes) with papermill; returns the run record."""
     paths.check_profile(profile)
+    # the kernels inherit the mark: a runner's run writes the committed reports (paths.reports_dir)
+    before = os.environ.get(paths.WRITE_REPORTS_ENV)
+    os.environ.setdefault(paths.WRITE_REPORTS_ENV, "1")
+    try:
+        return _reproduce(profile, seed, only, kernel)
+    finally:
+        if before is None:
+            os.environ.pop(paths.WRITE_REPORTS_ENV, None)
+
+
+def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str) -> dict:
     rdir = paths.reports_dir(profile)
     out_dir = rdir / "executed"
     nbs = notebooks(only)

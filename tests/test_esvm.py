@@ -3,6 +3,7 @@ matches liblinear on the same working set, calibration, muting, persistence."""
 import numpy as np
 import pytest
 
+from pedphone_lib import paths
 from pedphone_lib.hands import esvm as esvm_mod
 from pedphone_lib.hands.esvm import ESVMError, ExemplarSVMEnsemble, platt_fit
 from pedphone_lib.hands.window import hand_centres
@@ -182,7 +183,7 @@ def _copy(ens):
 
 
 def test_profiles_exist():
-    assert set(esvm_mod.SETTINGS) == {"smoke", "full"}
+    assert set(esvm_mod.SETTINGS) == set(paths.PROFILES)
     assert ExemplarSVMEnsemble.for_profile("smoke").cache_size == esvm_mod.SETTINGS["smoke"]["cache_size"]
 
 

@@ -38,8 +38,19 @@ def test_npz_roundtrip_and_determinism(tmp_path):
 
 def test_reports_dir_keeps_smoke_apart(monkeypatch):
     monkeypatch.delenv("PEDPHONE_REPORTS", raising=False)
+    monkeypatch.setenv(paths.WRITE_REPORTS_ENV, "1")
     assert paths.reports_dir("full") == paths.REPO_ROOT / "reports"
     assert paths.reports_dir("smoke") == paths.REPO_ROOT / "reports" / "smoke"
+    assert paths.reports_dir("class") == paths.REPO_ROOT / "reports" / "class"
+
+
+def test_a_run_by_hand_never_writes_the_committed_reports(monkeypatch):
+    monkeypatch.delenv("PEDPHONE_REPORTS", raising=False)
+    monkeypatch.delenv(paths.WRITE_REPORTS_ENV, raising=False)
+    assert paths.reports_dir("full") == paths.REPO_ROOT / "reports" / "interactive" / "full"
+    assert paths.reports_dir("class") == paths.REPO_ROOT / "reports" / "interactive" / "class"
+    monkeypatch.setenv(paths.WRITE_REPORTS_ENV, "0")
+    assert paths.reports_dir("full") == paths.REPO_ROOT / "reports" / "interactive" / "full"
     with pytest.raises(ValueError, match="unknown profile"):
         paths.reports_dir("huge")
 

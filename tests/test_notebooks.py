@@ -32,7 +32,14 @@ def test_notebook_is_clean_and_parametrised(nb):
     src = "".join(tagged[0]["source"])
     assert 'profile = "full"' in src and "seed = 0" in src
     assert data["cells"][0]["cell_type"] == "markdown", f"{nb.name} should open with what it teaches"
-    assert "Things to try" in "".join("".join(c["source"]) for c in data["cells"][-2:])
+    # the end of every notebook: things to try (with their check cells), then a questionnaire
+    # whose answers are solution cells (left out of the student copies)
+    text = ["".join(c["source"]) for c in data["cells"]]
+    tries = [i for i, t in enumerate(text) if t.startswith("## Things to try")]
+    quiz = [i for i, t in enumerate(text) if t.startswith("## Questionnaire")]
+    assert tries and quiz and tries[-1] < quiz[-1], f"{nb.name}: needs '## Things to try', then '## Questionnaire'"
+    answers = [c for c in data["cells"][quiz[-1]:] if "solution" in c.get("metadata", {}).get("tags", [])]
+    assert len(answers) >= 5, f"{nb.name}: 5 or more questions with tagged answers"
     long = [(i, n) for i, c in enumerate(data["cells"]) if c["cell_type"] == "code"
             and (n := len("".join(c["source"]).splitlines())) > MAX_CELL_LINES]
     assert not long, f"{nb.name}: code cells (index, lines) over {MAX_CELL_LINES} lines: {long}"
@@ -70,3 +77,14 @@ def test_smoke_run_of_every_notebook(isolated_dirs):
     check_cross_validation_keeps_each_fold_out(layout)
     report = (reports / "report.md").read_text()
     assert "table2_pose_pck" in report and "Not produced in this run: table" not in report
+    check_student_copies_run(data.parent / "student", reports)
+
+
+def check_student_copies_run(out, reports):
+    """The student copies (``make student``) run top to bottom too, on the artefacts of the
+    smoke run just made (each stage reuses its stored networks and caches)."""
+    from pedphone_lib.student import write_student_copies
+
+    for nb in write_student_copies(out=out):
+        runner.run_notebook(nb, "smoke", 0, reports / "executed_student")
+    assert len(list((reports / "executed_student").glob("*.ipynb"))) == len(NOTEBOOKS)

@@ -73,3 +73,18 @@ def test_seeds_run_executes_the_synthetic_notebooks_only(monkeypatch, isolated_d
     assert not any(n.startswith(("10", "11")) for n in names)
     runner.reproduce_seeds([5], profile="smoke", only=["02"])
     assert calls[-1] == (5, ["02"])
+
+
+def test_the_runner_marks_its_runs_and_a_run_by_hand_is_unmarked(tmp_path, monkeypatch, isolated_dirs):
+    import os
+
+    from pedphone_lib import paths
+
+    nbdir = tmp_path / "notebooks"
+    nbdir.mkdir()
+    # the kernel sees the mark, so paths.reports_dir gives the committed reports' folder there
+    _nb(nbdir / "00_m.ipynb", "import os\nassert os.environ.get('PEDPHONE_WRITE_REPORTS') == '1'")
+    monkeypatch.setattr(runner, "NOTEBOOK_DIR", nbdir)
+    monkeypatch.delenv(paths.WRITE_REPORTS_ENV, raising=False)
+    assert runner.reproduce(profile="smoke", seed=0, kernel="pedphone")["notebooks"]["00_m"]["status"] == "ok"
+    assert paths.WRITE_REPORTS_ENV not in os.environ      # the process is unmarked again afterwards

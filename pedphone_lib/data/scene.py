@@ -37,6 +37,8 @@ SCENE_VERSION = "1.0"
 SETTINGS = {
     "smoke": {"n_people": 4, "n_frames": 60, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 12.0),
               "focal_px": 520.0, "camera": 1},
+    "class": {"n_people": 4, "n_frames": 60, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 12.0),
+              "focal_px": 520.0, "camera": 1},
     "full": {"n_people": 6, "n_frames": 150, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 14.0),
              "focal_px": 520.0, "camera": 1},
 }

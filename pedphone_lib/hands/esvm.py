@@ -51,6 +51,7 @@ from .window import box_iou, clip_windows, crop_patches, hand_centres, hand_wind
 # Per-profile training settings (the ensemble's constructor arguments).
 SETTINGS = {
     "smoke": {"cache_size": 40, "new_per_round": 30, "rounds": 2, "n_background": 3, "n_jitter": 4},
+    "class": {"cache_size": 48, "new_per_round": 32, "rounds": 2, "n_background": 3, "n_jitter": 4},
     "full": {"cache_size": 64, "new_per_round": 32, "rounds": 3, "n_background": 3, "n_jitter": 6},
 }
 

@@ -42,6 +42,21 @@ SETTINGS: dict[str, dict[str, Any]] = {
                       view_weight=0.1,
                       aug=dict(flip=0.0)),
     ),
+    # a lab session: the narrow network of earlier versions at the full input size (at the
+    # smoke profile's 64 x 32 the wrists fell outside the small hand windows: Table III's
+    # hand-centred windows at alpha 0.05 held 0.02 of the hands), one test framing and two
+    # thirds of the full profile's fine-tuning epochs with its losses (16 epochs left the
+    # right wrist at PCK 0.57 and every fusion at the majority baseline, 0.60)
+    "class": dict(
+        input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
+        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
+        flip_test=False, test_scales=(1.0,),
+        batch_size=16, aug=dict(DEFAULT_AUG),
+        pretrain=dict(epochs=4, lr=2e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
+        finetune=dict(epochs=32, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
+                      view_weight=0.1,
+                      aug=dict(flip=0.0, erase=0.5)),
+    ),
     "full": dict(
         input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
         sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",

@@ -39,6 +39,8 @@ from ..data.schema import PedestrianSet
 SETTINGS = {
     "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
               "fusion_kernel": "linear"},
+    "class": {"K": 50, "finetune_epochs": 4, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
+              "fusion_kernel": "linear"},
     "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
              "fusion_kernel": "linear"},
 }
@@ -74,7 +76,7 @@ def upstream_files(profile: str | None = None, seed: int = 0) -> tuple[str, int,
                 paths.work_dir(p, s, "04_gaze") / "gaze_net.pt")
 
     if profile is None:
-        for p in ("full", "smoke"):
+        for p in ("full", "class", "smoke"):
             if all(f.is_file() for f in files(p, seed)):
                 profile = p
                 break

@@ -49,6 +49,7 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # 0.68, call 0.31), so the real people are pre-trained on alone.
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0},
+    "class": {"epochs": 1, "lr": 3e-3, "trim": 0.2, "max_photos": 400, "synthetic_share": 0.0},
     "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
 }
 

@@ -1,0 +1,284 @@
+"""Exercises that check themselves: each "thing to try" of a notebook, its measured outcome.
+
+An :class:`Exercise` names a notebook, the parameter values it asks the student to set
+(``tried``), the number it looks at (a :class:`Metric`: one cell of a table the notebook
+writes) and what the student should see.  The expected ranges are not written by hand: a
+measurement (``tools/measure_exercises.py``) runs every exercise's tried values, and the
+notebook's defaults, on the ``class`` profile and writes the value each gave to
+:data:`RANGES_PATH`; the range is that value plus or minus the metric's tolerance (the spread
+one expects between machines and nearby settings, see :class:`Metric`).
+
+In a notebook, the check cell at the end calls::
+
+    exercises.check("05.folds", profile, tables, n_folds=n_folds)
+
+with the notebook's current parameter values.  It says whether the run was the default or
+the exercise's tried values, reads the metric from this run's tables and tells the student
+whether it lies in the range measured for those values (:class:`Verdict`).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .claims import MissingTable, SeedTables
+from .constants import HAND_RATIO_R, K_VALUES
+
+RANGES_PATH = Path(__file__).resolve().parent / "exercise_ranges.csv"
+RANGE_COLUMNS = ("exercise", "profile", "run", "params", "value", "low", "high")
+MEASURED_PROFILE = "class"
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One number of a run's tables: the first row of ``table`` matching ``match`` (the last
+    one with ``last``), column ``column``.  ``tol``: the half-width of the expected range
+    (absolute, in the column's units); ``rel``: if set, the range is value / rel to
+    value * rel instead (timings)."""
+
+    table: str
+    match: dict
+    column: str
+    tol: float = 0.05
+    rel: float | None = None
+    last: bool = False
+    numbered: bool = False    # ``column`` is a prefix completed by a number (e.g. "ESVM every 50")
+
+    def read(self, tables_dir: Path | str) -> float:
+        t = SeedTables(tables_dir)
+        if not self.last:
+            row = t.row(self.table, **self.match)
+            return float(row[self._column(row)])
+        columns, rows = t.table(self.table)
+        hits = [dict(zip(columns, r)) for r in rows
+                if all(str(dict(zip(columns, r)).get(k)) == str(v) for k, v in self.match.items())]
+        if not hits:
+            raise MissingTable(f"{t.dir / (self.table + '.csv')} has no row {self.match}")
+        return float(hits[-1][self._column(hits[-1])])
+
+    def _column(self, row: dict) -> str:
+        if not self.numbered:
+            return self.column
+        found = [c for c in row if c.startswith(self.column) and c[len(self.column):].isdigit()]
+        if not found:
+            raise MissingTable(f"table {self.table} has no column {self.column!r}<number>")
+        return found[0]
+
+    def band(self, value: float) -> tuple[float, float]:
+        if self.rel:
+            return value / self.rel, value * self.rel
+        return value - self.tol, value + self.tol
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """A thing to try: set ``tried`` (parameter: value) in notebook ``notebook``'s parameters
+    cell, rerun, and read ``metric``; ``expect`` says in words what the student should see
+    against the default run; ``defaults`` are the notebook's default values of those
+    parameters as they stand when the check cell runs (a notebook may resolve None to the
+    paper's value first): how a check tells a default run from the tried one."""
+
+    key: str
+    notebook: str
+    task: str
+    tried: dict
+    defaults: dict
+    metric: Metric
+    expect: str
+    also_rerun: tuple[str, ...] = field(default=())
+
+
+def _k_sweep(method: str, K: int) -> Metric:
+    return Metric("k_sweep", {"K": K, "method": method}, "overall", tol=0.05)
+
+
+def _ablation(cues: str, column: str = "overall") -> Metric:
+    return Metric("table4_cue_ablation", {"cues": cues}, column, tol=0.06)
+
+
+EXERCISES: dict[str, Exercise] = {e.key: e for e in (
+    Exercise("00.seed", "00", "Set `seed = 1`: another synthetic world with the same statistics.",
+             {"seed": 1}, {"seed": 0}, Metric("fig2_activity_counts", {"split": "test"}, "phone_call", tol=8),
+             "the test split holds about the same number of phone calls (the mix is fixed, the people are new)"),
+    Exercise("01.scales", "01", "Set `test_scales = [0.87, 1.0, 1.13]`: average three framings of each person "
+             "at test time (the networks are reused, only the estimates are redone).",
+             {"test_scales": [0.87, 1.0, 1.13]}, {"test_scales": None},
+             Metric("table2_pose_pck", {"model": "after_finetuning"}, "r_wrist", tol=0.05),
+             "the wrists move by a few hundredths at most, for three forward passes per person (see the table "
+             "'What testing at several scales adds')"),
+    Exercise("02.r_wrist", "02", "Set `r = 1.0`: eq. 1 then puts the hand on the wrist itself.",
+             {"r": 1.0}, {"r": HAND_RATIO_R},
+             Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_test", tol=0.05),
+             "the hand-centred column of Table III falls to the wrist-centred one at every alpha (the two "
+             "windows are the same): at alpha 0.05 most hands lie outside a window on the wrist"),
+    Exercise("02.r_far", "02", "Set `r = 0.7`: the hand further beyond the wrist than the paper's 5/6.",
+             {"r": 0.7}, {"r": HAND_RATIO_R},
+             Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_test", tol=0.05),
+             "the small windows (alpha 0.05) hold fewer hands than with r = 5/6: the centre overshoots the hand"),
+    Exercise("03.rounds", "03", "Set `rounds = 0`: no hard-negative mining after the first SVM fit.",
+             {"rounds": 0}, {"rounds": None},
+             Metric("table_esvm_objects", {"object": "cellphone"}, "f1", tol=0.06),
+             "the phone exemplars' F1 moves by a few hundredths at most: most of the hard negatives are found "
+             "in the first round"),
+    Exercise("04.views", "04", "Set `views = 1`: train the gaze network only on crops from the exact annotated "
+             "joints.", {"views": 1}, {"views": None},
+             Metric("gaze_quality", {"data": "gaze corpus, held out", "method": "gaze pathway"}, "within1",
+                    tol=0.06),
+             "held-out gaze accuracy (within one cell) falls well below the default run's: the crops from "
+             "jittered joints also teach the network heads cut slightly off-centre, which is how every crop "
+             "from estimated joints is cut"),
+    Exercise("05.folds", "05", "Set `n_folds = 2`: the training score vectors come from two folds instead of five.",
+             {"n_folds": 2}, {"n_folds": 5}, _k_sweep("fusion", 100),
+             "fusion at K = 100 stays within a few hundredths: the SVM sees noisier score vectors but the same "
+             "kind of them"),
+    Exercise("05.K_large", "05", "Set `K_values = (25, 400)`: a much larger neighbourhood than the paper's.",
+             {"K_values": [25, 400]}, {"K_values": list(K_VALUES)},
+             Metric("k_sweep", {"method": "map"}, "overall", tol=0.05, last=True),
+             "MAP at the largest K (400) lands on the share of 'none' pedestrians in the test split: the prior "
+             "of eq. 9 approaches the class frequencies and outvotes the hand and gaze terms, so nearly everyone "
+             "is called 'none' (read the texting and phone-call columns of the K sweep)"),
+    Exercise("06.K25", "06", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
+             {"K": 25}, {"K": 100}, _ablation("pose_hands_gaze"),
+             "all cues stay about as accurate as at K = 100; compare the ablation's order of cue sets"),
+    Exercise("06.threads", "06", "Set `threads = None` (the default thread pools) and compare the timing.",
+             {"threads": None}, {"threads": 1},
+             Metric("timing_ms_per_pedestrian", {"part": "total"}, "single_ms", rel=2.5),
+             "one pedestrian at a time gains nothing from more threads; on a shared machine it gets slower"),
+    Exercise("07.particles", "07", "Set `n_particles = 25`: a quarter of the particles.",
+             {"n_particles": 25}, {"n_particles": None},
+             Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
+             "mean PCK at 5 Hz falls a little or stays: with the belief-map refinement few particles suffice"),
+    Exercise("07.noise", "07", "Set `process_noise = 0.0`: no extra latent noise in the particles' dynamics.",
+             {"process_noise": 0.0}, {"process_noise": 0.5},
+             Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
+             "mean PCK at 5 Hz stays within about a hundredth: the belief-map refinement at each measurement "
+             "corrects most of what the dynamics alone lose between measurements (set 2.0 to see the other side)"),
+    Exercise("08.esvm_every", "08", "Set `esvm_every = 300`: run the exemplar SVMs only once per sequence.",
+             {"esvm_every": 300}, {"esvm_every": 50},
+             Metric("sequence_accuracy", {"sequence": "all"}, "tracked, ESVM every ", tol=0.06, numbered=True),
+             "the sequential column (now 'ESVM every 300') moves by a few hundredths only: where the hand "
+             "evidence is weak, as on the class profile, how often it is refreshed matters little, while the "
+             "cost table shows the ESVM share of frames falling to 1/300; look at Fig. 9 just after an activity "
+             "change, where the stale hand term lags"),
+    Exercise("08.K25", "08", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
+             {"K": 25}, {"K": 100},
+             Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),
+             "fewer neighbours, fewer exemplar SVMs per frame: both modes get cheaper, their ratio stays small"),
+)}
+
+
+@dataclass
+class Verdict:
+    """The outcome of :func:`check`: ``ok`` True / False (in range or not), None when there is
+    no measured range for this run (another profile or other values); ``message`` says it."""
+
+    exercise: str
+    run: str
+    value: float | None
+    low: float | None
+    high: float | None
+    ok: bool | None
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def _same_value(a, b) -> bool:
+    if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)):
+        return a is not None and b is not None and [float(x) for x in a] == [float(x) for x in b]
+    if a is None or b is None:
+        return a is b
+    if isinstance(a, str) or isinstance(b, str):
+        return str(a) == str(b)
+    return math.isclose(float(a), float(b), rel_tol=0, abs_tol=1e-12)
+
+
+def which_run(ex: Exercise, params: dict) -> str | None:
+    """"default" or "tried" when ``params`` (parameter: value) equal those of the defaults or
+    of the exercise's tried values, else None."""
+    for run, want in (("tried", ex.tried), ("default", ex.defaults)):
+        if all(_same_value(params.get(k, ex.defaults.get(k)), v) for k, v in want.items()):
+            return run
+    return None
+
+
+def read_ranges(path: Path | str = RANGES_PATH) -> list[dict]:
+    """The measured ranges (rows of :data:`RANGE_COLUMNS`); [] when the file is absent."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in ("value", "low", "high"):
+            r[k] = float(r[k])
+        r["params"] = json.loads(r["params"])
+    return rows
+
+
+def expected_range(key: str, profile: str, run: str,
+                   ranges: list[dict] | None = None) -> tuple[float, float, float] | None:
+    """(measured value, low, high) of exercise ``key``'s ``run`` on ``profile``, or None."""
+    for r in read_ranges() if ranges is None else ranges:
+        if r["exercise"] == key and r["profile"] == profile and r["run"] == run:
+            return r["value"], r["low"], r["high"]
+    return None
+
+
+def check(key: str, profile: str, tables_dir: Path | str, value: float | None = None,
+          ranges: list[dict] | None = None, **params) -> Verdict:
+    """Judge this run of exercise ``key``: ``params`` are the notebook's current values of the
+    exercise's parameters; ``value`` overrides reading the metric from ``tables_dir``."""
+    if key not in EXERCISES:
+        raise KeyError(f"unknown exercise {key!r}: expected one of {sorted(EXERCISES)}")
+    ex = EXERCISES[key]
+    unknown = set(params) - set(ex.defaults)
+    if unknown:
+        raise TypeError(f"exercise {key}: parameters {sorted(unknown)} are not its own ({sorted(ex.defaults)})")
+    what = f"{ex.metric.table} {ex.metric.column}"
+    if value is None:
+        try:
+            value = ex.metric.read(tables_dir)
+        except MissingTable as e:
+            return Verdict(key, "", None, None, None, False, f"[{key}] cannot check: {e.args[0]}")
+    run = which_run(ex, params)
+    setting = ", ".join(f"{k} = {v!r}" for k, v in ex.tried.items())
+    if run is None:
+        return Verdict(key, "other", value, None, None, None,
+                       f"[{key}] {what} = {value:.3f}; no range was measured for these values: the exercise "
+                       f"sets {setting}.")
+    rng = expected_range(key, profile, run, ranges)
+    if rng is None:
+        why = (f"ranges are measured on the {MEASURED_PROFILE!r} profile only, this run is {profile!r}"
+               if profile != MEASURED_PROFILE else "no range was measured for it yet (tools/measure_exercises.py)")
+        return Verdict(key, run, value, None, None, None, f"[{key}] {what} = {value:.3f} ({run} values); {why}.")
+    measured, low, high = rng
+    ok = low <= value <= high
+    head = (f"[{key}] this is the default run: set {setting} in the parameters cell and rerun to do the "
+            "exercise. " if run == "default" else f"[{key}] with {setting}: ")
+    verdict = "in the expected range" if ok else "OUTSIDE the expected range"
+    tail = "" if ok else (" Check that the parameters cell holds these values and that every notebook it reads "
+                          "from ran with the same profile and seed" +
+                          (f" (rerun notebook(s) {', '.join(ex.also_rerun)} first)" if ex.also_rerun else "") + ".")
+    return Verdict(key, run, value, low, high, ok,
+                   f"{head}{what} = {value:.3f}, {verdict} [{low:.3f}, {high:.3f}] (measured {measured:.3f})."
+                   f"{tail}" + (f" Expect: {ex.expect}." if run == "tried" else ""))
+
+
+def tasks(notebook: str) -> list[Exercise]:
+    """The exercises of ``notebook`` (its two-digit prefix), in order."""
+    return [e for e in EXERCISES.values() if e.notebook == notebook]
+
+
+def range_rows(key: str, profile: str, run: str, params: dict, value: float) -> list:
+    """One row of :data:`RANGE_COLUMNS` for a measured ``value``."""
+    low, high = EXERCISES[key].metric.band(value)
+    return [key, profile, run, json.dumps(params, sort_keys=True), value, low, high]
+
+
+__all__ = ["EXERCISES", "Exercise", "MEASURED_PROFILE", "Metric", "RANGES_PATH", "RANGE_COLUMNS", "Verdict",
+           "check", "expected_range", "range_rows", "read_ranges", "tasks", "which_run"]

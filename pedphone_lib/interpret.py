@@ -1,0 +1,229 @@
+"""Results in words: what a run's tables say against the paper, and why, from the numbers.
+
+Each function reads the tables one run wrote (``reports/.../tables/*.csv``, through
+:class:`~pedphone_lib.claims.SeedTables`) and returns sentences that quote them; the reason
+given for a gap is one the workbook measured elsewhere (the annotated-joint ceiling of
+notebook 06, the cue AUCs, the tracked-pose PCK), never prose written in advance.  A
+sentence therefore changes when a run changes.  A table a sentence needs that the run did
+not write gives a sentence saying so instead of an error, so a partial run still reads.
+
+``explain(topic, tables_dir)`` returns the sentences of one topic (:data:`TOPICS`);
+``show(topic, tables_dir)`` prints them as one paragraph each, for a notebook cell.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from . import constants as C
+from .claims import MissingTable, SeedTables
+
+SIGNIFICANT_P = 0.05   # McNemar p below which a paired difference is called separable
+SAME_WITHIN = 0.02     # accuracy differences below this are "level"
+
+
+def _f(x: float) -> str:
+    return f"{x:.3f}"
+
+
+def _direction(delta: float, up: str = "rises", down: str = "falls", level: str = "stays level") -> str:
+    return level if abs(delta) < SAME_WITHIN else (up if delta > 0 else down)
+
+
+def table4_vs_paper(t: SeedTables) -> list[str]:
+    """All cues' accuracy against the paper's, split into what the pose estimate costs (the
+    annotated-joint ceiling) and what the data's own difficulty costs."""
+    ours = t.row("table4_cue_ablation", cues="pose_hands_gaze")["overall"]
+    paper = C.PAPER_TABLE4["pose_hands_gaze"][3]
+    out = [f"With all cues this run classifies {_f(ours)} of the test pedestrians correctly; the paper reports "
+           f"{_f(paper)}, {_f(paper - ours)} {'more' if paper > ours else 'less'}."]
+    try:
+        counts = t.row("fig2_activity_counts", split="test")
+        majority = max(counts[a] for a in C.ACTIVITIES) / counts["total"]
+        out.append(f"Always answering the most common activity would score {_f(majority)}: "
+                   + (f"the cues add {_f(ours - majority)} to that." if ours - majority >= SAME_WITHIN else
+                      "this run's classifier is no better than that, so its cues carry no usable evidence here "
+                      "(with so few or so poorly estimated joints, see the ceiling below)."))
+    except MissingTable:
+        pass
+    try:
+        ceil = t.row("table4_cue_ablation_annotated", cues="pose_hands_gaze")["overall"]
+    except MissingTable:
+        return out + ["This run did not measure the annotated-joint ceiling (notebook 06's diagnostic), so the gap "
+                      "cannot be split into what the pose estimate costs and what the data cost."]
+    est_cost, data_gap = ceil - ours, paper - ceil
+    out.append(f"Computed from the annotated joints instead of the estimated ones, the same classifier reaches "
+               f"{_f(ceil)}: the pose estimate costs {_f(est_cost)}, and {_f(data_gap)} of the gap to the paper "
+               f"remains even with perfect joints.")
+    if data_gap > est_cost:
+        out.append("Most of the gap is therefore not the pose network's: it lies in the data (this synthetic "
+                   "street's look-alike confusers such as drinking or a hand at the face, and its number of training "
+                   "pedestrians), which a better pose estimate would not remove.")
+    else:
+        out.append("Most of the gap is therefore the pose estimate's: better joints would close more of it "
+                   "than anything in the classifier.")
+    return out
+
+
+def texting_with_hands(t: SeedTables) -> list[str]:
+    """What adding the hand cue does to texting, and the measured reason."""
+    pose = t.row("table4_cue_ablation", cues="pose_only")
+    hands = t.row("table4_cue_ablation", cues="pose_hands")
+    d = hands["texting"] - pose["texting"]
+    paper = C.PAPER_TABLE4["pose_hands"][1] - C.PAPER_TABLE4["pose_only"][1]
+    out = [f"Adding the hands to pose, texting accuracy {_direction(d)} ({_f(pose['texting'])} -> "
+           f"{_f(hands['texting'])}) while phone calls go {_f(pose['phone_call'])} -> {_f(hands['phone_call'])}; "
+           f"in the paper texting {_direction(paper)} ({_f(C.PAPER_TABLE4['pose_only'][1])} -> "
+           f"{_f(C.PAPER_TABLE4['pose_hands'][1])})."]
+    try:
+        hand_auc = t.row("ablation_cue_auc", score="hand evidence P(hand|texting)")["roc_auc"]
+        prior_auc = t.row("ablation_cue_auc", score="prior evidence P(prior|texting)")["roc_auc"]
+    except MissingTable:
+        return out + ["This run wrote no cue AUCs (notebook 06), so the reason cannot be read off."]
+    if d < -SAME_WITHIN:
+        out.append(f"The reason is measured in notebook 06: the hand evidence separates texting from the rest with "
+                   f"ROC AUC {_f(hand_auc)}, the pose prior with {_f(prior_auc)}, so multiplying in the weaker "
+                   f"term moves borderline texters to other classes.")
+        try:
+            annotated_hands = t.row("cue_sources", pose_joints="estimated", hand_joints="annotated",
+                                    gaze_joints="estimated")["texting"]
+            fixed = annotated_hands - hands["texting"]
+            out.append(f"Placing the hand windows from the annotated joints gives texting {_f(annotated_hands)}: "
+                       + ("the windows' placement explains part of the loss." if fixed > SAME_WITHIN else
+                          "the loss is not the windows' placement but what the exemplar SVMs see in them."))
+        except MissingTable:
+            pass
+    else:
+        out.append(f"Here the hand evidence (texting ROC AUC {_f(hand_auc)}, pose prior {_f(prior_auc)}) does not "
+                   "cost texting, as in the paper.")
+    return out
+
+
+def fusion_vs_map(t: SeedTables) -> list[str]:
+    """Whether SVM fusion and MAP are told apart at any K (McNemar on the same test pedestrians)."""
+    _, rows = t.table("k_sweep_significance")
+    ks = sorted({int(float(r[0])) for r in rows})
+    recs = [t.row("k_sweep_significance", K=k) for k in ks]
+    sep = [r for r in recs if r["mcnemar_p"] < SIGNIFICANT_P]
+    diffs = ", ".join(f"K = {int(r['K'])}: {r['fusion'] - r['map']:+.3f} (p {r['mcnemar_p']:.2f})" for r in recs)
+    out = [f"Fusion minus MAP accuracy, with McNemar's p on the same test pedestrians: {diffs}."]
+    if not sep:
+        n = t.n_test()
+        out.append(f"At no K is the difference separable at p < {SIGNIFICANT_P}: on {n} test pedestrians the two "
+                   "decisions disagree on too few of them for the paper's margin (fusion above MAP at every K, "
+                   "Fig. 7) to show. Either could be the better one here; more test pedestrians (or seeds, "
+                   "`make seeds`) would be needed to tell.")
+    else:
+        better = [int(r["K"]) for r in sep if r["fusion"] > r["map"]]
+        worse = [int(r["K"]) for r in sep if r["fusion"] <= r["map"]]
+        if better:
+            out.append(f"Fusion is separably above MAP at K = {', '.join(map(str, better))}, as in the paper.")
+        if worse:
+            out.append(f"MAP is separably above fusion at K = {', '.join(map(str, worse))}, against the paper.")
+    return out
+
+
+SEQ_SPARSE_PREFIX, SEQ_EVERY, SEQ_SINGLE = "tracked, ESVM every ", "tracked, ESVM every frame", "single-frame mode"
+
+
+def sequential_vs_single(t: SeedTables) -> list[str]:
+    """Sequential mode against single-frame mode, split into the tracked pose's part and the
+    stale exemplar SVMs' part."""
+    r = t.row("sequence_accuracy", sequence="all")
+    # the sequential column is named after the run's ESVM interval (50 by default)
+    sparse_col = next((c for c in r if c.startswith(SEQ_SPARSE_PREFIX) and c[len(SEQ_SPARSE_PREFIX):].isdigit()),
+                      None)
+    if sparse_col is None:
+        raise MissingTable(f"sequence_accuracy has no column '{SEQ_SPARSE_PREFIX}<n>'")
+    sparse, every, single = r[sparse_col], r[SEQ_EVERY], r[SEQ_SINGLE]
+    n = sparse_col[len(SEQ_SPARSE_PREFIX):]
+    out = [f"Over the test sequences, sequential mode (ESVMs every {n} frames) labels {_f(sparse)} of the frames "
+           f"correctly, single-frame mode {_f(single)} ({sparse - single:+.3f})."]
+    tracker, stale = every - single, sparse - every
+    out.append(f"Running the ESVMs on every frame of the tracked pose gives {_f(every)}: the tracked pose instead "
+               f"of the per-frame estimate accounts for {tracker:+.3f}, the stale hand evidence between ESVM runs "
+               f"for {stale:+.3f}.")
+    try:
+        untracked = t.row("table5_tracking_pck", measurement="untracked", source="ours")["mean"]
+        rates = [m for m in ("30Hz", "15Hz", "10Hz", "5Hz")]
+        tracked = {m: t.row("table5_tracking_pck", measurement=m, source="ours")["mean"] for m in rates}
+        worst = min(tracked, key=tracked.get)
+        low = min(tracked.values())
+        out.append(f"Table V puts the tracked pose's mean PCK at {_f(low)} to "
+                   f"{_f(max(tracked.values()))} (lowest at {worst}) against {_f(untracked)} untracked, so the "
+                   + ("tracker improves on the per-frame pose." if low > untracked + SAME_WITHIN else
+                      "tracker loses little pose accuracy; what it changes is which neighbours the classifier sees "
+                      "frame to frame." if low > untracked - SAME_WITHIN else
+                      "tracked pose is itself worse than the per-frame estimate."))
+    except MissingTable:
+        pass
+    if sparse > single - SAME_WITHIN:
+        out.append("Sequential mode is level with or above single-frame mode here, as the paper finds, at a "
+                   "fraction of the cost.")
+    elif abs(stale) < abs(tracker):
+        out.append("The larger part is the tracker's, not the ESVM schedule's: the paper's speed-up (ESVMs only "
+                   f"every {n} frames) is close to free here.")
+    else:
+        out.append("The larger part is the stale hand evidence: more frequent ESVM runs (or the adaptive mode) "
+                   "would recover it, at their cost.")
+    return out
+
+
+def real_photos(t: SeedTables) -> list[str]:
+    """Real-photo fusion against pose alone, with the cues' separability on photos as the reason."""
+    try:
+        r = t.row("real_significance", comparison="fusion - pose only")
+    except MissingTable:
+        return ["This run wrote no real-photo comparison (notebook 10 needs the Stanford 40 photos)."]
+    d, lo, hi = r["balanced difference"], r["ci low"], r["ci high"]
+    level = lo <= 0 <= hi
+    out = [f"On the real photos, fusion of all cues minus pose alone is {d:+.3f} balanced accuracy "
+           f"(95 % bootstrap interval {lo:+.3f} to {hi:+.3f}): "
+           + ("level with pose alone, the interval straddles zero; in the paper the hand and gaze cues add "
+              f"{C.PAPER_TABLE4['pose_hands_gaze'][3] - C.PAPER_TABLE4['pose_only'][3]:.3f}." if level else
+              ("above pose alone." if lo > 0 else "below pose alone."))]
+    try:
+        auc = {term: t.row("real_cue_auc", term=term) for term in ("prior", "hand", "gaze")}
+        out.append("The reason is in the cue AUCs of notebook 10 (0.5 is chance): for texting the pose prior "
+                   f"scores {_f(auc['prior']['texting'])}, the hands {_f(auc['hand']['texting'])}, the gaze "
+                   f"{_f(auc['gaze']['texting'])}; for calls {_f(auc['prior']['phone_call'])}, "
+                   f"{_f(auc['hand']['phone_call'])} and {_f(auc['gaze']['phone_call'])}. "
+                   + ("Hand and gaze terms near chance carry little the pose prior does not, so fusion cannot "
+                      "rise much above it." if max(auc['hand']['phone_call'], auc['gaze']['phone_call']) < 0.6
+                      else "The hand or gaze term separates calls on its own, so fusion has something to add."))
+    except MissingTable:
+        pass
+    return out
+
+
+TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
+    "table4": table4_vs_paper,
+    "texting_hands": texting_with_hands,
+    "fusion_vs_map": fusion_vs_map,
+    "sequential": sequential_vs_single,
+    "real_photos": real_photos,
+}
+
+
+def explain(topic: str, tables_dir: Path | str) -> list[str]:
+    """The sentences of ``topic`` (a key of :data:`TOPICS`) for the tables in ``tables_dir``."""
+    if topic not in TOPICS:
+        raise ValueError(f"unknown topic {topic!r}: expected one of {tuple(TOPICS)}")
+    try:
+        return TOPICS[topic](SeedTables(tables_dir))
+    except MissingTable as e:
+        return [f"Not interpreted: a table it needs is missing ({e.args[0]}); run the notebooks before this one."]
+
+
+def show(topic: str, tables_dir: Path | str) -> None:
+    """Show :func:`explain` as Markdown in a notebook (plain text elsewhere)."""
+    text = "\n\n".join(explain(topic, tables_dir))
+    try:
+        from IPython.display import Markdown, display
+        display(Markdown(text))
+    except ImportError:
+        print(text)
+
+
+__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "real_photos", "sequential_vs_single", "show",
+           "table4_vs_paper", "texting_with_hands"]
