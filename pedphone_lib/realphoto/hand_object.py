@@ -51,6 +51,7 @@ CLASS_HAND_OBJECT = {
 # tell), so only :data:`FUSION_LABELS` go to the fusion.
 SETTINGS = {
     "smoke": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
+    "class": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
     "full": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
 }
 HUE_BINS, SAT_BINS = 12, 4
