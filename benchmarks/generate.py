@@ -17,7 +17,7 @@ from pedphone_lib.data import synthetic as syn
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--profile", default="smoke", choices=["smoke", "full"])
+    ap.add_argument("--profile", default="smoke", choices=["smoke", "class", "full"])
     ap.add_argument("--sample", type=int, default=24, help="items rendered per corpus")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--write", action="store_true", help="also run generate_all for the profile into a temp folder")
