@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import warnings
 
 import numpy as np
 
@@ -45,9 +44,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        clf = ActivityClassifier.from_artifacts(a.profile, a.seed, load_models=False, K=a.K)
+    clf = ActivityClassifier.from_artifacts(a.profile, a.seed, load_models=False, K=a.K, quiet=True)
     from pedphone_lib.classify.pipeline import load_stage_cues
 
     cues = load_stage_cues(a.profile, a.seed)

@@ -39,7 +39,7 @@ def loop_train(ens: ExemplarSVMEnsemble, feats, objects, exemplars) -> tuple[flo
 
     N = len(feats)
     is_cal = np.zeros(N, bool)
-    is_cal[ens.calibration_peds] = True
+    is_cal[ens.calibration_peds_] = True
     pool, label, owner, is_hand = ens.negative_pool(feats, objects, is_cal)
     pos = feats.pos.reshape(2 * N, -1, ens.D)
     mean = pool.mean(0)
@@ -78,15 +78,15 @@ def loop_score(ens: ExemplarSVMEnsemble, feats) -> tuple[float, np.ndarray]:
     N, _, C, D = feats.cand.shape
     F = feats.cand.reshape(-1, D)
     valid = feats.cand_valid.reshape(N, 2, C)
-    p = np.zeros((N, 2, len(ens.weights)))
+    p = np.zeros((N, 2, len(ens.weights_)))
     t0 = time.perf_counter()
-    for e in range(len(ens.weights)):
-        if ens.muted[e]:
+    for e in range(len(ens.weights_)):
+        if ens.muted_[e]:
             continue
-        s = (F @ ens.weights[e] + ens.bias[e]).reshape(N, 2, C)
+        s = (F @ ens.weights_[e] + ens.bias_[e]).reshape(N, 2, C)
         best = np.where(valid, s, -np.inf).max(-1)
         with np.errstate(over="ignore"):
-            p[:, :, e] = np.where(np.isfinite(best), 1 / (1 + np.exp(-(ens.platt_a[e] * best + ens.platt_b[e]))), 0)
+            p[:, :, e] = np.where(np.isfinite(best), 1 / (1 + np.exp(-(ens.platt_a_[e] * best + ens.platt_b_[e]))), 0)
     return time.perf_counter() - t0, p
 
 
@@ -124,25 +124,26 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     ens.fit_features(F, ds.objects[train])
     t_batch = time.perf_counter() - t0
-    E = len(ens.muted)
-    print(f"batched training, whole ensemble ({E} exemplars, pool {ens.pool_size}, "
-          f"{len(ens.mining_log)} mining rounds): {t_batch:.1f} s wall, "
-          f"{ens.fit_seconds['train_cpu']:.1f} s CPU (mining + SVMs {ens.fit_seconds['mining_and_svm']:.1f} s, "
-          f"calibration {ens.fit_seconds['calibration']:.1f} s)")
+    E = len(ens.muted_)
+    print(f"batched training, whole ensemble ({E} exemplars, pool {ens.pool_size_}, "
+          f"{len(ens.mining_log_)} mining rounds): {t_batch:.1f} s wall, "
+          f"{ens.fit_seconds_['train_cpu']:.1f} s CPU (mining + SVMs {ens.fit_seconds_['mining_and_svm']:.1f} s, "
+          f"calibration {ens.fit_seconds_['calibration']:.1f} s)")
 
     rng = np.random.default_rng(args.seed)
-    live = np.flatnonzero(ens.mute_reason != "missing hand window")
+    live = np.flatnonzero(ens.mute_reason_ != "missing hand window")
     sub = np.sort(rng.choice(live, size=min(args.loop_exemplars, len(live)), replace=False))
     c0 = time.process_time()
     t_loop_sub, W_loop = loop_train(ens, F, ds.objects[train], sub)
     c_loop = (time.process_time() - c0) / len(sub) * E
     t_loop = t_loop_sub / len(sub) * E
-    cos = np.sum(W_loop * ens.weights[sub],
-                 1) / (np.linalg.norm(W_loop, axis=1) * np.linalg.norm(ens.weights[sub], axis=1) + 1e-12)
+    cos = np.sum(W_loop * ens.weights_[sub],
+                 1) / (np.linalg.norm(W_loop, axis=1) * np.linalg.norm(ens.weights_[sub], axis=1) + 1e-12)
     print(f"LinearSVC loop: {t_loop_sub:.1f} s for {len(sub)} exemplars -> {t_loop:.0f} s extrapolated to {E} "
           f"(SVMs only, no calibration); template cosine loop vs batched: median {np.median(cos):.3f}")
+    cpu = ens.fit_seconds_["train_cpu"]
     print(f"TRAINING  batched {t_batch:.1f} s vs loop {t_loop:.0f} s wall: ratio {t_loop / t_batch:.1f}x; CPU time "
-          f"{ens.fit_seconds['train_cpu']:.1f} s vs {c_loop:.0f} s: ratio {c_loop / ens.fit_seconds['train_cpu']:.1f}x "
+          f"{cpu:.1f} s vs {c_loop:.0f} s: ratio {c_loop / cpu:.1f}x "
           f"(target: whole ensemble < 60 s{'; met' if t_batch < 60 else '; NOT met'} on wall time)")
 
     t0 = time.perf_counter()

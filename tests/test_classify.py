@@ -527,3 +527,95 @@ def test_annotated_or_estimated_takes_the_estimate_only_where_the_annotation_is_
     assert np.array_equal(out[0, 0], gt[0, 0]) and np.isfinite(out).all()
     with pytest.raises(ValueError, match="differ in shape"):
         annotated_or_estimated(gt, est[:, :2])
+
+
+# ------------------------------------------------------------------------- scikit-learn conventions
+def test_classifier_follows_the_estimator_conventions():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    bad = ActivityClassifier(method="vote", K="many")           # the constructor only stores
+    assert bad.get_params()["method"] == "vote" and bad.K == "many"
+    with pytest.raises(ValueError, match="method must be one of"):
+        _fit_standin(n=60, n_test=0, method="vote")
+    with pytest.raises(NotFittedError, match="ActivityClassifier is not fitted"):
+        ActivityClassifier().decide({"scores": np.zeros((1, 9))})
+    clf, d, te = _fit_standin(n=200, n_test=60, K=20)
+    other = clone(clf).set_params(cues="pose_only", C=3.0)
+    assert other.get_params()["cues"] == "pose_only" and other.C == 3.0 and other.K == 20
+    assert not hasattr(other, "fusion_") and not hasattr(other, "train_scores_")
+    assert clf.get_params()["cues"] == "pose_hands_gaze"     # the original is untouched
+    with pytest.raises(NotFittedError):
+        other.predict_from_cues(d["joints"][te], d["boxes"][te], d["gaze"][te], d["p"][te])
+
+
+def test_refit_fusion_equals_a_clone_fitted_from_scratch():
+    from sklearn.base import clone
+
+    clf, d, te = _fit_standin(n=200, n_test=60, K=20)
+    tr = d["split"] == "train"
+    ex = {k: d[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted")}
+    args = (d["joints"][te], d["boxes"][te], d["gaze"][te], d["p"][te])
+    for params in ({"cues": "pose_hands"}, {"method": "map"}, {"cues": "hand_only", "probability": False}):
+        quick = clf.refit_fusion(**params)
+        full = clone(clf).set_params(**params).fit(d["boxes"][tr], d["y"][tr], joints=d["joints"][tr],
+                                                   gaze_features=d["gaze"][tr], hand_scores=d["p"][tr],
+                                                   exemplars=ex)
+        np.testing.assert_array_equal(quick.train_scores_, full.train_scores_)
+        np.testing.assert_array_equal(quick.predict_from_cues(*args), full.predict_from_cues(*args))
+        assert quick.get_params() == full.get_params()
+    assert clf.refit_fusion(method="map").fusion_ is None
+    with pytest.raises(ValueError, match="change the train score vectors"):
+        clf.refit_fusion(K=5)
+
+
+def test_classifier_file_holds_exactly_its_parameters_and_fitted_attributes(tmp_path):
+    import pickle
+
+    from pedphone_lib.classify.pipeline import FITTED_ATTRIBUTES
+
+    clf, d, te = _fit_standin(n=200, n_test=60, K=20, cues="pose_hands")
+    path = clf.save(tmp_path / "clf.pkl", made_from="abc")
+    back = ActivityClassifier.load(path)
+    assert back.get_params() == clf.get_params() and back.made_from_ == "abc"
+    args = (d["joints"][te], d["boxes"][te], d["gaze"][te], d["p"][te])
+    np.testing.assert_array_equal(back.predict_proba_from_cues(*args), clf.predict_proba_from_cues(*args))
+    state = pickle.loads(path.read_bytes())
+    assert set(FITTED_ATTRIBUTES) <= set(state)
+    for change, match in (({"extra_": 1}, "unknown key.*extra_"), ({"fusion_": None}, None)):
+        bad = dict(state, **change)
+        if match is None:
+            del bad["fusion_"]
+            match = "lacks key.*fusion_"
+        (tmp_path / "bad.pkl").write_bytes(pickle.dumps(bad))
+        with pytest.raises(ValueError, match=f"bad.pkl.*{match}"):
+            ActivityClassifier.load(tmp_path / "bad.pkl")
+
+
+def test_fit_caveats_are_returned_and_warned_unless_quiet():
+    import warnings
+
+    with pytest.warns(UserWarning, match="exceeds the train pedestrians"):
+        loud, _, _ = _fit_standin(n=40, n_test=0, K=100)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                                   # nothing is warned
+        quiet, _, _ = _fit_standin(n=40, n_test=0, K=100, quiet=True)
+    assert any("exceeds the train pedestrians" in n for n in quiet.fit_notes_)
+    assert quiet.fit_notes_ == loud.fit_notes_
+    np.testing.assert_array_equal(quiet.train_scores_, loud.train_scores_)
+
+
+def test_late_fusion_svm_is_a_scikit_learn_classifier():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    rng = np.random.default_rng(0)
+    S, y = rng.random((90, 9)), rng.integers(0, 3, 90)
+    S[np.arange(90), y] += 1.0
+    svm = LateFusionSVM(cues="pose_hands_gaze", kernel="linear").fit(S, y)
+    assert list(svm.classes_) == [0, 1, 2] and svm.score(S, y) > 0.6
+    again = clone(svm).set_params(kernel="rbf")
+    with pytest.raises(NotFittedError):
+        again.predict(S)
+    with pytest.raises(ValueError, match="cv_scoring"):
+        LateFusionSVM(cv_scoring="f1").fit(S, y)

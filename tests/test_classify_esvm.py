@@ -8,11 +8,11 @@ from pedphone_lib.hands import ExemplarSVMEnsemble
 
 def _random_ensemble(E, rng):
     ens = ExemplarSVMEnsemble()
-    ens.weights = rng.normal(0, 0.05, (E, ens.D)).astype(np.float32)
-    ens.bias = rng.normal(0, 1, E)
-    ens.platt_a = rng.uniform(0.5, 2, E)
-    ens.platt_b = rng.normal(0, 1, E)
-    ens.muted = rng.random(E) < 0.2
+    ens.weights_ = rng.normal(0, 0.05, (E, ens.D)).astype(np.float32)
+    ens.bias_ = rng.normal(0, 1, E)
+    ens.platt_a_ = rng.uniform(0.5, 2, E)
+    ens.platt_b_ = rng.normal(0, 1, E)
+    ens.muted_ = rng.random(E) < 0.2
     return ens
 
 
@@ -32,7 +32,7 @@ def test_neighbour_scores_equal_ensemble_score():
     ref = np.where(ex >= 0, ref, 0.0)
     np.testing.assert_allclose(fast, ref, atol=1e-5)
     assert (fast[ex < 0] == 0).all()
-    assert (fast[(ex >= 0) & ens.muted[np.maximum(ex, 0)]] == 0).all()
+    assert (fast[(ex >= 0) & ens.muted_[np.maximum(ex, 0)]] == 0).all()
 
 
 class _Pose:
@@ -61,7 +61,7 @@ def test_predict_from_images_runs_the_whole_pipeline():
     n, nt = 60, 6
     d = standin_cues(n, nt, seed=3)
     ens = _random_ensemble(2 * n, rng)
-    ens.exemplar_ped, ens.exemplar_hand, ens.exemplar_object = (d["exemplar_ped"], d["exemplar_hand"],
+    ens.exemplar_ped_, ens.exemplar_hand_, ens.exemplar_object_ = (d["exemplar_ped"], d["exemplar_hand"],
                                                                 d["exemplar_object"])
     te = slice(n, n + nt)
     images = [(rng.random((int(y + h) + 3, int(x + w) + 3, 3)) * 255).astype(np.uint8) for x, y, w, h in d["boxes"][te]]

@@ -8,7 +8,6 @@ come from different code, so this is not a free-standing test).
 exemplar SVMs and gaze network, exactly the cues the stage files hold; nothing else (no
 ground truth) enters.
 """
-import warnings
 
 import numpy as np
 
@@ -25,9 +24,7 @@ def check_predict_reproduces_stage_cues():
 
     cues = load_stage_cues("smoke", 0)
     te = np.flatnonzero(cues["split"] == "test")[:5]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # K clamped to the small smoke train split
-        clf = ActivityClassifier.from_artifacts("smoke", 0, K=25)
+    clf = ActivityClassifier.from_artifacts("smoke", 0, K=25, quiet=True)  # K cut to the small smoke split
     from_images = clf.terms_from_images(list(cues["image_paths"][te]), cues["boxes"][te])
     from_files = clf.cue_terms(cues["joints"][te], cues["boxes"][te], cues["gaze"][te], cues["p"][te])
     np.testing.assert_allclose(from_images["joints"], cues["joints"][te], atol=1e-3)

@@ -2,6 +2,7 @@
 matches liblinear on the same working set, calibration, muting, persistence."""
 import numpy as np
 import pytest
+from sklearn.exceptions import NotFittedError
 
 from pedphone_lib.hands import esvm as esvm_mod
 from pedphone_lib.hands.esvm import ESVMError, ExemplarSVMEnsemble, platt_fit
@@ -58,11 +59,11 @@ def trained():
 
 def test_exemplar_scores_its_own_jitters_above_unrelated_patches(trained):
     ens, (imgs, J, B, O) = trained
-    F = ens.train_features
+    F = ens.train_features_
     ok = []
-    for e in np.flatnonzero(~ens.muted)[:30]:
-        i, h = ens.exemplar_ped[e], ens.exemplar_hand[e]
-        w, b = ens.weights[e].astype(float), ens.bias[e]
+    for e in np.flatnonzero(~ens.muted_)[:30]:
+        i, h = ens.exemplar_ped_[e], ens.exemplar_hand_[e]
+        w, b = ens.weights_[e].astype(float), ens.bias_[e]
         own = F.pos[i, h, 1:] @ w + b                       # jittered copies (not the exact patch)
         others = [j for j in range(len(O)) if j != i]
         unrelated = np.concatenate([F.cand[others][F.cand_valid[others] & (O[others] != O[i, h])[:, :, None]] @ w + b,
@@ -74,7 +75,7 @@ def test_exemplar_scores_its_own_jitters_above_unrelated_patches(trained):
 def test_batched_scoring_equals_per_exemplar_loop(trained):
     ens, (imgs, J, B, O) = trained
     f = ens.features(imgs[:4], J[:4], B[:4])
-    sel = np.arange(0, len(ens.weights), 5)
+    sel = np.arange(0, len(ens.weights_), 5)
     np.testing.assert_allclose(ens.score_features(f, sel), ens.score_features_loop(f, sel), atol=1e-6)
     full = ens.score_features(f)
     np.testing.assert_allclose(full[:, :, sel], ens.score_features(f, sel), atol=1e-12)
@@ -84,34 +85,34 @@ def test_solver_matches_liblinear_on_the_same_working_set(trained):
     from sklearn.svm import LinearSVC
 
     ens, _ = trained
-    F = ens.train_features
-    pos = F.pos.reshape(len(ens.weights), -1, ens.D)
+    F = ens.train_features_
+    pos = F.pos.reshape(len(ens.weights_), -1, ens.D)
     pool = _pool(ens, F)
-    for e in np.flatnonzero(~ens.muted)[:3]:
-        negs = pool[ens.cache[e][ens.cache[e] >= 0]]
+    for e in np.flatnonzero(~ens.muted_)[:3]:
+        negs = pool[ens.cache_[e][ens.cache_[e] >= 0]]
         X = np.concatenate([pos[e], negs]).astype(np.float64)
         y = np.r_[np.ones(len(pos[e])), -np.ones(len(negs))]
         sw = np.where(y > 0, ens.C_pos, ens.C_neg)
         svc = LinearSVC(C=1.0 / ens.lam, loss="squared_hinge", intercept_scaling=ens.bias_scale,
                         tol=1e-10, max_iter=200000, dual=True).fit(X, y, sample_weight=sw)
-        np.testing.assert_allclose(ens.weights[e], svc.coef_[0], atol=2e-3)
-        assert ens.bias[e] == pytest.approx(svc.intercept_[0], abs=2e-2)
+        np.testing.assert_allclose(ens.weights_[e], svc.coef_[0], atol=2e-3)
+        assert ens.bias_[e] == pytest.approx(svc.intercept_[0], abs=2e-2)
 
 
 def _pool(ens, F):
     """The negative pool exactly as fit_features builds it."""
     is_cal = np.zeros(len(F), bool)
-    is_cal[ens.calibration_peds] = True
-    return ens.negative_pool(F, ens.exemplar_object.reshape(-1, 2), is_cal)[0]
+    is_cal[ens.calibration_peds_] = True
+    return ens.negative_pool(F, ens.exemplar_object_.reshape(-1, 2), is_cal)[0]
 
 
 def test_calibration_maps_scores_into_unit_interval_monotonically(trained):
     ens, _ = trained
-    e = np.flatnonzero(~ens.muted)[0]
+    e = np.flatnonzero(~ens.muted_)[0]
     raw = np.linspace(-5, 5, 201)
     p = ens.calibrate(np.tile(raw[:, None], (1, 1)), exemplars=[e])[:, 0]
     assert (p > 0).all() and (p < 1).all() and (np.diff(p) > 0).all()
-    assert (ens.platt_a[~ens.muted] > 0).all()
+    assert (ens.platt_a_[~ens.muted_] > 0).all()
     # platt_fit on its own: separable-ish scores give a positive slope and sensible centre
     rng = np.random.default_rng(0)
     s = np.r_[rng.normal(1, 0.5, 50), rng.normal(-1, 0.5, 200)][None]
@@ -122,16 +123,16 @@ def test_calibration_maps_scores_into_unit_interval_monotonically(trained):
 
 def test_muting_is_reported_and_muted_exemplars_never_win(trained):
     ens, (imgs, J, B, O) = trained
-    assert ens.muted.dtype == bool and ens.muted.shape == ens.exemplar_object.shape
-    assert all((r == "") == (not m) for r, m in zip(ens.mute_reason, ens.muted))
+    assert ens.muted_.dtype == bool and ens.muted_.shape == ens.exemplar_object_.shape
+    assert all((r == "") == (not m) for r, m in zip(ens.mute_reason_, ens.muted_))
     f = ens.features(imgs[:6], J[:6], B[:6])
     ens2 = _copy(ens)
-    ens2.muted = ens.muted.copy()
-    ens2.muted[::2] = True                                   # mute all right-hand exemplars
+    ens2.muted_ = ens.muted_.copy()
+    ens2.muted_[::2] = True                                   # mute all right-hand exemplars
     p = ens2.score_features(f)
-    assert (p[:, :, ens2.muted] == 0).all()
+    assert (p[:, :, ens2.muted_] == 0).all()
     best, pb, obj = ens2.best_match(p)
-    assert not ens2.muted[best[best >= 0]].any()
+    assert not ens2.muted_[best[best >= 0]].any()
 
 
 def test_unfittable_exemplars_are_muted_with_a_reason():
@@ -143,11 +144,11 @@ def test_unfittable_exemplars_are_muted_with_a_reason():
     J[1, 6:8] = np.nan              # left elbow and wrist missing
     ens = ExemplarSVMEnsemble(cache_size=20, new_per_round=10, rounds=1, n_background=0, device="cpu")
     ens.fit(imgs, J, B, O)
-    assert ens.muted[3] and ens.mute_reason[3] == "missing hand window"
-    assert ens.muted[0] and ens.mute_reason[0] in ("no calibration positives",)
+    assert ens.muted_[3] and ens.mute_reason_[3] == "missing hand window"
+    assert ens.muted_[0] and ens.mute_reason_[0] in ("no calibration positives",)
     # every other exemplar holds a cellphone and there is no background: nothing to mine
-    assert (ens.mute_reason[2:] != "").all()
-    assert "no negatives found by mining" in set(ens.mute_reason)
+    assert (ens.mute_reason_[2:] != "").all()
+    assert "no negatives found by mining" in set(ens.mute_reason_)
 
 
 def test_save_load_roundtrip(trained, tmp_path):
@@ -157,7 +158,7 @@ def test_save_load_roundtrip(trained, tmp_path):
     f = ens.features(imgs[:3], J[:3], B[:3])
     np.testing.assert_array_equal(back.score_features(f), ens.score_features(f))
     for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted"):
-        np.testing.assert_array_equal(getattr(back, k), getattr(ens, k))
+        np.testing.assert_array_equal(getattr(back, k + "_"), getattr(ens, k + "_"))
     np.savez(tmp_path / "bad.npz", weights=np.zeros(3))
     with pytest.raises(ESVMError, match="not an exemplar-SVM"):
         ExemplarSVMEnsemble.load(tmp_path / "bad.npz")
@@ -171,7 +172,7 @@ def test_bad_input_is_named(trained):
         ens.features([imgs[0], None], J[:2], B[:2])
     with pytest.raises(ESVMError, match="exemplar indices"):
         ens.score_features(ens.features(imgs[:1], J[:1], B[:1]), exemplars=[10 ** 6])
-    with pytest.raises(ESVMError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         ExemplarSVMEnsemble().score_features(ens.features(imgs[:1], J[:1], B[:1]))
 
 
@@ -188,7 +189,7 @@ def test_profiles_exist():
 
 def test_training_scores_reuse_calibration_scores_exactly(trained):
     ens, _ = trained
-    np.testing.assert_allclose(ens.training_scores(), ens.score_features(ens.train_features), atol=1e-12)
+    np.testing.assert_allclose(ens.training_scores(), ens.score_features(ens.train_features_), atol=1e-12)
 
 
 def test_joints_outside_the_image_or_missing_never_crash(trained):
@@ -203,3 +204,47 @@ def test_joints_outside_the_image_or_missing_never_crash(trained):
     assert (p[0, 0] == 0).all() and (p[1, 1] == 0).all() and (p[2] > 0).any()
     best, _, obj = ens.best_match(p)
     assert best[0, 0] == -1 and obj[1, 1] == -1
+
+
+def test_ensemble_follows_the_estimator_conventions(trained):
+    from sklearn.base import clone
+
+    ens, (imgs, J, B, O) = trained
+    odd = ExemplarSVMEnsemble(patch_size="big", scales=[0.8, 1.0])      # the constructor only stores
+    assert odd.patch_size == "big" and odd.scales == [0.8, 1.0]
+    with pytest.raises(ESVMError, match="patch_size"):
+        odd.fit(imgs[:4], J[:4], B[:4], O[:4])
+    with pytest.raises(ESVMError, match="calib_fraction"):
+        ExemplarSVMEnsemble(calib_fraction=1.5).fit_features(ens.train_features_, O)
+    other = clone(ens).set_params(rounds=1, seed=3)
+    assert other.rounds == 1 and other.seed == 3 and other.cache_size == ens.cache_size
+    assert not hasattr(other, "weights_") and not hasattr(other, "train_features_")
+    with pytest.raises(NotFittedError, match="not fitted"):
+        other.training_scores(ens.train_features_)
+    # a clone with the same parameters fits the same ensemble
+    same = clone(ens).fit_features(ens.train_features_, O)
+    np.testing.assert_array_equal(same.weights_, ens.weights_)
+    np.testing.assert_array_equal(same.platt_a_, ens.platt_a_)
+
+
+def test_ensemble_file_holds_exactly_the_fitted_attributes(trained, tmp_path):
+    ens, (imgs, J, B, O) = trained
+    path = ens.save(tmp_path / "ens.npz", made_from=np.array("key"))
+    back = ExemplarSVMEnsemble.load(path)
+    assert back.get_params() == {**ens.get_params(), "scales": list(ens.scales), "pool_scales": list(ens.pool_scales),
+                                 "device": None}
+    for a in esvm_mod.FITTED_ATTRIBUTES:
+        assert hasattr(back, a), a
+    assert not hasattr(back, "made_from") and not hasattr(back, "made_from_")
+    f = ens.features(imgs[:4], J[:4], B[:4])
+    np.testing.assert_array_equal(back.score_features(f), ens.score_features(f))
+    with pytest.raises(ESVMError, match="cannot store"):
+        ens.save(tmp_path / "x.npz", notes=np.zeros(2))
+    z = dict(np.load(path))
+    np.savez(tmp_path / "extra.npz", **z, stray=np.zeros(2))
+    with pytest.raises(ESVMError, match=r"extra\.npz: unknown keys \['stray'\]"):
+        ExemplarSVMEnsemble.load(tmp_path / "extra.npz")
+    del z["platt_b"]
+    np.savez(tmp_path / "short.npz", **z)
+    with pytest.raises(ESVMError, match=r"short\.npz.*missing \['platt_b'\]"):
+        ExemplarSVMEnsemble.load(tmp_path / "short.npz")

@@ -23,7 +23,6 @@ import json
 import os
 import shutil
 import time
-import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -212,12 +211,10 @@ class PedestrianActivityModel(BaseEstimator):
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         imgs = as_image_list(images, len(boxes))
         gaze = np.asarray(self.gaze_.transform(imgs, joints, boxes), float)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            t = self.classifier_.cue_terms(joints, boxes, gaze, None,
-                                           images=imgs, hand_term=hand_term)
-            t["pred"] = self.classifier_.decide(t)
-            t["proba"] = self.classifier_.decide_proba(t)
+        # the real-photo classifier is quiet: joints it fills in are not warned per frame
+        t = self.classifier_.cue_terms(joints, boxes, gaze, None, images=imgs, hand_term=hand_term)
+        t["pred"] = self.classifier_.decide(t)
+        t["proba"] = self.classifier_.decide_proba(t)
         return t
 
     def predict_details(self, images, boxes) -> dict:

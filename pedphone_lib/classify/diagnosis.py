@@ -15,8 +15,6 @@ Typical use (the arrays of :func:`~pedphone_lib.classify.load_stage_cues`)::
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from .. import metrics
@@ -116,12 +114,11 @@ def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed:
             clf, terms = known[tuple(swap)]
         else:
             src = {c: (alt if c in swap else cues)[names[c]] for c in CUE_SOURCES}
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # K beyond a small train split is clamped
-                clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set).fit(
-                    cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
-                    hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
-                terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
+            # quiet: K beyond a small train split is cut (clf.K_ and clf.fit_notes_ say so)
+            clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set, quiet=True).fit(
+                cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
+                hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
+            terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
         fitted[tuple(swap)] = (clf, terms)
         pred = clf.decide(terms)
         rows.append([*("annotated" if c in swap else "estimated" for c in CUE_SOURCES),

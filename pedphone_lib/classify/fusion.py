@@ -14,9 +14,11 @@ from dataclasses import dataclass
 from typing import Callable, Union
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import StratifiedKFold, cross_val_predict
 from sklearn.svm import SVC
+from sklearn.utils.validation import check_is_fitted
 
 from ..constants import ACTIVITIES, CELLPHONE, N_CLASSES
 from ..metrics import balanced_accuracy, overall_accuracy
@@ -187,12 +189,22 @@ def split_scores(S) -> dict[str, np.ndarray]:
     return {t: S[:, k * N_CLASSES:(k + 1) * N_CLASSES] for k, t in enumerate(ev.TERMS)}
 
 
-def stratified_folds(y, n_folds: int = 5, seed: int = 0) -> np.ndarray:
+def caveat(message: str, notes: list | None, stacklevel: int = 2) -> None:
+    """Report a caveat of a fit: append it to ``notes`` when the caller passes a list (and
+    reports or inspects them itself), else warn."""
+    if notes is None:
+        warnings.warn(message, stacklevel=stacklevel + 1)
+    else:
+        notes.append(message)
+
+
+def stratified_folds(y, n_folds: int = 5, seed: int = 0, notes: list | None = None) -> np.ndarray:
     """Fold id (n,) of each train pedestrian, stratified by class, shuffled by ``seed``.
 
     Classes with fewer members than folds are spread over as many folds as they have
-    members (the other folds lack them; a warning names them).  ``n_folds`` is cut to n
-    when the set is tiny; at least 2 folds are required.
+    members (the other folds lack them; a warning names them, or a line in ``notes`` when
+    it is a list: see :func:`caveat`).  ``n_folds`` is cut to n when the set is tiny; at
+    least 2 folds are required.
     """
     y = np.asarray(y, dtype=np.int64)
     n_folds = min(int(n_folds), len(y))
@@ -201,11 +213,12 @@ def stratified_folds(y, n_folds: int = 5, seed: int = 0) -> np.ndarray:
     counts = np.bincount(y, minlength=N_CLASSES)
     few = [ACTIVITIES[c] if c < len(ACTIVITIES) else str(c) for c in range(len(counts)) if 0 < counts[c] < n_folds]
     if few:
-        warnings.warn(f"classes {few} have fewer than {n_folds} train pedestrians: some folds lack them "
-                      "(their evidence there comes only from the other folds)", stacklevel=2)
+        caveat(f"classes {few} have fewer than {n_folds} train pedestrians: some folds lack them "
+               "(their evidence there comes only from the other folds)", notes)
     folds = np.empty(len(y), dtype=np.int64)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        # scikit-learn's own warning about the same small classes, said above in our words
+        warnings.filterwarnings("ignore", message="The least populated class", category=UserWarning)
         skf = StratifiedKFold(n_splits=n_folds, shuffle=True, random_state=seed)
         for f, (_, test) in enumerate(skf.split(np.zeros(len(y)), y)):
             folds[test] = f
@@ -213,22 +226,23 @@ def stratified_folds(y, n_folds: int = 5, seed: int = 0) -> np.ndarray:
 
 
 def cv_score_vectors(X, y, H, exemplars: ExemplarIndex, hand_scores, K: int,
-                     n_folds: int = 5, seed: int = 0, folds=None) -> dict[str, np.ndarray]:
+                     n_folds: int = 5, seed: int = 0, folds=None, notes: list | None = None) -> dict[str, np.ndarray]:
     """9-d score vectors of the train split by stratified k-fold cross-validation.
 
     ``hand_scores`` (n, 2, E): every exemplar's calibrated score on every train
     pedestrian's [right, left] window.  The pedestrians of fold f are queried against a
     tree over the other folds only, and gather only those folds' exemplars.  Returns
-    ``scores`` (n, 9), ``folds`` (n,), ``idx`` (n, K') neighbour train rows.
+    ``scores`` (n, 9), ``folds`` (n,), ``idx`` (n, K') neighbour train rows.  Caveats
+    (small classes, K cut) are warned, or appended to ``notes`` (see :func:`caveat`).
     """
     y = np.asarray(y, dtype=np.int64)
-    folds = stratified_folds(y, n_folds, seed) if folds is None else np.asarray(folds, dtype=np.int64)
+    folds = stratified_folds(y, n_folds, seed, notes) if folds is None else np.asarray(folds, dtype=np.int64)
     p = np.asarray(hand_scores)
     scores = np.zeros((len(y), 3 * N_CLASSES))
     kk = min(int(K), int(min(np.sum(folds != f) for f in np.unique(folds))))
     if kk < int(K):
-        warnings.warn(f"K = {K} exceeds the train pedestrians outside a fold; using K = {kk} "
-                      "in cross-validation", stacklevel=2)
+        caveat(f"K = {K} exceeds the train pedestrians outside a fold; using K = {kk} "
+               "in cross-validation", notes)
     idx_all = np.zeros((len(y), kk), dtype=np.int64)
     for f in np.unique(folds):
         q = np.flatnonzero(folds == f)
@@ -239,7 +253,7 @@ def cv_score_vectors(X, y, H, exemplars: ExemplarIndex, hand_scores, K: int,
     return {"scores": scores, "folds": folds, "idx": idx_all}
 
 
-class LateFusionSVM:
+class LateFusionSVM(ClassifierMixin, BaseEstimator):
     """One-vs-all SVMs on (a subset of) the 9-d score vectors.
 
     One binary ``sklearn.svm.SVC`` per class (that class against the rest) on
@@ -261,7 +275,8 @@ class LateFusionSVM:
     beyond the paper that every fit uses beside the ``cues`` subset (e.g. the real photos'
     hand-object scores, :mod:`pedphone_lib.realphoto.hand_object`).
     A class with no train pedestrian (or all of them) gets no SVM: its decision value
-    is -inf (never predicted) and a warning says so.
+    is -inf (never predicted) and a warning says so (kept in ``notes_`` either way;
+    ``quiet=True`` keeps it there only).
 
     Prediction uses a vectorised kernel evaluation over all classes' support vectors at
     once, equal to sklearn's ``decision_function`` (tested), so one pedestrian costs
@@ -270,21 +285,23 @@ class LateFusionSVM:
 
     def __init__(self, cues="pose_hands_gaze", C: float = 1.0, kernel: str = "rbf", gamma="scale",
                  class_weight="cv", probability: bool = True, seed: int = 0, cv_scoring: str = "accuracy",
-                 extra_columns: int = 0):
-        if cv_scoring not in ("accuracy", "balanced"):
-            raise ValueError(f"cv_scoring must be 'accuracy' or 'balanced', got {cv_scoring!r}")
+                 extra_columns: int = 0, quiet: bool = False):
         self.cues, self.C, self.kernel, self.gamma = cues, C, kernel, gamma
         self.class_weight, self.cv_scoring = class_weight, cv_scoring
-        self.probability, self.seed = probability, seed
+        self.probability, self.seed, self.quiet = probability, seed, quiet
         # columns after the 9 evidence terms (cues beyond the paper's), always used
         self.extra_columns = extra_columns
 
     def fit(self, S, y) -> "LateFusionSVM":
+        """Fit on score vectors ``S`` (n, 9) and classes ``y`` (n,) in 0..C-1."""
+        if self.cv_scoring not in ("accuracy", "balanced"):
+            raise ValueError(f"LateFusionSVM: cv_scoring must be 'accuracy' or 'balanced', got {self.cv_scoring!r}")
         S = np.asarray(S, dtype=np.float64)
         y = np.asarray(y, dtype=np.int64)
         width = 3 * N_CLASSES + self.extra_columns
         if S.ndim != 2 or S.shape[1] != width or len(S) != len(y):
             raise ValueError(f"fusion needs score vectors (n, {width}) and labels (n,), got {S.shape} and {y.shape}")
+        self.classes_ = np.arange(N_CLASSES)
         extra = 3 * N_CLASSES + np.arange(self.extra_columns)
         self.columns_ = np.concatenate([cue_columns(self.cues), extra]).astype(np.int64)
         Z = S[:, self.columns_]
@@ -304,14 +321,18 @@ class LateFusionSVM:
         else:
             self.kernel_, self.class_weight_ = self.kernel, self.class_weight
         self.svms_: list[SVC | None] = []
+        self.notes_: list[str] = []
         self._platt: dict[int, tuple[float, float]] = {}
         self._constant: dict[int, bool] = {}
         for c in range(N_CLASSES):
             pos = y == c
             if pos.all() or not pos.any():
-                warnings.warn(f"fusion SVM: class {ACTIVITIES[c]} has {int(pos.sum())} of {len(y)} train "
-                              "pedestrians, so no one-vs-all SVM is fitted for it "
-                              f"({'always' if pos.all() else 'never'} predicted)", stacklevel=2)
+                msg = (f"fusion SVM: class {ACTIVITIES[c]} has {int(pos.sum())} of {len(y)} train "
+                       "pedestrians, so no one-vs-all SVM is fitted for it "
+                       f"({'always' if pos.all() else 'never'} predicted)")
+                self.notes_.append(msg)
+                if not self.quiet:
+                    warnings.warn(msg, stacklevel=2)
                 self.svms_.append(None)
                 self._constant[c] = bool(pos.all())
                 continue
@@ -395,6 +416,7 @@ class LateFusionSVM:
         self.sv_sq_ = (self.sv_ ** 2).sum(1)
 
     def _z(self, S) -> np.ndarray:
+        check_is_fitted(self, "sv_", msg="LateFusionSVM is not fitted: call fit() first")
         S = np.asarray(S, dtype=np.float64)
         if S.ndim == 1:
             S = S[None]

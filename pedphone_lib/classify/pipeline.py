@@ -20,6 +20,9 @@ from typing import Sequence
 
 import numpy as np
 
+from sklearn.base import BaseEstimator, clone
+from sklearn.utils.validation import check_is_fitted
+
 from .. import paths
 from ..paths import join_by_ids, stage_notebook
 from ..constants import N_CLASSES
@@ -35,8 +38,8 @@ METHODS = ("fusion", "map")
 def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, features=None):
     """A hand-score function (see :data:`HandScores`) that runs only the neighbours' exemplars.
 
-    With an ``ExemplarSVMEnsemble`` (``features``, ``weights``, ``bias``, ``platt_a``,
-    ``platt_b``, ``muted``): the HOG of each query's scanned hand sub-windows is computed
+    With an ``ExemplarSVMEnsemble`` (``features``, ``weights_``, ``bias_``, ``platt_a_``,
+    ``platt_b_``, ``muted_``): the HOG of each query's scanned hand sub-windows is computed
     once (or taken from ``features``, a ``HandFeatures``), then every query's own 2K
     exemplar templates are gathered and applied in one batched matrix product per chunk
     of queries -- never the whole ensemble, never a loop over neighbours.  The score is
@@ -48,15 +51,15 @@ def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, featu
     """
     joints = np.asarray(joints, dtype=np.float64)
     boxes = np.asarray(boxes, dtype=np.float64)
-    fast = all(hasattr(ensemble, a) for a in ("features", "weights", "bias", "platt_a", "platt_b", "muted"))
+    fast = all(hasattr(ensemble, a) for a in ("features", "weights_", "bias_", "platt_a_", "platt_b_", "muted_"))
 
     def fn_fast(ex: np.ndarray) -> np.ndarray:
         feats = features if features is not None else ensemble.features(images, joints, boxes)
         N, _, C, D = feats.cand.shape
         if N != ex.shape[0]:
             raise ValueError(f"hand features cover {N} pedestrians, neighbour exemplars {ex.shape[0]}")
-        W = np.asarray(ensemble.weights, dtype=np.float32)
-        muted = np.asarray(ensemble.muted, bool)
+        W = np.asarray(ensemble.weights_, dtype=np.float32)
+        muted = np.asarray(ensemble.muted_, bool)
         out = np.zeros(ex.shape, dtype=np.float64)
         for s in range(0, N, chunk):
             for h in range(2):
@@ -73,9 +76,9 @@ def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, featu
                 eh = np.maximum(np.take_along_axis(e, order, axis=1), 0)   # (n, k)
                 F = feats.cand[s:s + chunk, h]                     # (n, C, D)
                 raw = np.matmul(W[eh], F.transpose(0, 2, 1))       # (n, k, C)
-                raw = np.where(valid[:, None, :], raw, -np.inf).max(axis=2) + ensemble.bias[eh]
+                raw = np.where(valid[:, None, :], raw, -np.inf).max(axis=2) + ensemble.bias_[eh]
                 with np.errstate(over="ignore", invalid="ignore"):
-                    p = 1.0 / (1.0 + np.exp(-(ensemble.platt_a[eh] * raw + ensemble.platt_b[eh])))
+                    p = 1.0 / (1.0 + np.exp(-(ensemble.platt_a_[eh] * raw + ensemble.platt_b_[eh])))
                 ok = np.take_along_axis(live, order, axis=1) & np.isfinite(raw)
                 np.put_along_axis(out[s:s + chunk, :, h], order, np.where(ok, p, 0.0), axis=1)
         return out
@@ -124,20 +127,40 @@ def as_image_list(images, n: int) -> list:
 
 
 def exemplar_index_from(exemplars, n_train: int) -> ExemplarIndex:
-    """An :class:`ExemplarIndex` from an ensemble object, a dict of its arrays, or itself."""
+    """An :class:`ExemplarIndex` from a fitted ensemble (its ``exemplar_ped_``, ...), a dict
+    of its arrays as stored (``exemplar_ped``, ...), or itself."""
     if isinstance(exemplars, ExemplarIndex):
         return exemplars
-    get = (lambda k: exemplars.get(k)) if isinstance(exemplars, dict) else (lambda k: getattr(exemplars, k, None))
+    if isinstance(exemplars, dict):
+        get = exemplars.get
+    else:
+        def get(k):
+            return getattr(exemplars, k + "_", None)
     need = ("exemplar_ped", "exemplar_hand", "exemplar_object")
     missing = [k for k in need if get(k) is None]
     if missing:
-        raise ValueError(f"exemplars: missing {missing} (need an ExemplarSVMEnsemble or its arrays)")
+        raise ValueError(f"exemplars: missing {missing} (need a fitted ExemplarSVMEnsemble or its arrays)")
     return ExemplarIndex.from_arrays(get("exemplar_ped"), get("exemplar_hand"), get("exemplar_object"),
                                      n_train, muted=get("muted"))
 
 
-class ActivityClassifier:
+# The upstream models an ActivityClassifier runs in predict (shared, never saved with it).
+UPSTREAM_MODELS = ("pose_estimator", "gaze_extractor", "ensemble")
+# Parameters that change only the decision from the train score vectors, not the vectors.
+DECISION_PARAMS = ("method", "cues", "C", "kernel", "gamma", "class_weight", "probability", "quiet")
+# What fit learns and load restores: the train split's neighbour evidence and its
+# cross-validated score vectors, then the fusion SVMs (None after a MAP refit_fusion).
+EVIDENCE_ATTRIBUTES = ("exemplars_", "mean_rel_joints_", "X_", "y_", "H_", "K_", "evidence_", "folds_",
+                       "train_scores_", "train_idx_", "train_ids_", "fit_notes_")
+FITTED_ATTRIBUTES = EVIDENCE_ATTRIBUTES + ("fusion_",)
+
+
+class ActivityClassifier(BaseEstimator):
     """Single-frame activity classifier (none / texting / phone call).
+
+    A scikit-learn style estimator: the constructor only stores its arguments (``fit``
+    checks them), ``get_params``/``set_params``/``clone`` work, and the fitted state is
+    :data:`FITTED_ATTRIBUTES`.
 
     Args:
         K: neighbourhood size (clamped to the train split, with a warning).
@@ -148,20 +171,43 @@ class ActivityClassifier:
         n_folds, seed: the stratified cross-validation behind the train score vectors.
         C, kernel, gamma, class_weight: the fusion SVMs (sklearn ``SVC``, see
             :class:`LateFusionSVM`).
+        probability: fit the fusion SVMs' Platt sigmoids (False: no ``decide_proba``).
+        quiet: keep the caveats of a fit (K cut to the split, classes too small for the
+            folds or missing, joints filled in) in ``fit_notes_`` only, and fill in missing
+            query joints without a warning; False (default) also warns them.
         pose_estimator, gaze_extractor, ensemble: the upstream models ``predict`` runs
             (``PoseEstimator``, ``GazeFeatureExtractor``, ``ExemplarSVMEnsemble``).
     """
 
     def __init__(self, K: int = 100, method: str = "fusion", cues="pose_hands_gaze", n_folds: int = 5,
                  seed: int = 0, C: float = 1.0, kernel: str = "rbf", gamma="scale",
-                 class_weight="cv", pose_estimator=None, gaze_extractor=None, ensemble=None):
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-        if isinstance(cues, str) and cues not in CUE_SETS:
-            raise ValueError(f"cues must be one of {tuple(CUE_SETS)} or a tuple of terms, got {cues!r}")
-        self.K, self.method, self.cues, self.n_folds, self.seed = int(K), method, cues, int(n_folds), int(seed)
+                 class_weight="cv", probability: bool = True, quiet: bool = False, pose_estimator=None,
+                 gaze_extractor=None, ensemble=None):
+        self.K, self.method, self.cues, self.n_folds, self.seed = K, method, cues, n_folds, seed
         self.C, self.kernel, self.gamma, self.class_weight = C, kernel, gamma, class_weight
+        self.probability, self.quiet = probability, quiet
         self.pose_estimator, self.gaze_extractor, self.ensemble = pose_estimator, gaze_extractor, ensemble
+
+    def __sklearn_clone__(self) -> "ActivityClassifier":
+        """``sklearn.base.clone``: the same parameters, unfitted.  The upstream models are
+        fitted inputs that ``fit`` never changes, so a clone shares them (as sklearn's
+        ``FrozenEstimator`` is shared) instead of copying them or resetting the ensemble."""
+        params = self.get_params(deep=False)
+        upstream = {k: params.pop(k) for k in UPSTREAM_MODELS}
+        return type(self)(**{k: clone(v, safe=False) for k, v in params.items()}, **upstream)
+
+    def _check_params(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"ActivityClassifier: method must be one of {METHODS}, got {self.method!r}")
+        if isinstance(self.cues, str) and self.cues not in CUE_SETS:
+            raise ValueError(f"ActivityClassifier: cues must be one of {tuple(CUE_SETS)} or a tuple of terms, "
+                             f"got {self.cues!r}")
+        for name in ("K", "n_folds", "seed"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
+                raise ValueError(f"ActivityClassifier: {name} must be an integer, got {v!r}")
+        if self.K < 1:
+            raise ValueError(f"ActivityClassifier: K must be at least 1, got {self.K}")
 
     @property
     def terms_used(self) -> tuple[str, ...]:
@@ -179,14 +225,15 @@ class ActivityClassifier:
             gaze_features: (n, D) gaze features, same order.
             hand_scores: (n, 2, E) calibrated score of every exemplar on each train
                 pedestrian's [right, left] hand window.
-            exemplars: the ``ExemplarSVMEnsemble`` (or a dict of its ``exemplar_ped``,
-                ``exemplar_hand``, ``exemplar_object``, ``muted`` arrays, or an
-                :class:`ExemplarIndex`); ``exemplar_ped`` indexes these n pedestrians.
-                Defaults to ``self.ensemble``.
+            exemplars: the fitted ``ExemplarSVMEnsemble`` (or a dict of its stored
+                ``exemplar_ped``, ``exemplar_hand``, ``exemplar_object``, ``muted``
+                arrays, or an :class:`ExemplarIndex`); ``exemplar_ped`` indexes these n
+                pedestrians.  Defaults to ``self.ensemble``.
             folds: optional (n,) fold ids overriding the seeded stratified folds.
             ids: optional (n,) pedestrian ids, kept as ``train_ids_`` (taken from a
                 ``PedestrianSet`` when given one).
         """
+        self._check_params()
         if hasattr(train, "activity") and hasattr(train, "boxes"):
             boxes, y = np.asarray(train.boxes, float), np.asarray(train.activity if y is None else y)
             ids = train.ids if ids is None else ids
@@ -205,47 +252,80 @@ class ActivityClassifier:
         exemplars = self.ensemble if exemplars is None else exemplars
         if exemplars is None:
             raise ValueError("ActivityClassifier.fit: give exemplars (the ESVM ensemble or its arrays)")
+        K, seed = int(self.K), int(self.seed)
+        notes: list[str] = []
         self.exemplars_ = exemplar_index_from(exemplars, n)
         self.mean_rel_joints_ = mean_relative_joints(joints, boxes)
-        self.X_ = pose_features(self._fill(joints, boxes, "train"), boxes)
+        self.X_ = pose_features(self._fill(joints, boxes, "train", notes), boxes)
         self.y_, self.H_ = y, H
-        self.K_ = min(self.K, n)
+        self.K_ = min(K, n)
         self.evidence_ = NeighbourEvidence(self.X_, y, H, self.exemplars_)
-        self.folds_ = stratified_folds(y, self.n_folds, self.seed) if folds is None else np.asarray(folds)
-        cv = cv_score_vectors(self.X_, y, H, self.exemplars_, p, self.K, folds=self.folds_)
+        self.folds_ = stratified_folds(y, int(self.n_folds), seed, notes) if folds is None else np.asarray(folds)
+        cv = cv_score_vectors(self.X_, y, H, self.exemplars_, p, K, folds=self.folds_, notes=notes)
         self.train_scores_, self.train_idx_ = cv["scores"], cv["idx"]
         self.train_ids_ = None if ids is None else np.asarray(ids).astype(str)
-        self.fusion_ = LateFusionSVM(cues=self.cues, C=self.C, kernel=self.kernel, gamma=self.gamma,
-                                     class_weight=self.class_weight, seed=self.seed).fit(self.train_scores_, y)
+        if not self.quiet:
+            for note in notes:
+                warnings.warn(note, stacklevel=2)
+        self.fusion_ = self.fit_fusion(self.train_scores_, y)    # warns its own caveats unless quiet
+        self.fit_notes_ = tuple(notes) + tuple(self.fusion_.notes_)
         return self
 
-    def refit_fusion(self, cues=None, method=None, probability: bool = True) -> "ActivityClassifier":
-        """A copy using other cues/method on the same train score vectors (no new kNN).
+    def fit_fusion(self, S, y) -> LateFusionSVM:
+        """A :class:`LateFusionSVM` with this classifier's cues and SVM parameters, fitted on
+        score vectors ``S`` (n, 9) and classes ``y`` (n,)."""
+        return LateFusionSVM(cues=self.cues, C=self.C, kernel=self.kernel, gamma=self.gamma,
+                             class_weight=self.class_weight, probability=self.probability,
+                             seed=int(self.seed), quiet=self.quiet).fit(S, y)
 
-        ``probability=False`` skips the Platt fits (``predict_proba`` then unavailable)."""
-        import copy
+    def with_evidence_of(self, fitted: "ActivityClassifier") -> "ActivityClassifier":
+        """Take the neighbour evidence and cross-validated train score vectors of the fitted
+        classifier ``fitted`` (shared, not copied) as this one's; the fusion SVMs are left
+        unfitted (``fusion_`` None).  Its K, n_folds and seed must equal this one's."""
+        fitted._check_fitted()
+        differ = [k for k in ("K", "n_folds", "seed") if getattr(self, k) != getattr(fitted, k)]
+        if differ:
+            raise ValueError(f"with_evidence_of: {differ} differ from the fitted classifier's, so its train "
+                             "score vectors do not apply; fit() this classifier instead")
+        for a in EVIDENCE_ATTRIBUTES:
+            setattr(self, a, getattr(fitted, a))
+        self.fusion_ = None
+        return self
 
-        other = copy.copy(self)
-        other.cues = self.cues if cues is None else cues
-        other.method = self.method if method is None else method
+    def refit_fusion(self, **params) -> "ActivityClassifier":
+        """``clone(self).set_params(**params)`` fitted on this classifier's train score
+        vectors (no new kNN, no new cross-validation), sharing its upstream models.
+
+        ``params`` are among :data:`DECISION_PARAMS` (e.g. ``cues=``, ``method="map"``,
+        ``probability=False`` to skip the Platt fits); the fusion SVMs are refit when
+        the method is "fusion" (MAP needs none: ``fusion_`` is then None)."""
+        bad = sorted(set(params) - set(DECISION_PARAMS))
+        if bad:
+            raise ValueError(f"refit_fusion: {bad} change the train score vectors; only {DECISION_PARAMS} "
+                             "can be refit on them (fit a clone for the others)")
+        self._check_fitted()
+        other = clone(self).set_params(**params).with_evidence_of(self)
         if other.method == "fusion":
-            other.fusion_ = LateFusionSVM(cues=other.cues, C=self.C, kernel=self.kernel, gamma=self.gamma,
-                                          class_weight=self.class_weight, probability=probability,
-                                          seed=self.seed).fit(self.train_scores_, self.y_)
+            other.fusion_ = other.fit_fusion(other.train_scores_, other.y_)
+            other.fit_notes_ += tuple(n for n in other.fusion_.notes_ if n not in other.fit_notes_)
         return other
 
-    def _fill(self, joints, boxes, where: str) -> np.ndarray:
-        """Missing estimated joints -> the train split's mean position in the box (warned)."""
+    def _fill(self, joints, boxes, where: str, notes: list | None = None) -> np.ndarray:
+        """Missing estimated joints -> the train split's mean position in the box (a caveat
+        appended to ``notes`` when given, else warned unless ``quiet``)."""
         filled, miss = fill_missing_joints(joints, boxes, self.mean_rel_joints_)
         if miss.any():
-            warnings.warn(f"{where}: {int(miss.any(1).sum())} pedestrian(s) have {int(miss.sum())} missing "
-                          "estimated joints; they are placed at the train split's mean position in the box",
-                          stacklevel=3)
+            msg = (f"{where}: {int(miss.any(1).sum())} pedestrian(s) have {int(miss.sum())} missing "
+                   "estimated joints; they are placed at the train split's mean position in the box")
+            if notes is not None:
+                notes.append(msg)
+            elif not self.quiet:
+                warnings.warn(msg, stacklevel=3)
         return filled
 
     def _check_fitted(self):
-        if not hasattr(self, "fusion_"):
-            raise RuntimeError("ActivityClassifier is not fitted: call fit() or from_artifacts() first")
+        check_is_fitted(self, "evidence_", msg="ActivityClassifier is not fitted: call fit(), load() or "
+                                              "from_artifacts() first")
 
     # ------------------------------------------------------------------ from cues
     def cue_terms(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
@@ -277,14 +357,22 @@ class ActivityClassifier:
 
     def decide(self, terms: dict[str, np.ndarray]) -> np.ndarray:
         """Class (N,) from the evidence terms, by this classifier's method and cues."""
+        self._check_fitted()
         if self.method == "map":
             return ev.map_decision(terms, self.terms_used)
-        return self.fusion_.predict(terms["scores"])
+        return self._fusion().predict(terms["scores"])
 
     def decide_proba(self, terms: dict[str, np.ndarray]) -> np.ndarray:
+        self._check_fitted()
         if self.method == "map":
             return ev.map_posterior(terms, self.terms_used)
-        return self.fusion_.predict_proba(terms["scores"])
+        return self._fusion().predict_proba(terms["scores"])
+
+    def _fusion(self) -> LateFusionSVM:
+        if self.fusion_ is None:
+            raise ValueError("ActivityClassifier: method is 'fusion' but its fusion SVMs were never fitted "
+                             "(use refit_fusion(method='fusion'))")
+        return self.fusion_
 
     def predict_from_cues(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
                           images=None, hand_term=None) -> np.ndarray:
@@ -329,10 +417,15 @@ class ActivityClassifier:
         return t
 
     # ------------------------------------------------------------------ persistence
+    def _saved_params(self) -> tuple[str, ...]:
+        return tuple(k for k in self.get_params(deep=False) if k not in UPSTREAM_MODELS)
+
     def save(self, path, made_from: str | None = None) -> Path:
-        """Pickle the fitted classifier (upstream models are not stored), atomically, with
-        ``made_from`` (the key of the pose estimates its cues came from) when given."""
-        keep = {k: v for k, v in self.__dict__.items() if k not in ("pose_estimator", "gaze_extractor", "ensemble")}
+        """Pickle the fitted classifier atomically: a dict of its parameters (upstream models
+        not stored), :data:`FITTED_ATTRIBUTES` and, when given, ``made_from_`` (the key of the
+        pose estimates its cues came from)."""
+        self._check_fitted()
+        keep = {k: getattr(self, k) for k in self._saved_params() + FITTED_ATTRIBUTES}
         if made_from is not None:
             keep["made_from_"] = str(made_from)
         with atomic_path(path) as tmp:
@@ -343,17 +436,30 @@ class ActivityClassifier:
     @classmethod
     def load(cls, path, pose_estimator=None, gaze_extractor=None, ensemble=None,
              made_from: str | None = None) -> "ActivityClassifier":
-        """Unpickle a classifier written by :meth:`save`; with ``made_from`` (the key of the
-        current pose estimates) raise :class:`~pedphone_lib.paths.StaleStageOutput`, naming
-        notebook 05, unless it was fitted on cues from those estimates."""
+        """A classifier written by :meth:`save`: its parameters, exactly
+        :data:`FITTED_ATTRIBUTES` and ``made_from_`` if stored; a file missing one of them or
+        holding another key is refused.  With ``made_from`` (the key of the current pose
+        estimates) raise :class:`~pedphone_lib.paths.StaleStageOutput`, naming notebook 05,
+        unless it was fitted on cues from those estimates."""
         with open(path, "rb") as f:
             state = pickle.load(f)
+        rerun = f"re-run {stage_notebook('05')}"
+        if not isinstance(state, dict):
+            raise ValueError(f"{path}: not an ActivityClassifier file (holds {type(state).__name__}); {rerun}")
+        obj = cls(pose_estimator=pose_estimator, gaze_extractor=gaze_extractor, ensemble=ensemble)
+        known = obj._saved_params() + FITTED_ATTRIBUTES
+        missing = [k for k in known if k not in state]
+        if missing:
+            raise ValueError(f"{path}: ActivityClassifier file lacks key(s) {missing}; {rerun}")
+        unknown = sorted(set(state) - set(known) - {"made_from_"})
+        if unknown:
+            raise ValueError(f"{path}: unknown key(s) {unknown} in an ActivityClassifier file; {rerun}")
         if made_from is not None:
             paths.require_made_from(state.get("made_from_"), str(made_from), path, stage_notebook("05"),
                                     "pose estimates (01_pose/estimates_singles.npz)")
-        obj = cls.__new__(cls)
-        obj.__dict__.update(state)
-        obj.pose_estimator, obj.gaze_extractor, obj.ensemble = pose_estimator, gaze_extractor, ensemble
+        obj.set_params(**{k: state[k] for k in obj._saved_params()})
+        for k in FITTED_ATTRIBUTES + (("made_from_",) if "made_from_" in state else ()):
+            setattr(obj, k, state[k])
         return obj
 
     # ------------------------------------------------------------------ stage files

@@ -44,6 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
+
 from ..constants import ESVM_MIN_OVERLAP, HAND_RATIO_R, OBJECTS, WINDOW_ALPHA
 from .hog import HOG_DEFAULTS, hog_dim, hog_features
 from .window import box_iou, clip_windows, crop_patches, hand_centres, hand_windows
@@ -52,6 +55,33 @@ from .window import box_iou, clip_windows, crop_patches, hand_centres, hand_wind
 SETTINGS = {
     "smoke": {"cache_size": 40, "new_per_round": 30, "rounds": 2, "n_background": 3, "n_jitter": 4},
     "full": {"cache_size": 64, "new_per_round": 32, "rounds": 3, "n_background": 3, "n_jitter": 6},
+}
+
+# What :meth:`ExemplarSVMEnsemble.load` restores (stored without the underscore; the
+# per-exemplar arrays first, then the calibration pedestrians and the mining log).
+FITTED_ATTRIBUTES = ("weights_", "bias_", "platt_a_", "platt_b_", "exemplar_ped_", "exemplar_hand_",
+                     "exemplar_object_", "exemplar_window_", "muted_", "mute_reason_",
+                     "calibration_peds_", "mining_log_")
+# Arrays a caller may store beside them: the exemplars' pedestrian ids and the key of the
+# pose estimates the ensemble was fitted on.
+EXTRA_KEYS = ("exemplar_ids", "made_from")
+
+# The constructor's parameters (``device`` aside) and the type each is saved with.
+_float, _int = float, int
+
+
+def _floats(v) -> tuple:
+    return tuple(float(s) for s in v)
+
+
+_floats.__name__ = "tuple of floats"
+_PARAM_TYPES = {
+    "alpha": _float, "r": _float, "patch_size": _int, "pixels_per_cell": _int, "cells_per_block": _int,
+    "orientations": _int, "scales": _floats, "shift": _float, "min_overlap": _float, "pool_scales": _floats,
+    "n_jitter": _int, "jitter_shift": _float, "jitter_scale": _float, "n_background": _int,
+    "cache_size": _int, "new_per_round": _int, "rounds": _int, "lam": _float, "C_pos": _float,
+    "C_neg": _float, "bias_scale": _float, "calib_fraction": _float, "seed": _int, "chunk": _int,
+    "max_newton": _int,
 }
 
 MUTE_REASONS = ("", "missing hand window", "no negatives found by mining",
@@ -149,8 +179,12 @@ class HandFeatures:
 
 
 # ------------------------------------------------------------------------ the ensemble
-class ExemplarSVMEnsemble:
+class ExemplarSVMEnsemble(BaseEstimator):
     """One calibrated linear HOG-template SVM per training hand.
+
+    A scikit-learn style estimator: the constructor only stores its arguments, ``fit``
+    checks them and learns the attributes below (trailing underscore), ``clone`` and
+    ``set_params`` work, and :meth:`load` restores exactly :data:`FITTED_ATTRIBUTES`.
 
     Args:
         alpha, r: hand window side ``alpha * h`` around the eq. 1 hand centre.
@@ -172,6 +206,16 @@ class ExemplarSVMEnsemble:
         seed: every random choice (split, jitter, background windows).
         device: torch device for the matrix work ("cuda" if available, else "cpu").
         chunk: exemplars solved together (bounds memory).
+        max_newton: Newton steps per SVM solve at most.
+
+    Fitted attributes (E = 2 N exemplars of N training pedestrians):
+        weights_ (E, D) float32 and bias_ (E,): the linear templates; platt_a_, platt_b_
+        (E,): their sigmoids; exemplar_ped_, exemplar_hand_, exemplar_object_ (E,): whose
+        hand, which hand, what object; exemplar_window_ (E, 4) px; muted_ (E,) bool and
+        mute_reason_ (E,) str (:data:`MUTE_REASONS`); calibration_peds_: the pedestrians
+        held out for calibration; mining_log_: one dict per mining round.  Only after
+        ``fit`` (not stored): train_features_, calibration_scores_ ((E, M) scores, labels
+        and mask), cache_ (hard-negative cache), pool_size_, fit_seconds_.
     """
 
     def __init__(self, alpha: float = WINDOW_ALPHA, r: float = HAND_RATIO_R,
@@ -185,24 +229,30 @@ class ExemplarSVMEnsemble:
                  lam: float = 1.0, C_pos: float = 0.5, C_neg: float = 0.5, bias_scale: float = 10.0,
                  calib_fraction: float = 0.3, seed: int = 0, device: str | None = None,
                  chunk: int = 512, max_newton: int = 12):
-        self.alpha, self.r = float(alpha), float(r)
-        self.patch_size, self.pixels_per_cell = int(patch_size), int(pixels_per_cell)
-        self.cells_per_block, self.orientations = int(cells_per_block), int(orientations)
-        self.scales, self.shift, self.min_overlap = tuple(float(s) for s in scales), float(shift), float(min_overlap)
-        self.pool_scales = tuple(float(s) for s in pool_scales)
-        self.n_jitter, self.jitter_shift, self.jitter_scale = int(n_jitter), float(jitter_shift), float(jitter_scale)
-        self.n_background, self.cache_size, self.rounds = int(n_background), int(cache_size), int(rounds)
-        self.new_per_round = int(new_per_round)
-        self.lam, self.C_pos, self.C_neg, self.bias_scale = float(lam), float(C_pos), float(C_neg), float(bias_scale)
-        self.calib_fraction, self.seed = float(calib_fraction), int(seed)
-        self.device, self.chunk, self.max_newton = device, int(chunk), int(max_newton)
-        self.offsets = scan_offsets(self.scales, self.shift, self.min_overlap)
-        self.D = hog_dim(patch_size=self.patch_size, pixels_per_cell=self.pixels_per_cell,
-                         cells_per_block=self.cells_per_block, orientations=self.orientations)
-        self.mining_log: list[dict] = []
-        self.fit_seconds: dict = {}
-        self.train_features: HandFeatures | None = None
-        self._calibration_raw = None
+        self.alpha, self.r = alpha, r
+        self.patch_size, self.pixels_per_cell = patch_size, pixels_per_cell
+        self.cells_per_block, self.orientations = cells_per_block, orientations
+        self.scales, self.shift, self.min_overlap = scales, shift, min_overlap
+        self.pool_scales = pool_scales
+        self.n_jitter, self.jitter_shift, self.jitter_scale = n_jitter, jitter_shift, jitter_scale
+        self.n_background, self.cache_size, self.rounds = n_background, cache_size, rounds
+        self.new_per_round = new_per_round
+        self.lam, self.C_pos, self.C_neg, self.bias_scale = lam, C_pos, C_neg, bias_scale
+        self.calib_fraction, self.seed = calib_fraction, seed
+        self.device, self.chunk, self.max_newton = device, chunk, max_newton
+
+    # the sub-windows scanned and the HOG length follow from the parameters alone, so
+    # features() works before fit()
+    @property
+    def offsets(self) -> np.ndarray:
+        """(C, 3) relative sub-windows (dx, dy, scale) each hand window is scanned at."""
+        return scan_offsets(tuple(float(s) for s in self.scales), float(self.shift), float(self.min_overlap))
+
+    @property
+    def D(self) -> int:
+        """Length of one HOG descriptor."""
+        return hog_dim(patch_size=int(self.patch_size), pixels_per_cell=int(self.pixels_per_cell),
+                       cells_per_block=int(self.cells_per_block), orientations=int(self.orientations))
 
     # ------------------------------------------------------------------- settings
     @classmethod
@@ -212,11 +262,30 @@ class ExemplarSVMEnsemble:
         return cls(**{**SETTINGS[profile], **kw})
 
     def config(self) -> dict:
-        keys = ("alpha", "r", "patch_size", "pixels_per_cell", "cells_per_block", "orientations",
-                "scales", "shift", "min_overlap", "pool_scales", "n_jitter", "jitter_shift", "jitter_scale",
-                "n_background", "cache_size", "new_per_round", "rounds", "lam", "C_pos", "C_neg", "bias_scale",
-                "calib_fraction", "seed", "chunk", "max_newton")
-        return {k: getattr(self, k) for k in keys}
+        """The parameters (``device`` aside) with their canonical types, as saved."""
+        self._check_params()
+        return {k: _PARAM_TYPES[k](getattr(self, k)) for k in _PARAM_TYPES}
+
+    def _check_params(self) -> None:
+        """Raise :class:`ESVMError` naming the first parameter out of its range."""
+        for k, kind in _PARAM_TYPES.items():
+            v = getattr(self, k)
+            try:
+                kind(v)
+            except (TypeError, ValueError) as e:
+                raise ESVMError(f"ExemplarSVMEnsemble: {k} = {v!r} is not a valid {kind.__name__}") from e
+        positive = ("alpha", "r", "patch_size", "pixels_per_cell", "cells_per_block", "orientations",
+                    "cache_size", "new_per_round", "lam", "C_pos", "C_neg", "bias_scale", "chunk", "max_newton")
+        for k in positive:
+            if not float(getattr(self, k)) > 0:
+                raise ESVMError(f"ExemplarSVMEnsemble: {k} must be positive, got {getattr(self, k)!r}")
+        for k in ("n_jitter", "n_background", "rounds"):
+            if int(getattr(self, k)) < 0:
+                raise ESVMError(f"ExemplarSVMEnsemble: {k} must be >= 0, got {getattr(self, k)!r}")
+        if not 0.0 < float(self.calib_fraction) < 1.0:
+            raise ESVMError(f"ExemplarSVMEnsemble: calib_fraction must lie in (0, 1), got {self.calib_fraction!r}")
+        if not 0.0 <= float(self.min_overlap) < 1.0:
+            raise ESVMError(f"ExemplarSVMEnsemble: min_overlap must lie in [0, 1), got {self.min_overlap!r}")
 
     def _torch(self):
         import torch
@@ -251,21 +320,23 @@ class ExemplarSVMEnsemble:
         if boxes.shape != (len(joints), 4):
             raise ESVMError(f"boxes must have shape (N, 4) = ({len(joints)}, 4), got {boxes.shape}")
         rows = np.arange(len(joints)) if rows is None else np.asarray(rows)
+        self._check_params()
+        offsets, D = self.offsets, self.D
         get = _image_getter(images)
-        n, C, S, P, B = len(rows), len(self.offsets), self.patch_size, self.n_jitter + 1, self.n_background
+        n, C, S, P, B = len(rows), len(offsets), self.patch_size, self.n_jitter + 1, self.n_background
         windows = np.full((n, 2, 4), np.nan)
         cand_w = np.full((n, 2, C, 4), np.nan)
         cand_valid = np.zeros((n, 2, C), bool)
         per = 2 * C + (2 * P + B if training else 0)
         pos_w = np.full((n, 2, P, 4), np.nan) if training else None
         bg_w = np.full((n, B, 4), np.nan) if training else None
-        feats = np.empty((n, per, self.D), dtype=np.float32)
+        feats = np.empty((n, per, D), dtype=np.float32)
         batch, batch_rows = [], []
 
         def flush():
             if batch:
                 f = self._hog(np.concatenate(batch))
-                feats[batch_rows] = f.reshape(len(batch_rows), per, self.D)
+                feats[batch_rows] = f.reshape(len(batch_rows), per, D)
                 batch.clear()
                 batch_rows.clear()
 
@@ -281,7 +352,7 @@ class ExemplarSVMEnsemble:
             H, W = img.shape[:2]
             win = hand_windows(centres[k:k + 1], boxes[i:i + 1], self.alpha, (W, H))[0]
             windows[k] = win
-            cw = candidate_windows(win, self.offsets)                     # (2, C, 4)
+            cw = candidate_windows(win, offsets)                     # (2, C, 4)
             cand_w[k] = cw
             cand_valid[k] = box_iou(clip_windows(cw, (W, H)), win[:, None, :]) > self.min_overlap
             wins = [cw.reshape(-1, 4)]
@@ -302,9 +373,9 @@ class ExemplarSVMEnsemble:
             if progress is not None:
                 progress(k + 1, n)
         flush()
-        out = HandFeatures(cand=feats[:, :2 * C].reshape(n, 2, C, self.D), cand_valid=cand_valid, windows=windows)
+        out = HandFeatures(cand=feats[:, :2 * C].reshape(n, 2, C, D), cand_valid=cand_valid, windows=windows)
         if training:
-            out.pos = feats[:, 2 * C:2 * C + 2 * P].reshape(n, 2, P, self.D)
+            out.pos = feats[:, 2 * C:2 * C + 2 * P].reshape(n, 2, P, D)
             out.bg = feats[:, 2 * C + 2 * P:]
             out.bg_valid = np.isfinite(bg_w).all(-1)
             out.pos_windows, out.bg_windows = pos_w, bg_w
@@ -334,7 +405,7 @@ class ExemplarSVMEnsemble:
         Args:
             images, joints, boxes: as in :meth:`features`.
             objects: (N, 2) object ids [right, left] (indices into ``constants.OBJECTS``).
-        After fitting, ``self.train_features`` holds the HOG computed on the way, so the
+        After fitting, ``self.train_features_`` holds the HOG computed on the way, so the
         training pedestrians can be scored with :meth:`score_features` without another
         pass over their images.
         """
@@ -342,11 +413,12 @@ class ExemplarSVMEnsemble:
         feats = self.features(images, joints, boxes, training=True, progress=progress)
         t_feat = time.perf_counter() - t0
         self.fit_features(feats, objects)
-        self.fit_seconds["features"] = t_feat
+        self.fit_seconds_["features"] = t_feat
         return self
 
     def fit_features(self, feats: HandFeatures, objects) -> "ExemplarSVMEnsemble":
         """Train from precomputed :class:`HandFeatures` (``training=True``) and objects (N, 2)."""
+        self._check_params()
         torch, dev = self._torch()
         objects = np.asarray(objects)
         N = len(feats)
@@ -359,15 +431,15 @@ class ExemplarSVMEnsemble:
         if np.any((objects < 0) | (objects >= len(OBJECTS))):
             raise ESVMError(f"objects must be ids in 0..{len(OBJECTS) - 1}, got {np.unique(objects)}")
         t_start, c_start = time.perf_counter(), time.process_time()
-        self.fit_seconds = {}
-        self.train_features = feats
+        self.fit_seconds_ = {}
+        self.train_features_ = feats
         E = 2 * N
-        self.exemplar_ped = np.repeat(np.arange(N), 2)
-        self.exemplar_hand = np.tile(np.arange(2), N)
-        self.exemplar_object = objects.reshape(-1).astype(np.int64)
-        self.exemplar_window = feats.windows.reshape(E, 4)
+        self.exemplar_ped_ = np.repeat(np.arange(N), 2)
+        self.exemplar_hand_ = np.tile(np.arange(2), N)
+        self.exemplar_object_ = objects.reshape(-1).astype(np.int64)
+        self.exemplar_window_ = feats.windows.reshape(E, 4)
         reason = np.zeros(E, dtype=np.int64)
-        has_window = np.isfinite(self.exemplar_window).all(-1)
+        has_window = np.isfinite(self.exemplar_window_).all(-1)
         reason[~has_window] = 1
 
         # split: pedestrians whose hands are mined for negatives / used for calibration
@@ -376,10 +448,10 @@ class ExemplarSVMEnsemble:
         n_cal = int(np.clip(round(self.calib_fraction * N), 1, N - 1))
         is_cal = np.zeros(N, bool)
         is_cal[perm[:n_cal]] = True
-        self.calibration_peds = np.flatnonzero(is_cal)
+        self.calibration_peds_ = np.flatnonzero(is_cal)
 
         pool, pool_label, pool_owner, pool_is_hand = self.negative_pool(feats, objects, is_cal)
-        self.pool_size = len(pool)
+        self.pool_size_ = len(pool)
         if len(pool) == 0:
             raise ESVMError("the negative pool is empty: no hand or background windows could be cut "
                             "from the training images")
@@ -395,8 +467,8 @@ class ExemplarSVMEnsemble:
 
         def admissible(es):
             """(len(es), Npool) bool: negatives exemplar es may use."""
-            o = torch.from_numpy(self.exemplar_object[es]).to(dev)[:, None]
-            p = torch.from_numpy(self.exemplar_ped[es]).to(dev)[:, None]
+            o = torch.from_numpy(self.exemplar_object_[es]).to(dev)[:, None]
+            p = torch.from_numpy(self.exemplar_ped_[es]).to(dev)[:, None]
             return (~hand_t[None]) | ((lab_t[None] != o) & (own_t[None] != p))
 
         n_adm = np.zeros(E, dtype=np.int64)
@@ -411,7 +483,7 @@ class ExemplarSVMEnsemble:
         W0 = (pos[:, 0] - pool.mean(0)).astype(np.float32)
         cache = np.full((E, Kc), -1, dtype=np.int64)
         beta = np.zeros((E, P + Kc))
-        self.mining_log = []
+        self.mining_log_ = []
         for rnd in range(self.rounds + 1):
             t_r = time.perf_counter()
             Wr, br = (W0, np.zeros(E)) if rnd == 0 else (W, bias)
@@ -456,7 +528,7 @@ class ExemplarSVMEnsemble:
             cache, beta = new_cache, new_beta
             W, bias, beta, obj, n_newton = self._solve(pos, pool, cache, beta, reason == 0)
             live = reason == 0
-            self.mining_log.append({
+            self.mining_log_.append({
                 "round": rnd, "seconds": time.perf_counter() - t_r,
                 "mean_new_negatives": float(n_new[live].mean()) if live.any() else 0.0,
                 "exemplars_with_new": int((n_new[live] > 0).sum()),
@@ -466,17 +538,17 @@ class ExemplarSVMEnsemble:
             })
             if rnd > 0 and not (n_new[live] > 0).any():
                 break
-        self.cache = cache
-        self.weights = W.astype(np.float32)
-        self.bias = bias
+        self.cache_ = cache
+        self.weights_ = W.astype(np.float32)
+        self.bias_ = bias
         t_cal = time.perf_counter()
-        self.platt_a = np.zeros(E)
-        self.platt_b = np.zeros(E)
-        self.muted = reason > 0
+        self.platt_a_ = np.zeros(E)
+        self.platt_b_ = np.zeros(E)
+        self.muted_ = reason > 0
         reason = self._calibrate(feats, objects, is_cal, reason)
-        self.mute_reason = np.array([MUTE_REASONS[k] for k in reason])
-        self.muted = reason > 0
-        self.fit_seconds.update({"mining_and_svm": t_cal - t_start, "calibration": time.perf_counter() - t_cal,
+        self.mute_reason_ = np.array([MUTE_REASONS[k] for k in reason])
+        self.muted_ = reason > 0
+        self.fit_seconds_.update({"mining_and_svm": t_cal - t_start, "calibration": time.perf_counter() - t_cal,
                                  "train_total": time.perf_counter() - t_start,
                                  "train_cpu": time.process_time() - c_start})
         return self
@@ -492,8 +564,8 @@ class ExemplarSVMEnsemble:
         """
         objects = np.asarray(objects)
         N = len(feats)
-        pool_off = np.flatnonzero((self.offsets[:, 0] == 0) & (self.offsets[:, 1] == 0)
-                                  & np.isin(self.offsets[:, 2], self.pool_scales))
+        off = self.offsets
+        pool_off = np.flatnonzero((off[:, 0] == 0) & (off[:, 1] == 0) & np.isin(off[:, 2], _floats(self.pool_scales)))
         mine = np.flatnonzero(~np.asarray(is_cal, bool))
         hv = feats.cand_valid[mine][:, :, pool_off]                         # (Nm, 2, c)
         hf = feats.cand[mine][:, :, pool_off]                               # (Nm, 2, c, D)
@@ -601,8 +673,8 @@ class ExemplarSVMEnsemble:
         S = raw.reshape(-1, raw.shape[-1]).T                                           # (E, M)
         win_obj = objects[cal].reshape(-1)
         win_owner = np.repeat(cal, 2)
-        ok = np.isfinite(S) & (win_owner[None, :] != self.exemplar_ped[:, None])
-        lab = (win_obj[None, :] == self.exemplar_object[:, None])
+        ok = np.isfinite(S) & (win_owner[None, :] != self.exemplar_ped_[:, None])
+        lab = (win_obj[None, :] == self.exemplar_object_[:, None])
         npos = (ok & lab).sum(1)
         nneg = (ok & ~lab).sum(1)
         live = reason == 0
@@ -610,22 +682,21 @@ class ExemplarSVMEnsemble:
         reason[(reason == 0) & (nneg == 0)] = 4
         fit = reason == 0
         a, b, conv = platt_fit(np.where(ok, S, 0.0)[fit], lab[fit], ok[fit])
-        self.platt_a[fit], self.platt_b[fit] = a, b
+        self.platt_a_[fit], self.platt_b_[fit] = a, b
         bad_fit = ~np.isfinite(a) | ~np.isfinite(b) | ~conv
         idx = np.flatnonzero(fit)
         reason[idx[bad_fit]] = 6
         reason[idx[~bad_fit & (a <= 0)]] = 5
-        self.calibration_scores = (S, lab, ok)
+        self.calibration_scores_ = (S, lab, ok)
         self._calibration_raw = raw
         return reason
 
     # ------------------------------------------------------------------- scoring
     def _check_fitted(self):
-        if not hasattr(self, "weights"):
-            raise ESVMError("the ensemble is not fitted: call fit() or load() first")
+        check_is_fitted(self, "weights_", msg="the exemplar-SVM ensemble is not fitted: call fit() or load() first")
 
     def _select(self, exemplars):
-        E = len(self.weights)
+        E = len(self.weights_)
         if exemplars is None:
             return np.arange(E)
         ex = np.asarray(exemplars, dtype=np.int64).reshape(-1)
@@ -639,9 +710,9 @@ class ExemplarSVMEnsemble:
         ex = self._select(exemplars)
         raw = np.asarray(raw, dtype=np.float64)
         with np.errstate(over="ignore", invalid="ignore"):
-            p = 1.0 / (1.0 + np.exp(-(self.platt_a[ex] * raw + self.platt_b[ex])))
+            p = 1.0 / (1.0 + np.exp(-(self.platt_a_[ex] * raw + self.platt_b_[ex])))
         p = np.where(np.isfinite(raw), p, 0.0)
-        p[..., self.muted[ex]] = 0.0
+        p[..., self.muted_[ex]] = 0.0
         return p
 
     def score_features(self, feats: HandFeatures, exemplars=None, raw: bool = False,
@@ -655,8 +726,8 @@ class ExemplarSVMEnsemble:
         self._check_fitted()
         torch, dev = self._torch()
         ex = self._select(exemplars)
-        Wt = torch.from_numpy(self.weights[ex]).to(dev)
-        bt = torch.from_numpy(self.bias[ex].astype(np.float32)).to(dev)
+        Wt = torch.from_numpy(self.weights_[ex]).to(dev)
+        bt = torch.from_numpy(self.bias_[ex].astype(np.float32)).to(dev)
         N, _, C, D = feats.cand.shape
         out = np.empty((N, 2, len(ex)))
         for s in range(0, N, peds_per_chunk):
@@ -678,9 +749,9 @@ class ExemplarSVMEnsemble:
         N = len(feats)
         p = np.zeros((N, 2, len(ex)))
         for k, e in enumerate(ex):
-            if self.muted[e]:
+            if self.muted_[e]:
                 continue
-            w, b = self.weights[e].astype(np.float64), float(self.bias[e])
+            w, b = self.weights_[e].astype(np.float64), float(self.bias_[e])
             for i in range(N):
                 for h in range(2):
                     v = feats.cand_valid[i, h]
@@ -688,26 +759,26 @@ class ExemplarSVMEnsemble:
                         continue
                     best = max(float(np.dot(feats.cand[i, h, c].astype(np.float64), w)) + b
                                for c in np.flatnonzero(v))
-                    p[i, h, k] = 1.0 / (1.0 + np.exp(-(self.platt_a[e] * best + self.platt_b[e])))
+                    p[i, h, k] = 1.0 / (1.0 + np.exp(-(self.platt_a_[e] * best + self.platt_b_[e])))
         return p
 
     def training_scores(self, feats: HandFeatures | None = None) -> np.ndarray:
         """p (N_train, 2, E) of every exemplar on the training pedestrians' own hands.
 
-        Uses the features the ensemble was fitted on (``self.train_features`` unless given)
+        Uses the features the ensemble was fitted on (``self.train_features_`` unless given)
         and reuses the raw scores already computed for the calibration pedestrians.
         """
         self._check_fitted()
-        feats = self.train_features if feats is None else feats
+        feats = getattr(self, "train_features_", None) if feats is None else feats
         if feats is None:
             raise ESVMError("no training features: pass the HandFeatures the ensemble was fitted on")
-        raw = np.empty((len(feats), 2, len(self.weights)))
+        raw = np.empty((len(feats), 2, len(self.weights_)))
         cal = getattr(self, "_calibration_raw", None)
         done = np.zeros(len(feats), bool)
-        if (cal is not None and len(cal) == len(self.calibration_peds)
-                and self.calibration_peds.max(initial=-1) < len(feats)):
-            raw[self.calibration_peds] = cal
-            done[self.calibration_peds] = True
+        if (cal is not None and len(cal) == len(self.calibration_peds_)
+                and self.calibration_peds_.max(initial=-1) < len(feats)):
+            raw[self.calibration_peds_] = cal
+            done[self.calibration_peds_] = True
         rest = np.flatnonzero(~done)
         if len(rest):
             raw[rest] = self.score_features(feats.subset(rest), raw=True)
@@ -735,46 +806,60 @@ class ExemplarSVMEnsemble:
         if p.ndim != 3 or p.shape[1:] != (2, len(ex)):
             raise ESVMError(f"p must have shape (N, 2, {len(ex)}), got {p.shape}")
         if exclude_ped is not None:
-            own = np.asarray(exclude_ped)[:, None] == self.exemplar_ped[ex][None, :]
+            own = np.asarray(exclude_ped)[:, None] == self.exemplar_ped_[ex][None, :]
             p[np.broadcast_to(own[:, None, :], p.shape)] = -1.0
         k = p.argmax(-1)
         pb = np.take_along_axis(p, k[..., None], -1)[..., 0]
         best = np.where(pb > 0, ex[k], -1)
-        obj = np.where(best >= 0, self.exemplar_object[np.maximum(best, 0)], -1)
+        obj = np.where(best >= 0, self.exemplar_object_[np.maximum(best, 0)], -1)
         return best, np.maximum(pb, 0.0), obj
 
     # ------------------------------------------------------------------- persistence
     def save(self, path, **extra):
-        """Write the fitted ensemble to an .npz (atomically)."""
+        """Write the fitted ensemble to an .npz (atomically): :data:`FITTED_ATTRIBUTES` under
+        their names without the underscore, the ``config``, and the optional ``extra``
+        arrays named in :data:`EXTRA_KEYS`."""
         from ..io import save_npz
 
         self._check_fitted()
-        return save_npz(path, weights=self.weights, bias=self.bias, platt_a=self.platt_a, platt_b=self.platt_b,
-                        exemplar_ped=self.exemplar_ped, exemplar_hand=self.exemplar_hand,
-                        exemplar_object=self.exemplar_object, exemplar_window=self.exemplar_window,
-                        muted=self.muted, mute_reason=self.mute_reason.astype(str),
-                        calibration_peds=self.calibration_peds,
-                        config=np.array(json.dumps(self.config(), sort_keys=True)),
-                        mining_log=np.array(json.dumps(self.mining_log, sort_keys=True)), **extra)
+        unknown = sorted(set(extra) - set(EXTRA_KEYS))
+        if unknown:
+            raise ESVMError(f"{path}: cannot store {unknown} with the ensemble: extra arrays must be among "
+                            f"{EXTRA_KEYS}")
+        fitted = {a.rstrip("_"): getattr(self, a) for a in FITTED_ATTRIBUTES if a != "mining_log_"}
+        fitted["mute_reason"] = fitted["mute_reason"].astype(str)
+        return save_npz(path, **fitted, config=np.array(json.dumps(self.config(), sort_keys=True)),
+                        mining_log=np.array(json.dumps(self.mining_log_, sort_keys=True)), **extra)
 
     @classmethod
     def load(cls, path) -> "ExemplarSVMEnsemble":
+        """An ensemble written by :meth:`save`: its parameters from the stored ``config`` and
+        exactly :data:`FITTED_ATTRIBUTES` (the ``extra`` arrays are not attributes); a file
+        that lacks one of those keys or holds a key of neither kind is refused."""
         from ..io import load_npz
 
         z = load_npz(path)
-        need = ("weights", "bias", "platt_a", "platt_b", "exemplar_ped", "exemplar_hand", "exemplar_object",
-                "muted", "config")
-        miss = [k for k in need if k not in z]
+        keys = [a.rstrip("_") for a in FITTED_ATTRIBUTES] + ["config"]
+        miss = [k for k in keys if k not in z]
         if miss:
             raise ESVMError(f"{path}: not an exemplar-SVM ensemble file (missing {miss})")
-        cfg = json.loads(str(z["config"]))
-        ens = cls(**cfg)
-        for k, v in z.items():
-            if k not in ("config", "mining_log"):
-                setattr(ens, k, v)
-        ens.mining_log = json.loads(str(z["mining_log"])) if "mining_log" in z else []
-        if ens.weights.shape[1] != ens.D:
-            raise ESVMError(f"{path}: weights have {ens.weights.shape[1]} dims, config implies {ens.D}")
+        unknown = sorted(set(z) - set(keys) - set(EXTRA_KEYS))
+        if unknown:
+            raise ESVMError(f"{path}: unknown keys {unknown} in an exemplar-SVM ensemble file "
+                            f"(expected {keys} and optionally {list(EXTRA_KEYS)})")
+        try:
+            ens = cls(**json.loads(str(z["config"])))
+        except TypeError as e:
+            raise ESVMError(f"{path}: key 'config' does not hold the ensemble's parameters ({e})") from e
+        for a in FITTED_ATTRIBUTES:
+            v = z[a.rstrip("_")]
+            setattr(ens, a, json.loads(str(v)) if a == "mining_log_" else v)
+        if ens.weights_.ndim != 2 or ens.weights_.shape[1] != ens.D:
+            raise ESVMError(f"{path}: key 'weights' has shape {ens.weights_.shape}, config implies (E, {ens.D})")
+        E = len(ens.weights_)
+        for a in FITTED_ATTRIBUTES[1:-2]:
+            if len(getattr(ens, a)) != E:
+                raise ESVMError(f"{path}: key {a.rstrip('_')!r} has {len(getattr(ens, a))} rows for {E} exemplars")
         return ens
 
 

@@ -58,7 +58,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     else:
         p_train = ens.score_features(ens.features(ds, joints, ds.boxes, rows=train))
     train_seconds = time.perf_counter() - t0
-    p_all = np.zeros((len(ds), 2, len(ens.muted)), dtype=np.float32)
+    p_all = np.zeros((len(ds), 2, len(ens.muted_)), dtype=np.float32)
     p_all[train] = p_train
     p_all[test] = p_test
     files = {"scores": save_npz(work / "scores_singles.npz", ids=ds.ids, p=p_all, made_from=made_from)}
@@ -73,7 +73,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     p_ann[test] = ens.score_features(ens.features(ds, joints_ann, ds.boxes, rows=test))
     files["scores_annotated"] = save_npz(work / "scores_singles_annotated.npz", ids=ds.ids, p=p_ann,
                                           made_from=made_from)
-    files["ensemble"] = ens.save(work / "ensemble.npz", exemplar_ids=ds.ids[train][ens.exemplar_ped],
+    files["ensemble"] = ens.save(work / "ensemble.npz", exemplar_ids=ds.ids[train][ens.exemplar_ped_],
                                   made_from=made_from)
     return {"p": p_all, "p_annotated": p_ann, "train_seconds": train_seconds, "files": files}
 

@@ -88,8 +88,8 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
         p = ens.score_features(cues.hand.subset(te))
         ex, pb, _ = ens.best_match(p)
         exs = np.maximum(ex, 0)
-        best[te] = np.where(ex >= 0, tr[ens.exemplar_ped[exs]], -1)
-        best_hand[te] = np.where(ex >= 0, ens.exemplar_hand[exs], -1)
+        best[te] = np.where(ex >= 0, tr[ens.exemplar_ped_[exs]], -1)
+        best_hand[te] = np.where(ex >= 0, ens.exemplar_hand_[exs], -1)
         best_p[te] = pb
         if baseline is not None:
             bl = baseline.fit_features(base_feats[tr], y[tr], None if base_flip is None else base_flip[tr])

@@ -18,12 +18,12 @@
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from sklearn.base import clone
 
 from .. import paths
 from ..constants import N_CLASSES
@@ -133,16 +133,16 @@ def balance_fusion(clf, cues=None, probability: bool = True):
     from ..classify.fusion import LateFusionSVM
 
     cues = clf.cues if cues is None else cues
-    kernel = clf.kernel
+    kernel, quiet = clf.kernel, getattr(clf, "quiet", False)
     if kernel == "cv":
         # repeated rows would fall on both sides of the kernel choice's CV splits and reward
         # memorising them: choose on the distinct rows, class-weighted, by balanced accuracy
         kernel = LateFusionSVM(cues=cues, C=clf.C, kernel="cv", gamma=clf.gamma, class_weight="balanced",
-                               seed=clf.seed, probability=False, cv_scoring="balanced"
+                               seed=clf.seed, probability=False, cv_scoring="balanced", quiet=quiet
                                ).fit(clf.train_scores_, clf.y_).kernel_
     rows = balanced_rows(clf.y_)
     clf.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed,
-                                probability=probability).fit(clf.train_scores_[rows], clf.y_[rows])
+                                probability=probability, quiet=quiet).fit(clf.train_scores_[rows], clf.y_[rows])
     return clf
 
 
@@ -385,16 +385,16 @@ class RealPhotoPipeline:
         ens = self.new_ensemble().fit_features(cues.hand, objects)
         p_train = ens.score_features(cues.hand)
         t1 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
-                                     kernel=self.fusion_kernel, ensemble=ens,
-                                     gaze_extractor=getattr(self, "gaze_", None),
-                                     pose_estimator=getattr(self, "pose_", None))
-            clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
-                    hand_scores=p_train, exemplars=ens)
-            if self.balance:
-                balance_fusion(clf)
+        # quiet: small folds, K cut to a fold and filled-in joints are expected with photos;
+        # the classifier keeps them in fit_notes_
+        clf = ActivityClassifier(K=self.K, method=self.method, cues=self.cues, seed=self.seed,
+                                 kernel=self.fusion_kernel, quiet=True, ensemble=ens,
+                                 gaze_extractor=getattr(self, "gaze_", None),
+                                 pose_estimator=getattr(self, "pose_", None))
+        clf.fit(np.asarray(boxes, float), np.asarray(y, int), joints=cues.joints, gaze_features=cues.gaze,
+                hand_scores=p_train, exemplars=ens)
+        if self.balance:
+            balance_fusion(clf)
         self.timings["esvm_fit"] = self.timings.get("esvm_fit", 0.0) + t1 - t0
         self.timings["classifier_fit"] = self.timings.get("classifier_fit", 0.0) + time.perf_counter() - t1
         return ens, clf
@@ -413,9 +413,7 @@ class RealPhotoPipeline:
     def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
         """Evidence terms (gaze, hand, prior, scores, idx, ...) of query cues."""
         p = ens.score_features(cues.hand)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            return clf.cue_terms(cues.joints, np.asarray(boxes, float), cues.gaze, hand_scores=p)
+        return clf.cue_terms(cues.joints, np.asarray(boxes, float), cues.gaze, hand_scores=p)
 
     def predict_set(self, test: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> dict:
         """Predictions for a test set from its pixels and boxes only: dict with ``pred`` (N,),
@@ -432,19 +430,12 @@ class RealPhotoPipeline:
 
 
 def classifier_variant(clf, cues: str, method: str, balance: bool = True, probability: bool = False):
-    """A copy of a fitted classifier deciding by ``method`` ("fusion"/"map") from the cue
-    set ``cues``; its fusion SVMs are refit on the same cross-validated score vectors
-    (with Platt probabilities only when ``probability``)."""
-    import copy
-
-    other = copy.copy(clf)
-    other.cues, other.method = cues, method
-    if method == "fusion":
-        if balance:
-            balance_fusion(other, cues, probability)
-        else:
-            from ..classify.fusion import LateFusionSVM
-
-            other.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=clf.kernel, gamma=clf.gamma,
-                                          seed=clf.seed, probability=probability).fit(clf.train_scores_, clf.y_)
-    return other
+    """``clf`` (fitted) deciding by ``method`` ("fusion"/"map") from the cue set ``cues``:
+    ``clone(clf).set_params(...)`` on the same cross-validated train score vectors (see
+    ``ActivityClassifier.refit_fusion``), its fusion SVMs fitted on class-balanced rows
+    when ``balance`` (:func:`balance_fusion`), with Platt probabilities only when
+    ``probability``."""
+    if method != "fusion" or not balance:
+        return clf.refit_fusion(cues=cues, method=method, probability=probability)
+    other = clone(clf).set_params(cues=cues, method=method, probability=probability).with_evidence_of(clf)
+    return balance_fusion(other, cues, probability)
