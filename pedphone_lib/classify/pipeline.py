@@ -214,13 +214,13 @@ class ActivityClassifier(BaseEstimator):
         return CUE_SETS[self.cues] if isinstance(self.cues, str) else tuple(self.cues)
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, train, y=None, *, joints, gaze_features, hand_scores, exemplars=None,
+    def fit(self, boxes, y, *, joints, gaze_features, hand_scores, exemplars=None,
             folds=None, ids=None) -> "ActivityClassifier":
         """Fit on the train split.
 
         Args:
-            train: a ``PedestrianSet`` of the train split (boxes and activities are taken
-                from it), or its boxes (n, 4) px with ``y`` (n,) given.
+            boxes: (n, 4) px person boxes [x, y, w, h] of the train pedestrians.
+            y: (n,) their activities (0..2).
             joints: (n, 8, 2) px estimated joints of those pedestrians, same order.
             gaze_features: (n, D) gaze features, same order.
             hand_scores: (n, 2, E) calibrated score of every exemplar on each train
@@ -230,17 +230,10 @@ class ActivityClassifier(BaseEstimator):
                 arrays, or an :class:`ExemplarIndex`); ``exemplar_ped`` indexes these n
                 pedestrians.  Defaults to ``self.ensemble``.
             folds: optional (n,) fold ids overriding the seeded stratified folds.
-            ids: optional (n,) pedestrian ids, kept as ``train_ids_`` (taken from a
-                ``PedestrianSet`` when given one).
+            ids: optional (n,) pedestrian ids, kept as ``train_ids_``.
         """
         self._check_params()
-        if hasattr(train, "activity") and hasattr(train, "boxes"):
-            boxes, y = np.asarray(train.boxes, float), np.asarray(train.activity if y is None else y)
-            ids = train.ids if ids is None else ids
-        else:
-            boxes = np.asarray(train, float)
-            if y is None:
-                raise ValueError("ActivityClassifier.fit: give y (n,) when train is a boxes array")
+        boxes = np.asarray(boxes, float)
         y = np.asarray(y, dtype=np.int64)
         n = len(y)
         joints, H, p = np.asarray(joints, float), np.asarray(gaze_features, float), np.asarray(hand_scores)
