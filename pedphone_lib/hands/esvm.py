@@ -707,6 +707,7 @@ class ExemplarSVMEnsemble(BaseEstimator):
     def calibrate(self, raw, exemplars=None) -> np.ndarray:
         """Map raw scores (..., E') of the selected exemplars to Platt probabilities;
         muted exemplars and NaN (no valid window) give 0."""
+        self._check_fitted()
         ex = self._select(exemplars)
         raw = np.asarray(raw, dtype=np.float64)
         with np.errstate(over="ignore", invalid="ignore"):
@@ -801,6 +802,7 @@ class ExemplarSVMEnsemble(BaseEstimator):
             (exemplar (N, 2) global indices, -1 where no exemplar scored above 0;
             p_best (N, 2); object (N, 2) transferred object ids, -1 likewise).
         """
+        self._check_fitted()
         ex = self._select(exemplars)
         p = np.array(p, dtype=np.float64)
         if p.ndim != 3 or p.shape[1:] != (2, len(ex)):
