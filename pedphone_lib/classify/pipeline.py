@@ -436,7 +436,7 @@ class ActivityClassifier(BaseEstimator):
         unless it was fitted on cues from those estimates."""
         with open(path, "rb") as f:
             state = pickle.load(f)
-        rerun = f"re-run {stage_notebook('05')}"
+        rerun = f"fit and save it again (notebook 05 writes the stage's, {stage_notebook('05')})"
         if not isinstance(state, dict):
             raise ValueError(f"{path}: not an ActivityClassifier file (holds {type(state).__name__}); {rerun}")
         obj = cls(pose_estimator=pose_estimator, gaze_extractor=gaze_extractor, ensemble=ensemble)
