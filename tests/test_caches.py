@@ -145,7 +145,7 @@ def test_stage_cues_check_what_their_inputs_were_made_from(data_root):
 class _FakeEnsemble:
     """The parts of an ExemplarSVMEnsemble that the stage-03 writer calls (three exemplars)."""
 
-    muted, exemplar_ped = np.zeros(3, bool), np.arange(3)
+    muted_, exemplar_ped_ = np.zeros(3, bool), np.arange(3)
 
     def training_scores(self, rows):
         return np.full((len(rows), 2, 3), 0.25, np.float32)
@@ -177,9 +177,14 @@ def test_esvm_stage_files_record_the_estimates_they_were_made_from(data_root):
 
 def test_classifier_records_the_estimates_it_was_fitted_on(tmp_path):
     from pedphone_lib.classify import ActivityClassifier
+    from pedphone_lib.classify.standin import standin_cues
 
-    ActivityClassifier().save(tmp_path / "keyed.pkl", made_from="EST-A")
-    ActivityClassifier().save(tmp_path / "older.pkl")
+    d = standin_cues(60, 0, seed=0)
+    ex = {k: d[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted")}
+    clf = ActivityClassifier(K=10, quiet=True).fit(d["boxes"], d["y"], joints=d["joints"], gaze_features=d["gaze"],
+                                                   hand_scores=d["p"], exemplars=ex)
+    clf.save(tmp_path / "keyed.pkl", made_from="EST-A")
+    clf.save(tmp_path / "older.pkl")
     assert isinstance(ActivityClassifier.load(tmp_path / "keyed.pkl", made_from="EST-A"), ActivityClassifier)
     assert isinstance(ActivityClassifier.load(tmp_path / "older.pkl"), ActivityClassifier)
     for name in ("keyed.pkl", "older.pkl"):
