@@ -15,15 +15,15 @@ def calibration_figure(ens, centres, freq, counts, n_shown: int = 4):
     ``counts``), the diagonal being perfect calibration."""
     import matplotlib.pyplot as plt
 
-    S, lab, ok = ens.calibration_scores
-    live = np.flatnonzero(~ens.muted)
+    S, lab, ok = ens.calibration_scores_
+    live = np.flatnonzero(~ens.muted_)
     show = live[np.linspace(0, len(live) - 1, min(n_shown, len(live))).astype(int)] if len(live) else []
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     for k, e in enumerate(show):
         s, y = S[e][ok[e]], lab[e][ok[e]]
         xs = np.linspace(s.min() - 0.5, s.max() + 0.5, 100)
         ax[0].plot(xs, ens.calibrate(xs[:, None], [e])[:, 0], color=f"C{k}",
-                   label=f"exemplar {e} ({OBJECTS[ens.exemplar_object[e]]}), a={ens.platt_a[e]:.2f}")
+                   label=f"exemplar {e} ({OBJECTS[ens.exemplar_object_[e]]}), a={ens.platt_a_[e]:.2f}")
         jit = np.random.default_rng(k).uniform(-0.03, 0.03, len(s))
         ax[0].plot(s, y + jit, ".", color=f"C{k}", ms=3, alpha=0.6)
     ax[0].set_xlabel("raw SVM score (best sub-window)")
@@ -79,8 +79,8 @@ def matches_figure(ds, test, train, ens, test_windows, best, p_best, obj, picks)
                              gridspec_kw={"width_ratios": [1.2, 1, 1, 1, 1, 1.2]})
     for row, (k, h, right) in enumerate(picks):
         i, e = test[k], best[k, h]
-        j = train[ens.exemplar_ped[e]]
-        wi, we = test_windows[k, h], ens.exemplar_window[e]
+        j = train[ens.exemplar_ped_[e]]
+        wi, we = test_windows[k, h], ens.exemplar_window_[e]
         img_i, img_j = ds.image(i), ds.image(j)
         patch = crop_patches(img_i, wi[None], ens.patch_size)
         colour = "tab:green" if right else "tab:red"
@@ -95,7 +95,7 @@ def matches_figure(ds, test, train, ens, test_windows, best, p_best, obj, picks)
         axes[row, 3].imshow(crop_patches(img_j, we[None], ens.patch_size)[0])
         axes[row, 3].set_title(f"best exemplar {e}: p = {p_best[k, h]:.2f}\n-> {OBJECTS[obj[k, h]]} "
                                f"({'right' if right else 'wrong'})", fontsize=7, color=colour)
-        axes[row, 4].imshow(hog_glyphs(ens.weights[e], scale=10), cmap="magma")
+        axes[row, 4].imshow(hog_glyphs(ens.weights_[e], scale=10), cmap="magma")
         axes[row, 4].set_title("exemplar HOG weights (+)", fontsize=7)
         axes[row, 5].imshow(img_j)
         axes[row, 5].add_patch(plt.Rectangle(we[:2], we[2], we[3], fill=False, ec="cyan", lw=1.5))
