@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import copy
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -403,27 +402,25 @@ class MultiPedestrianTracker:
         rest = [tr for tr in trs if tr not in due]
         terms = {}
         clf = self.model.classifier_
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            for group, key in ((due, "esvm_terms"), (rest, "terms")):
-                if not group:
-                    continue
-                t0 = time.perf_counter()
-                J = np.stack([tr.joints for tr in group])
-                B = np.stack([tr.box for tr in group])
-                G = np.stack([tr.gaze for tr in group])
+        for group, key in ((due, "esvm_terms"), (rest, "terms")):
+            if not group:
+                continue
+            t0 = time.perf_counter()
+            J = np.stack([tr.joints for tr in group])
+            B = np.stack([tr.box for tr in group])
+            G = np.stack([tr.gaze for tr in group])
+            if group is due:
+                t = clf.cue_terms(J, B, G, images=[image] * len(group))
+                self.counts["esvm_runs"] += len(group)
+            else:
+                t = clf.cue_terms(J, B, G, hand_term=np.stack([tr.hand_term for tr in group]))
+            pred, proba = clf.decide(t), clf.decide_proba(t)
+            for k, tr in enumerate(group):
                 if group is due:
-                    t = clf.cue_terms(J, B, G, images=[image] * len(group))
-                    self.counts["esvm_runs"] += len(group)
-                else:
-                    t = clf.cue_terms(J, B, G, hand_term=np.stack([tr.hand_term for tr in group]))
-                pred, proba = clf.decide(t), clf.decide_proba(t)
-                for k, tr in enumerate(group):
-                    if group is due:
-                        tr.hand_term, tr.last_esvm = t["hand"][k].copy(), frame
-                    terms[tr.id] = {"pred": int(pred[k]), "proba": proba[k], "gaze": t["gaze"][k], "hand": t["hand"][k],
-                                    "prior": t["prior"][k], "esvm": group is due}
-                self.timings[key] += time.perf_counter() - t0
+                    tr.hand_term, tr.last_esvm = t["hand"][k].copy(), frame
+                terms[tr.id] = {"pred": int(pred[k]), "proba": proba[k], "gaze": t["gaze"][k], "hand": t["hand"][k],
+                                "prior": t["prior"][k], "esvm": group is due}
+            self.timings[key] += time.perf_counter() - t0
         return [self._result(tr, frame, terms[tr.id], tr.id in measure) for tr in trs]
 
     def _result(self, tr: Track, frame: int, t: dict, measured: bool) -> dict:
