@@ -41,11 +41,11 @@ $(STAMP): environment.lock pyproject.toml
 setup: $(STAMP)
 
 reports: $(STAMP)
-	$(PY) -m pedphone_lib reproduce --profile $(PROFILE) --seed $(SEED)
+	$(PY) -m pedphone_lib reproduce --profile $(PROFILE) --seed $(SEED) $(if $(THREADS),--threads $(THREADS))
 
 # One run per seed (reports/seeds/s<N>/), then the paper's claims judged over them.
 seeds: $(STAMP)
-	$(PY) -m pedphone_lib seeds --profile $(PROFILE) --seeds $(SEEDS)
+	$(PY) -m pedphone_lib seeds --profile $(PROFILE) --seeds $(SEEDS) $(if $(THREADS),--threads $(THREADS))
 
 test: $(STAMP)
 	$(PY) -m pytest -q

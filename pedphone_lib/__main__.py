@@ -24,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--only", nargs="*", default=None, help="notebook name prefixes, e.g. 00 01")
     r.add_argument("--kernel", default="pedphone")
+    r.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads in the notebooks that take them (1 when other jobs share the cores)")
 
     sd = sub.add_parser("seeds", help="run the workbook once per seed and judge the paper's claims over them")
     sd.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -31,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     sd.add_argument("--only", nargs="*", default=None,
                     help="notebook name prefixes (default: 00-09, the synthetic world and the report)")
     sd.add_argument("--kernel", default="pedphone")
+    sd.add_argument("--threads", type=int, default=None,
+                    help="torch CPU threads in the notebooks that take them (1 when other jobs share the cores)")
     sd.add_argument("--aggregate-only", action="store_true",
                     help="judge the claims over the seeds already run, running nothing")
 
@@ -106,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         from .runner import NotebookFailed, reproduce
 
         try:
-            reproduce(profile=args.profile, seed=args.seed, only=args.only, kernel=args.kernel)
+            reproduce(profile=args.profile, seed=args.seed, only=args.only, kernel=args.kernel,
+                      threads=args.threads)
         except NotebookFailed as err:
             print(f"error: {err}", file=sys.stderr)
             return 1
@@ -118,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.aggregate_only:
                 aggregate_seeds(seeds_dir(args.profile))
             else:
-                reproduce_seeds(args.seeds, profile=args.profile, kernel=args.kernel, only=args.only)
+                reproduce_seeds(args.seeds, profile=args.profile, kernel=args.kernel, only=args.only,
+                                threads=args.threads)
         except (NotebookFailed, FileNotFoundError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 1

@@ -95,20 +95,34 @@ def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str =
 
 
 def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = None,
-              kernel: str = KERNEL) -> dict:
-    """Run the numbered notebooks (``only``: those prefixes) with papermill; returns the run record."""
+              kernel: str = KERNEL, threads: int | None = None) -> dict:
+    """Run the numbered notebooks (``only``: those prefixes) with papermill; returns the run record.
+
+    ``threads`` sets the ``threads`` parameter of the notebooks that have one (torch's CPU
+    threads); 1 where other jobs share the cores, since oversubscribed torch threads slow
+    training many times (measured: 3.1 s against 0.25 s per pose fine-tuning step)."""
     paths.check_profile(profile)
     # the kernels inherit the mark: a runner's run writes the committed reports (paths.reports_dir)
     before = os.environ.get(paths.WRITE_REPORTS_ENV)
     os.environ.setdefault(paths.WRITE_REPORTS_ENV, "1")
     try:
-        return _reproduce(profile, seed, only, kernel)
+        return _reproduce(profile, seed, only, kernel, threads)
     finally:
         if before is None:
             os.environ.pop(paths.WRITE_REPORTS_ENV, None)
 
 
-def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str) -> dict:
+def _has_parameter(nb: Path, name: str) -> bool:
+    """Whether the notebook's ``parameters`` cell assigns ``name``."""
+    import nbformat
+
+    for cell in nbformat.read(str(nb), as_version=4).cells:
+        if "parameters" in cell.get("metadata", {}).get("tags", []):
+            return any(line.split("=")[0].strip() == name for line in cell.source.splitlines() if "=" in line)
+    return False
+
+
+def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, threads: int | None = None) -> dict:
     rdir = paths.reports_dir(profile)
     out_dir = rdir / "executed"
     nbs = notebooks(only)
@@ -122,7 +136,8 @@ def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str) -> 
         for nb in nbs:
             print(f"[{profile}] {nb.name} ...", flush=True)
             try:
-                dt = run_notebook(nb, profile, seed, out_dir, kernel=kernel)
+                extra = {"threads": int(threads)} if threads and _has_parameter(nb, "threads") else None
+                dt = run_notebook(nb, profile, seed, out_dir, kernel=kernel, extra=extra)
             except NotebookFailed as e:
                 record["notebooks"][nb.stem] = {"status": "failed"}
                 record["failed"] = str(e)
@@ -145,7 +160,7 @@ SEED_NOTEBOOKS = tuple(f"{i:02d}" for i in range(10))
 
 
 def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNEL,
-                    only: list[str] | None = None) -> Path:
+                    only: list[str] | None = None, threads: int | None = None) -> Path:
     """Run the workbook once per seed, each seed's reports under ``reports/seeds/s<N>/``.
 
     A seed changes the synthetic world and every training draw; stage artefacts stay under
@@ -164,7 +179,7 @@ def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNE
         for s in seeds:
             os.environ["PEDPHONE_REPORTS"] = str(root / f"s{int(s)}")
             print(f"== seed {s}: reports in {os.environ['PEDPHONE_REPORTS']}", flush=True)
-            reproduce(profile=profile, seed=int(s), only=only, kernel=kernel)
+            reproduce(profile=profile, seed=int(s), only=only, kernel=kernel, threads=threads)
     finally:
         if previous is None:
             os.environ.pop("PEDPHONE_REPORTS", None)

@@ -64,7 +64,7 @@ def test_report_notebook_reads_the_record_of_this_run(tmp_path, monkeypatch, iso
 def test_seeds_run_executes_the_synthetic_notebooks_only(monkeypatch, isolated_dirs):
     """A seeds run needs notebooks 00-09; the real photos (10) and the applied model (11) are left out."""
     calls = []
-    monkeypatch.setattr(runner, "reproduce", lambda profile, seed, only, kernel: calls.append((seed, only)))
+    monkeypatch.setattr(runner, "reproduce", lambda profile, seed, only, kernel, threads: calls.append((seed, only)))
     monkeypatch.setattr(runner, "aggregate_seeds", lambda root: [])
     runner.reproduce_seeds([3, 4], profile="smoke")
     assert [s for s, _ in calls] == [3, 4]
@@ -88,3 +88,16 @@ def test_the_runner_marks_its_runs_and_a_run_by_hand_is_unmarked(tmp_path, monke
     monkeypatch.delenv(paths.WRITE_REPORTS_ENV, raising=False)
     assert runner.reproduce(profile="smoke", seed=0, kernel="pedphone")["notebooks"]["00_m"]["status"] == "ok"
     assert paths.WRITE_REPORTS_ENV not in os.environ      # the process is unmarked again afterwards
+
+
+def test_threads_reach_only_the_notebooks_that_take_them(monkeypatch, isolated_dirs):
+    """``reproduce(threads=1)`` sets the ``threads`` parameter where a notebook declares it."""
+    got = {}
+
+    def run(nb, profile, seed, out_dir, kernel, extra):
+        got[nb.name[:2]] = extra
+        return 0.0
+
+    monkeypatch.setattr(runner, "run_notebook", run)
+    runner.reproduce(profile="smoke", only=["00", "01"], threads=1)
+    assert got == {"00": None, "01": {"threads": 1}}
