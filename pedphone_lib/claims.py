@@ -273,14 +273,27 @@ def _tracking(rate_a: str, rate_b: str) -> Callable[[SeedTables], SeedEffect]:
     return measure
 
 
-SEQ_SPARSE = "tracked, ESVM every 50"
+SEQ_SPARSE_PREFIX = "tracked, ESVM every "
+SEQ_EVERY = "tracked, ESVM every frame"
 SEQ_SINGLE = "single-frame mode"
 SEQ_MARGIN = 0.05
 
 
+def sparse_sequence_column(row: dict) -> tuple[str, int]:
+    """The column of a ``sequence_accuracy`` row for the sequential mode with the exemplar
+    SVMs every n frames, and n: the column is named after the run's ``esvm_every`` (the
+    paper's 50 by default)."""
+    for c in row:
+        tail = c[len(SEQ_SPARSE_PREFIX):]
+        if c.startswith(SEQ_SPARSE_PREFIX) and tail.isdigit():
+            return c, int(tail)
+    raise MissingTable(f"sequence_accuracy has no column '{SEQ_SPARSE_PREFIX}<n>'")
+
+
 def _sequence_accuracy(t: SeedTables) -> SeedEffect:
     r = t.row("sequence_accuracy", sequence="all")
-    return SeedEffect(r[SEQ_SPARSE] - r[SEQ_SINGLE], None, r[SEQ_SPARSE])
+    sparse = r[sparse_sequence_column(r)[0]]
+    return SeedEffect(sparse - r[SEQ_SINGLE], None, sparse)
 
 
 SEQ_COST_TARGET = 0.1   # the workbook's speed target for the per-frame cost after pose

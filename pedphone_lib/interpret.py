@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import constants as C
-from .claims import MissingTable, SeedTables
+from .claims import SEQ_EVERY, SEQ_SINGLE, MissingTable, SeedTables, sparse_sequence_column
 
 SIGNIFICANT_P = 0.05   # McNemar p below which a paired difference is called separable
 SAME_WITHIN = 0.02     # accuracy differences below this are "level"
@@ -123,20 +123,12 @@ def fusion_vs_map(t: SeedTables) -> list[str]:
     return out
 
 
-SEQ_SPARSE_PREFIX, SEQ_EVERY, SEQ_SINGLE = "tracked, ESVM every ", "tracked, ESVM every frame", "single-frame mode"
-
-
 def sequential_vs_single(t: SeedTables) -> list[str]:
     """Sequential mode against single-frame mode, split into the tracked pose's part and the
     stale exemplar SVMs' part."""
     r = t.row("sequence_accuracy", sequence="all")
-    # the sequential column is named after the run's ESVM interval (50 by default)
-    sparse_col = next((c for c in r if c.startswith(SEQ_SPARSE_PREFIX) and c[len(SEQ_SPARSE_PREFIX):].isdigit()),
-                      None)
-    if sparse_col is None:
-        raise MissingTable(f"sequence_accuracy has no column '{SEQ_SPARSE_PREFIX}<n>'")
+    sparse_col, n = sparse_sequence_column(r)
     sparse, every, single = r[sparse_col], r[SEQ_EVERY], r[SEQ_SINGLE]
-    n = sparse_col[len(SEQ_SPARSE_PREFIX):]
     out = [f"Over the test sequences, sequential mode (ESVMs every {n} frames) labels {_f(sparse)} of the frames "
            f"correctly, single-frame mode {_f(single)} ({sparse - single:+.3f})."]
     tracker, stale = every - single, sparse - every

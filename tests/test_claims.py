@@ -154,3 +154,23 @@ def test_claims_for_report_uses_this_run_without_seeds(tmp_path, monkeypatch):
     assert "this run alone" in source
     assert _by_key(rows)["fusion_beats_map_k25"]["verdict"] == claims.HOLDS
     assert (tmp_path / "tables" / "claims.md").is_file()
+
+
+@pytest.mark.parametrize("every", [50, 300])
+def test_sequential_claim_reads_the_runs_esvm_interval(tmp_path, every):
+    """The sequential-mode column is named after the run's ESVM interval; the claim reads
+    whichever interval the run used, and is judged on it."""
+    for s in range(3):
+        d = tmp_path / f"s{s}" / "tables"
+        write_table("sequence_accuracy", [["all", "", 1187, 0.70 + 0.01 * s, 0.71, 0.72, 0.68]],
+                    ["sequence", "view", "frames", f"tracked, ESVM every {every}",
+                     f"tracked, ESVM every {every} or on neighbour change", "tracked, ESVM every frame",
+                     "single-frame mode"], d)
+    rows = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))
+    seq = rows["sequential_follows_activity"]
+    assert seq["effect"] == pytest.approx(0.03)
+    assert seq["ours_mean"] == pytest.approx(0.71)
+    assert claims.sparse_sequence_column({"tracked, ESVM every frame": 1, f"tracked, ESVM every {every}": 2}) \
+        == (f"tracked, ESVM every {every}", every)
+    with pytest.raises(claims.MissingTable):
+        claims.sparse_sequence_column({"tracked, ESVM every frame": 1})

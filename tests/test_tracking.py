@@ -102,3 +102,37 @@ def test_measurement_lookup_matches_pose_stage_lookup():
     ref = heatmap_lookup(meas["heatmaps"][1], meas["crop_affine"][1], pts)
     np.testing.assert_allclose(m.lookup(pts), ref, atol=1e-6)
     assert m.lookup(pts)[0, 0] == 0 and m.lookup(pts)[1, 2] == 0
+
+
+def test_filters_advanced_together_follow_their_own_paths(model):
+    """advance_together (one batch per model for many pedestrians' filters) gives each filter
+    the particles it would get advancing alone, and the same estimates afterwards."""
+    import copy
+
+    from pedphone_lib.tracking.particle_filter import advance_together
+
+    template = GPDMParticleFilter([model, model], n_particles=60, seed=0)
+    runs = []
+    for batched in (False, True):
+        filters = []
+        for k, phase in enumerate((0.0, 0.7, 2.1)):
+            joints, boxes = walker(12, phase, x0=100.0 + 80 * k)
+            meas = simulate_measurements(joints, boxes, np.random.default_rng(k), noise=0.03)
+            pf = copy.copy(template)
+            pf.seed = 10 + k
+            pf.reset()
+            pf.step(0, boxes[0], meas["heatmaps"][0], meas["crop_affine"][0])
+            filters.append((pf, boxes, meas))
+        est = []
+        for t in range(1, 12):
+            if batched:
+                advance_together([pf for pf, _, _ in filters], t)
+            for pf, boxes, meas in filters:
+                m = t % 4 == 0
+                est.append(pf.step(t, boxes[t], meas["heatmaps"][t], meas["crop_affine"][t]) if m else pf.step(t))
+        runs.append((np.array(est), [pf.latent.copy() for pf, _, _ in filters]))
+    (e0, l0), (e1, l1) = runs
+    np.testing.assert_allclose(e1, e0, rtol=0, atol=1e-9)
+    for a, b in zip(l0, l1):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+    assert len({round(float(x.mean()), 6) for x in l1}) == 3   # three filters, three paths

@@ -75,6 +75,19 @@ def schedule(last_measured: dict, budget: int | None) -> list:
     return order if budget is None else order[:max(int(budget), 0)]
 
 
+_CONTROLLER = []
+
+
+def _blas_controller():
+    """One ``threadpoolctl.ThreadpoolController`` for the process (building it scans the
+    loaded libraries; its ``limit`` context then costs microseconds)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
+
+
 @dataclass
 class Track:
     """One pedestrian followed through the video."""
@@ -134,13 +147,17 @@ class MultiPedestrianTracker:
             in a second thread while the frames go on, its boxes matched n frames later
             against where the tracks were in the frame it saw (a second core then does
             the dearest stage beside the rest).
+        blas_threads: numpy's BLAS threads during a frame (None = leave them as they are).
+            The per-frame matrices are small: on one thread they cost less than handing
+            them to a second one, far less when other programs share the cores.
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
     def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
                  max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, small_every: int = 3,
-                 refresh: bool = True, refresh_every: int = 4, detector_lag: int = 0, seed: int = 0):
+                 refresh: bool = True, refresh_every: int = 4, detector_lag: int = 0, blas_threads: int | None = 1,
+                 seed: int = 0):
         self.model = model
         self.detector = detector
         self.budget = budget
@@ -160,6 +177,7 @@ class MultiPedestrianTracker:
         self.max_misses = int(max_misses)
         self.min_hits = int(min_hits)
         self.seed = int(seed)
+        self.blas_threads = None if blas_threads is None else max(int(blas_threads), 1)
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
         self._next_detect = 0
@@ -351,6 +369,12 @@ class MultiPedestrianTracker:
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
         """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
+        if self.blas_threads is None:
+            return self._step(frame, image, boxes, ids)
+        with _blas_controller().limit(limits=self.blas_threads, user_api="blas"):
+            return self._step(frame, image, boxes, ids)
+
+    def _step(self, frame: int, image: np.ndarray, boxes, ids) -> list[dict]:
         self.update_boxes(frame, image, boxes, ids)
         self.counts["frames"] += 1
         tids = sorted(t for t, tr in self.tracks.items() if tr.hits >= self.min_hits)
@@ -363,6 +387,14 @@ class MultiPedestrianTracker:
         mtr = [tr for tr in trs if tr.id in measure]
         if self.refresh and self._local and boxes is None and getattr(self, "_last_detect", None) != frame:
             self._search_near(frame, image, [tr for tr in mtr if frame - tr.det_frame >= self.refresh_every])
+        # every filter to this frame first (eq. 12), all tracks' particles in one batch per model
+        t0 = time.perf_counter()
+        filters = [tr.filter for tr in trs if tr.filter is not None]
+        if filters:
+            from ..tracking.particle_filter import advance_together
+
+            advance_together(filters, frame)
+        self.timings["tracker"] += time.perf_counter() - t0
         # pose network + gaze network on the scheduled tracks, in one batch each
         if mtr:
             t0 = time.perf_counter()

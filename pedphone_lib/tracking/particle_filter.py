@@ -337,15 +337,39 @@ class GPDMParticleFilter:
             feat[sel] = self._cache[m].model.pose_mean(self.latent[sel])
         return feat
 
+    def _propagation_noise(self) -> np.ndarray:
+        """(P, d) standard normal draws of one propagation, drawn model by model in
+        ascending model order (the order :meth:`propagate` has always drawn them in)."""
+        z = np.empty_like(self.latent)
+        for m in np.unique(self.model_idx):
+            sel = np.flatnonzero(self.model_idx == m)
+            z[sel] = self.rng.standard_normal((len(sel), self.latent.shape[1]))
+        return z
+
     def propagate(self) -> None:
         """Sample every particle's next latent point from its model's dynamics GP."""
+        z = self._propagation_noise()
         for m in np.unique(self.model_idx):
             sel = np.flatnonzero(self.model_idx == m)
             c = self._cache[m]
             mu, var = c.model.dynamics_fast(self.latent[sel])
             sd = np.sqrt(var + (self.process_noise * c.step) ** 2)
-            self.latent[sel] = mu + sd[:, None] * self.rng.standard_normal(mu.shape)
+            self.latent[sel] = mu + sd[:, None] * z[sel]
         self._feat = self._map()
+
+    def advance(self, frame: int) -> None:
+        """Propagate to ``frame`` (eq. 12 once a frame) without a measurement; the carried
+        per-joint correction decays on the way.  :meth:`step` at ``frame`` then has no
+        frames left to propagate."""
+        n_steps = max(int(frame) - self.frame, 0)
+        for _ in range(n_steps):
+            self.propagate()
+        self._advanced(frame, n_steps)
+
+    def _advanced(self, frame: int, n_steps: int) -> None:
+        self.residual *= self.residual_decay ** n_steps
+        self._since = getattr(self, "_since", 0) + n_steps
+        self.frame = int(frame)
 
     def particle_joints(self, box) -> np.ndarray:
         """Joint image positions of every particle, (P, 8, 2) px, for ``box``."""
@@ -410,12 +434,7 @@ class GPDMParticleFilter:
             meas = Measurement(heatmaps, crop_affine, self.obs_sigma * float(np.asarray(box, float)[3]))
             self.initialise(meas, box, frame)
             return self._corrected(meas, self.boxes.predict(frame))
-        n_steps = max(int(frame) - self.frame, 0)
-        for _ in range(n_steps):
-            self.propagate()
-        self.residual *= self.residual_decay ** n_steps
-        self._since = getattr(self, "_since", 0) + n_steps
-        self.frame = int(frame)
+        self.advance(frame)
         if measured:
             box = self.boxes.update(frame, box)
             meas = Measurement(heatmaps, crop_affine, self.obs_sigma * box[3])
@@ -503,6 +522,47 @@ class GPDMParticleFilter:
     def estimate_features(self) -> np.ndarray:
         """Weighted mean 23-d pose feature of the particles."""
         return self.weights @ self._feat
+
+
+def advance_together(filters, frame: int) -> None:
+    """:meth:`GPDMParticleFilter.advance` for many filters at once (one per pedestrian of a
+    video).  The filters one frame behind that share their models (shallow copies of one
+    filter, as :class:`~pedphone_lib.apply.tracks.MultiPedestrianTracker` makes them) have
+    their particles pushed through each model's dynamics and pose mean in one call per model
+    instead of one per filter and model: the per-call overhead, not the arithmetic, is most
+    of a 200-particle step.  Each filter draws its own noise from its own generator, in the
+    order it would alone, so a filter's path does not depend on which others share the batch;
+    the rest (other gaps, uninitialised filters) advance one by one."""
+    ready = [f for f in filters if f.initialised and int(frame) - f.frame == 1]
+    groups: dict[int, list] = {}
+    for f in ready:
+        groups.setdefault((id(f._cache), f.process_noise), []).append(f)
+    batched = set()
+    for group in groups.values():
+        if len(group) < 2:
+            continue
+        first = group[0]
+        z = np.concatenate([f._propagation_noise() for f in group])
+        lat = np.concatenate([f.latent for f in group])
+        idx = np.concatenate([f.model_idx for f in group])
+        feat = np.empty((len(lat), first._cand_feat.shape[1]))
+        for m in np.unique(idx):
+            sel = np.flatnonzero(idx == m)
+            c = first._cache[m]
+            mu, var = c.model.dynamics_fast(lat[sel])
+            sd = np.sqrt(var + (first.process_noise * c.step) ** 2)
+            lat[sel] = mu + sd[:, None] * z[sel]
+            feat[sel] = c.model.pose_mean(lat[sel])
+        start = 0
+        for f in group:
+            stop = start + len(f.latent)
+            f.latent, f._feat = lat[start:stop], feat[start:stop]
+            f._advanced(frame, 1)
+            batched.add(id(f))
+            start = stop
+    for f in filters:
+        if f.initialised and id(f) not in batched:
+            f.advance(frame)
 
 
 def track_sequence(pf: GPDMParticleFilter, heatmaps, crop_affine, boxes, measure_every: int = 1,
