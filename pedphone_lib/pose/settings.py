@@ -31,6 +31,26 @@ from .augment import DEFAULT_AUG
 # lifts the raised arms that plain MSE draws hanging down; three test framings, occluding
 # half the fine-tuning crops (aug `erase`) and the wider network each raised the test wrist
 # PCK.  The measurements behind each choice: notebook 01, "Why these settings".
+_FULL: dict[str, Any] = dict(
+    input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
+    sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
+    flip_test=False,
+    test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
+    pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
+    finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
+                  view_weight=0.1,
+                  aug=dict(flip=0.0, erase=0.5)),
+)
+
+
+def _overlaid(base: dict, **changes) -> dict:
+    """A copy of ``base`` with ``changes`` laid over it (a phase block key by key)."""
+    out = copy.deepcopy(base)
+    for k, v in changes.items():
+        out[k] = {**out[k], **v} if k in ("pretrain", "finetune") and isinstance(v, dict) else v
+    return out
+
+
 SETTINGS: dict[str, dict[str, Any]] = {
     "smoke": dict(
         input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
@@ -47,27 +67,11 @@ SETTINGS: dict[str, dict[str, Any]] = {
     # hand-centred windows at alpha 0.05 held 0.02 of the hands), one test framing and two
     # thirds of the full profile's fine-tuning epochs with its losses (16 epochs left the
     # right wrist at PCK 0.57 and every fusion at the majority baseline, 0.60)
-    "class": dict(
-        input_size=(96, 48), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
-        flip_test=False, test_scales=(1.0,),
-        batch_size=16, aug=dict(DEFAULT_AUG),
-        pretrain=dict(epochs=4, lr=2e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=32, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
-                      view_weight=0.1,
-                      aug=dict(flip=0.0, erase=0.5)),
-    ),
-    "full": dict(
-        input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
-        flip_test=False,
-        test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
-        pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
-                      view_weight=0.1,
-                      aug=dict(flip=0.0, erase=0.5)),
-    ),
+    "class": _overlaid(_FULL, width=16, feat=32, stage_width=32, test_scales=(1.0,),
+                       pretrain=dict(lr=2e-3), finetune=dict(epochs=32)),
+    "full": _FULL,
 }
+
 PHASES = ("pretrain", "finetune")
 MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim", "context_pool")
 
