@@ -30,6 +30,25 @@ def _direction(delta: float, up: str = "rises", down: str = "falls", level: str 
     return level if abs(delta) < SAME_WITHIN else (up if delta > 0 else down)
 
 
+def hand_windows(t: SeedTables, alpha: float | None = None) -> list[str]:
+    """Table III at one window size (default the paper's, constants.WINDOW_ALPHA): how many validation
+    hands the estimated joints' windows hold against the annotated joints', so that a Fig. 4 whose
+    top rows mostly miss reads as the pose estimate's failure, not the windows'."""
+    a = C.WINDOW_ALPHA if alpha is None else float(alpha)
+    r = t.row("table3_hand_windows", alpha=f"{a:g}")
+    est, gt, wrist = r["hand_centred"], r["hand_centred_gt_joints"], r["wrist_centred"]
+    out = [f"At alpha = {a:g} the hand-centred windows of the estimated joints hold {_f(est)} of the validation "
+           f"hands (wrist-centred {_f(wrist)}); placed from the annotated joints, the same windows hold {_f(gt)}."]
+    if gt - est >= SAME_WITHIN:
+        out.append(f"The {_f(gt - est)} between the two is what the pose estimate costs: the geometry of eq. 1 "
+                   "holds, the estimated joints it starts from are what misses.")
+    if est < 0.5:
+        out.append("In this run most estimated-joint patches miss the hand, so the top two rows of Fig. 4 show "
+                   "mostly forearm or background: this profile's pose network is too weak for the hand cue "
+                   "(notebook 01's wrist PCK); the bottom row shows where the windows belong.")
+    return out
+
+
 def table4_vs_paper(t: SeedTables) -> list[str]:
     """All cues' accuracy against the paper's, split into what the pose estimate costs (the
     annotated-joint ceiling) and what the data's own difficulty costs."""
@@ -193,6 +212,7 @@ TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "texting_hands": texting_with_hands,
     "fusion_vs_map": fusion_vs_map,
     "sequential": sequential_vs_single,
+    "hand_windows": hand_windows,
     "real_photos": real_photos,
 }
 
@@ -217,5 +237,5 @@ def show(topic: str, tables_dir: Path | str) -> None:
         print(text)
 
 
-__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "real_photos", "sequential_vs_single", "show",
+__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "real_photos", "sequential_vs_single", "show",
            "table4_vs_paper", "texting_with_hands"]

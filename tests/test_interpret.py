@@ -115,3 +115,21 @@ def test_missing_tables_give_a_sentence_not_an_error(tmp_path):
         assert text and ("missing" in text or "no real-photo" in text)
     with pytest.raises(ValueError, match="unknown topic"):
         interpret.explain("table9", tmp_path)
+
+
+def _table3(d, est, gt, wrist=0.3):
+    cols = ["alpha", "wrist_centred", "hand_centred", "wrist_centred_gt_joints", "hand_centred_gt_joints",
+            "wrist_centred_test", "hand_centred_test", "paper_wrist_centred", "paper_hand_centred"]
+    write_table("table3_hand_windows", [[0.05, 0.1, 0.2, 0.2, 0.8, 0.1, 0.2, 0.08, 0.72],
+                                        [0.1, wrist, est, 0.9, gt, wrist, est, 0.91, 0.99]], cols, d)
+
+
+def test_hand_windows_says_whose_misses_they_are(tmp_path):
+    _table3(tmp_path, est=0.80, gt=1.0)
+    text = " ".join(interpret.explain("hand_windows", tmp_path))
+    assert "hold 0.800" in text and "hold 1.000" in text and "costs" in text and "too weak" not in text
+    _table3(tmp_path, est=0.30, gt=0.95)
+    assert "too weak for the hand cue" in " ".join(interpret.explain("hand_windows", tmp_path))
+    _table3(tmp_path, est=0.99, gt=1.0)
+    text = " ".join(interpret.explain("hand_windows", tmp_path))
+    assert "costs" not in text and "too weak" not in text
