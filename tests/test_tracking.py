@@ -136,3 +136,16 @@ def test_filters_advanced_together_follow_their_own_paths(model):
     for a, b in zip(l0, l1):
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
     assert len({round(float(x.mean()), 6) for x in l1}) == 3   # three filters, three paths
+
+
+def test_column_nanmedian_matches_numpy():
+    from pedphone_lib.tracking.particle_filter import _column_nanmedian
+
+    rng = np.random.default_rng(3)
+    for rows in range(1, 10):
+        a = rng.random((rows, 8)) * 3
+        a[rng.random((rows, 8)) < 0.3] = np.nan
+        a[:, 0] = np.nan                      # an all-NaN column
+        with np.errstate(all="ignore"), pytest.warns(RuntimeWarning):
+            want = np.nanmedian(a, axis=0)
+        np.testing.assert_array_equal(_column_nanmedian(a), want)

@@ -459,8 +459,7 @@ class GPDMParticleFilter:
         peak = meas.peaks()
         d = np.linalg.norm(peak - est, axis=1) / box[3]
         self._innov = (self._innov + [np.where(meas.peak > 0, d, np.nan)])[-self.mismatch_window:]
-        with np.errstate(all="ignore"):
-            med = np.nanmedian(np.array(self._innov), axis=0) if len(self._innov) else np.zeros(N_JOINTS)
+        med = _column_nanmedian(np.array(self._innov)) if len(self._innov) else np.zeros(N_JOINTS)
         sig = np.clip(np.nan_to_num(med, nan=self.refine_sigma[0]), *self.refine_sigma)
         out = self.refine(meas, prior, spread, box, sig)
         # the gain is per frame: a correction carried over n frames is trusted (1-g)^n
@@ -522,6 +521,17 @@ class GPDMParticleFilter:
     def estimate_features(self) -> np.ndarray:
         """Weighted mean 23-d pose feature of the particles."""
         return self.weights @ self._feat
+
+
+def _column_nanmedian(a: np.ndarray) -> np.ndarray:
+    """``np.nanmedian(a, axis=0)`` of a small (n, J) array, the same values, a tenth of the time
+    (numpy takes a masked-array path for small inputs); an all-NaN column gives NaN."""
+    s = np.sort(a, axis=0)                      # NaN sorts last
+    n = np.count_nonzero(~np.isnan(a), axis=0)
+    cols = np.arange(a.shape[1])
+    out = (s[np.maximum((n - 1) // 2, 0), cols] + s[n // 2, cols]) / 2
+    out[n == 0] = np.nan
+    return out
 
 
 def advance_together(filters, frame: int) -> None:
