@@ -117,18 +117,20 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     elif args.cmd == "seeds":
         from .paths import seeds_dir
-        from .runner import NotebookFailed, aggregate_seeds, reproduce_seeds
+        from .runner import NotebookFailed, aggregate_seeds, reproduce_seeds, writing_reports
 
-        try:
-            if args.aggregate_only:
-                aggregate_seeds(seeds_dir(args.profile))
-            else:
-                reproduce_seeds(args.seeds, profile=args.profile, kernel=args.kernel, only=args.only,
-                                threads=args.threads)
-        except (NotebookFailed, FileNotFoundError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 1
-        print(f"claims over the seeds: {seeds_dir(args.profile) / 'claims.md'}")
+        # a seeds run, like make reports, writes the committed reports (reports/seeds/)
+        with writing_reports():
+            try:
+                if args.aggregate_only:
+                    aggregate_seeds(seeds_dir(args.profile))
+                else:
+                    reproduce_seeds(args.seeds, profile=args.profile, kernel=args.kernel, only=args.only,
+                                    threads=args.threads)
+            except (NotebookFailed, FileNotFoundError) as err:
+                print(f"error: {err}", file=sys.stderr)
+                return 1
+            print(f"claims over the seeds: {seeds_dir(args.profile) / 'claims.md'}")
     elif args.cmd == "student":
         from .student import DEFAULT_OUT, write_student_copies
 

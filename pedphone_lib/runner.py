@@ -8,6 +8,7 @@ stops the run with a message naming it and the failing cell.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import time
@@ -102,11 +103,19 @@ def reproduce(profile: str = "full", seed: int = 0, only: list[str] | None = Non
     threads); 1 where other jobs share the cores, since oversubscribed torch threads slow
     training many times (measured: 3.1 s against 0.25 s per pose fine-tuning step)."""
     paths.check_profile(profile)
-    # the kernels inherit the mark: a runner's run writes the committed reports (paths.reports_dir)
+    with writing_reports():
+        return _reproduce(profile, seed, only, kernel, threads)
+
+
+@contextlib.contextmanager
+def writing_reports():
+    """Mark this process, and the kernels it starts, as a runner's run: inside, paths.reports_dir
+    (and paths.seeds_dir) give the committed reports' folders; the mark is lifted on the way out
+    unless it was there before."""
     before = os.environ.get(paths.WRITE_REPORTS_ENV)
     os.environ.setdefault(paths.WRITE_REPORTS_ENV, "1")
     try:
-        return _reproduce(profile, seed, only, kernel, threads)
+        yield
     finally:
         if before is None:
             os.environ.pop(paths.WRITE_REPORTS_ENV, None)
@@ -173,6 +182,11 @@ def reproduce_seeds(seeds: list[int], profile: str = "full", kernel: str = KERNE
     only = list(SEED_NOTEBOOKS) if only is None else only
     if not seeds:
         raise ValueError("reproduce_seeds: give at least one seed")
+    with writing_reports():
+        return _reproduce_seeds(seeds, profile, kernel, only, threads)
+
+
+def _reproduce_seeds(seeds, profile: str, kernel: str, only: list[str], threads: int | None) -> Path:
     root = paths.seeds_dir(profile)
     previous = os.environ.get("PEDPHONE_REPORTS")
     try:

@@ -101,3 +101,24 @@ def test_threads_reach_only_the_notebooks_that_take_them(monkeypatch, isolated_d
     monkeypatch.setattr(runner, "run_notebook", run)
     runner.reproduce(profile="smoke", only=["00", "01"], threads=1)
     assert got == {"00": None, "01": {"threads": 1}}
+
+
+def test_a_seeds_run_writes_the_committed_seeds_folder(monkeypatch, isolated_dirs):
+    """Like make reports, a seeds run writes reports/seeds/ (not the interactive folder of a run by
+    hand), and its kernels see the mark."""
+    import os
+
+    from pedphone_lib import paths
+
+    monkeypatch.delenv(paths.WRITE_REPORTS_ENV, raising=False)
+    monkeypatch.delenv("PEDPHONE_REPORTS", raising=False)
+    seen = []
+    monkeypatch.setattr(runner, "reproduce", lambda profile, seed, only, kernel, threads: seen.append(
+        (os.environ.get("PEDPHONE_REPORTS"), os.environ.get(paths.WRITE_REPORTS_ENV))))
+    roots = []
+    monkeypatch.setattr(runner, "aggregate_seeds", lambda root: roots.append(root) or [])
+    runner.reproduce_seeds([3], profile="full")
+    assert roots == [paths.REPO_ROOT / "reports" / "seeds"]
+    assert seen == [(str(paths.REPO_ROOT / "reports" / "seeds" / "s3"), "1")]
+    assert paths.WRITE_REPORTS_ENV not in os.environ and "PEDPHONE_REPORTS" not in os.environ
+    assert "interactive" in str(paths.seeds_dir("full"))     # a run by hand is unmarked again
