@@ -237,5 +237,5 @@ def show(topic: str, tables_dir: Path | str) -> None:
         print(text)
 
 
-__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "real_photos", "sequential_vs_single", "show",
-           "table4_vs_paper", "texting_with_hands"]
+__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "real_photos",
+           "sequential_vs_single", "show", "table4_vs_paper", "texting_with_hands"]
