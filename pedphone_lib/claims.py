@@ -105,6 +105,9 @@ class SeedEffect:
     value: float = float("nan")     # the headline quantity ("ours"), e.g. accuracy of fusion
     ceiling: float | None = None    # the same effect with the annotated joints, if measured
     ok: bool = True                 # a side condition of the claim (e.g. no joint falls)
+    # the side condition's margins (e.g. each joint's rise; NaN: not checked), judged on their
+    # mean over the seeds, so that one pedestrian's flip in one seed does not decide it
+    margins: np.ndarray | None = None
 
 
 @dataclass
@@ -190,7 +193,7 @@ def _finetuning(t: SeedTables) -> SeedEffect:
     room = np.array([before[j] < AT_CEILING for j in JOINT_COLUMNS])
     # the mean of correlated joints: its sd is at most the mean of their sds
     return SeedEffect(float(diffs.mean()), float(sds.mean() ** 2), float(np.mean([after[j] for j in JOINT_COLUMNS])),
-                      ok=bool((diffs[room] >= 0).all()))
+                      ok=bool((diffs[room] >= 0).all()), margins=np.where(room, diffs, np.nan))
 
 
 def _hand_windows_small(t: SeedTables) -> SeedEffect:
@@ -410,7 +413,7 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
             row["test"] = TEST_T
         values = np.array([g.value for g in got.values()], float)
         ceilings = [g.ceiling for g in got.values() if g.ceiling is not None]
-        side_ok = all(g.ok for g in got.values()) if cl.side else True
+        side_ok = _side_ok(list(got.values())) if cl.side else True
         sd = float(values.std(ddof=1)) if len(values) > 1 else float("nan")
         row.update(ours_mean=float(values.mean()), ours_sd=sd,
                    effect=p["estimate"], ci_low=p["low"], ci_high=p["high"],
@@ -420,6 +423,17 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
             row["verdict"] = f"{FAILS} ({cl.side})"
         out.append(row)
     return out
+
+
+def _side_ok(effects: list[SeedEffect]) -> bool:
+    """A claim's side condition over the seeds: every margin's mean over the seeds that checked
+    it is >= 0 when the seeds give margins, else every seed's own ``ok``."""
+    if any(g.margins is None for g in effects):
+        return all(g.ok for g in effects)
+    m = np.array([g.margins for g in effects], float)
+    checked = np.isfinite(m).any(axis=0)
+    with np.errstate(all="ignore"):
+        return bool((np.nanmean(m[:, checked], axis=0) >= 0).all())
 
 
 def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = None) -> tuple[Path, Path]:

@@ -174,3 +174,30 @@ def test_sequential_claim_reads_the_runs_esvm_interval(tmp_path, every):
         == (f"tracked, ESVM every {every}", every)
     with pytest.raises(claims.MissingTable):
         claims.sparse_sequence_column({"tracked, ESVM every frame": 1})
+
+
+def _table2(root, seed, before, after):
+    d = root / f"s{seed}" / "tables"
+    joints = ["head", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist"]
+    write_table("table2_pose_pck", [["before_finetuning", *before], ["after_finetuning", *after]],
+                ["model", *joints], d)
+    write_table("fig2_activity_counts", [["test", 240, 80, 80, N_TEST]], ["split", "none", "texting", "phone_call",
+                                                                          "total"], d)
+
+
+def test_a_joint_falling_in_one_seed_only_is_judged_on_its_mean(tmp_path):
+    """No joint may fall after fine-tuning, judged on the mean over seeds: one seed's shoulder
+    losing one pedestrian while the others gain does not fail the claim; a joint that falls on
+    average does."""
+    before = [1.0, 1.0, 0.99, 0.82, 0.67, 0.99, 0.86, 0.70]
+    after = [1.0, 1.0, 0.995, 0.95, 0.90, 0.995, 0.96, 0.91]
+    one_down = list(after)
+    one_down[5] = 0.9875                                   # l_shoulder: 0.99 -> 0.9875 in this seed only
+    for s, a in enumerate((after, one_down, after)):
+        _table2(tmp_path, s, before, a)
+    row = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))["finetuning_raises_pck"]
+    assert row["verdict"] == claims.HOLDS
+    for s in range(3):
+        _table2(tmp_path, s, before, one_down)             # falls in every seed
+    row = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))["finetuning_raises_pck"]
+    assert row["verdict"].startswith(claims.FAILS) and "fell" in row["verdict"]
