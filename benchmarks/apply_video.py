@@ -3,7 +3,7 @@ running every stage on every pedestrian in every frame, the frame rate with the 
 and the detectors' recall by pedestrian height.
 
     .venv/bin/python benchmarks/apply_video.py [--profile full] [--seed 0] [--model DIR]
-        [--people 1 4 16 32] [--frames 40] [--budget 2] [--esvm-every 50] [--detect-every 10]
+        [--people 1 4 16 32] [--frames N] [--budget 3] [--test-scales 1.0] [--esvm-every 50] [--detect-every 10]
         [--parts 1 2 3]
 
 Prints, measured in this run on the same frames (CPU milliseconds are this process's CPU
@@ -109,7 +109,7 @@ def part_scheduler(a, model, frames) -> None:
     for n in a.people:
         ds, fr, imgs, _ = scene(a.profile, a.seed, n, frames)
         s = run_given_boxes(model, ds, fr, imgs, budget=a.budget, esvm_every=a.esvm_every, use_tracker=True,
-                            seed=a.seed)
+                            test_scales=a.test_scales, seed=a.seed)
         f = run_given_boxes(model, ds, fr, imgs, budget=None, esvm_every=1, use_tracker=False)
         rows.append((n, s, f))
         print(f"{n:4d} {s['ms']:15.1f} {s['cpu_ms']:7.1f} {f['ms']:14.1f} {f['cpu_ms']:7.1f} "
@@ -148,6 +148,7 @@ def frame_rate(a, model, video, lag: int) -> None:
 
     t0 = time.perf_counter()
     tr = MultiPedestrianTracker(model, HogPedestrianDetector(), budget=a.budget, detect_every=a.detect_every,
+                                test_scales=a.test_scales,
                                 esvm_every=a.esvm_every, detector_lag=lag, seed=a.seed)
     setup = time.perf_counter() - t0
     out = paths.work_dir(a.profile, a.seed, "11_apply") / "bench" / "annotated"
@@ -225,7 +226,10 @@ def main() -> None:
     ap.add_argument("--model", default=None, help="model bundle (default: notebook 11's, fitted when missing)")
     ap.add_argument("--people", type=int, nargs="+", default=[1, 4, 16, 32])
     ap.add_argument("--frames", type=int, default=None, help="frames per scene (default: smoke 30, full 60)")
-    ap.add_argument("--budget", type=int, default=2)
+    ap.add_argument("--budget", type=int, default=3)
+    ap.add_argument("--test-scales", type=float, nargs="+", default=[1.0],
+                    help="framings per pose measurement in the scheduler and the video loop (the full pipeline "
+                         "keeps the network's own)")
     ap.add_argument("--esvm-every", type=int, default=50)
     ap.add_argument("--detect-every", type=int, default=10)
     ap.add_argument("--detector-lag", type=int, default=5,

@@ -60,7 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("inputs", nargs="+", help="image files, video files or folders")
     p.add_argument("--out", required=True, help="folder for predictions.jsonl and the annotated copies")
     p.add_argument("--boxes", default=None, help="person boxes (JSON or CSV) instead of the detector")
-    p.add_argument("--budget", type=int, default=2, help="video: pose-network runs per frame (scheduling)")
+    p.add_argument("--budget", type=int, default=3, help="video: pose-network runs per frame (scheduling)")
+    p.add_argument("--test-scales", type=float, nargs="+", default=[1.0],
+                   help="video: framings per pose measurement, factors of the network's pad (default: one)")
     p.add_argument("--detect-every", type=int, default=10, help="video: run the detector every n frames")
     p.add_argument("--esvm-every", type=int, default=50, help="video: exemplar SVMs per track every n frames")
     p.add_argument("--detector-lag", type=int, default=5,

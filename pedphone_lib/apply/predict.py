@@ -232,9 +232,17 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
         timings.update(tracker.timings, frames=t)
 
 
-def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detect_every: int = 10,
-                esvm_every: int = 50, min_height: float = 64.0, detector_lag: int = 5, progress: bool = True,
-                log=print) -> dict:
+# A video's pose measurements: one framing each (the filter averages over frames), three
+# pose-network runs per frame.  Measured (benchmarks/apply_video.py, full profile, 1 to 32
+# pedestrians, 80 frames): the network's three framings cost twice as much per measurement for
+# no accuracy (scheduler 0.465 against 0.474 with one framing at budget 3); budget 2 lost 0.065
+# of the full pipeline's per-frame accuracy, budget 3 0.004.
+VIDEO_SCALES = (1.0,)
+
+
+def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 3, detect_every: int = 10,
+                esvm_every: int = 50, min_height: float = 64.0, detector_lag: int = 5, test_scales=VIDEO_SCALES,
+                progress: bool = True, log=print) -> dict:
     """Everything ``predict`` does (see the module doc); returns {"ok": [...], "failed": {file: reason},
     "n_records": int, "files": {...}}."""
     from .. import io as pio
@@ -251,7 +259,7 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 2, detec
     out.mkdir(parents=True, exist_ok=True)
     detector = HogPedestrianDetector(min_height=min_height)
     tracker_kw = {"budget": budget, "detect_every": detect_every, "esvm_every": esvm_every,
-                  "detector_lag": detector_lag}
+                  "detector_lag": detector_lag, "test_scales": test_scales}
     tmp = out / ".predictions.jsonl.partial"
     used: set = set()
     result = {"ok": [], "failed": {}, "n_records": 0, "files": {}}
@@ -300,7 +308,7 @@ def predict_cli(args) -> int:
     try:
         res = run_predict(args.model, args.inputs, args.out, boxes_file=args.boxes, budget=args.budget,
                           detect_every=args.detect_every, esvm_every=args.esvm_every, min_height=args.min_height,
-                          detector_lag=args.detector_lag, progress=not args.quiet)
+                          detector_lag=args.detector_lag, test_scales=args.test_scales, progress=not args.quiet)
     except (PredictError, ModelBundleError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

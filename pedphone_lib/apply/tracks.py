@@ -147,16 +147,20 @@ class MultiPedestrianTracker:
             in a second thread while the frames go on, its boxes matched n frames later
             against where the tracks were in the frame it saw (a second core then does
             the dearest stage beside the rest).
+        test_scales: the framings the pose network averages per measurement (factors of its
+            ``pad``; None: the network's own settings, three framings for the full profile's).
+            One: in a video the filter already averages over frames (see ``predict.VIDEO_SCALES``).
         blas_threads: numpy's BLAS threads during a frame (None = leave them as they are).
             The per-frame matrices are small: on one thread they cost less than handing
             them to a second one, far less when other programs share the cores.
         seed: seeds every filter (track k gets ``seed + k``).
     """
 
-    def __init__(self, model, detector=None, budget: int | None = 2, detect_every: int = 10, esvm_every: int = 50,
+    def __init__(self, model, detector=None, budget: int | None = 3, detect_every: int = 10, esvm_every: int = 50,
                  use_tracker: bool = True, n_particles: int = 100, min_iou: float = 0.3, max_shift: float = 0.5,
                  max_misses: int = 2, min_hits: int = 2, confirm_gap: int = 2, small_every: int = 3,
-                 refresh: bool = True, refresh_every: int = 4, detector_lag: int = 0, blas_threads: int | None = 1,
+                 refresh: bool = True, refresh_every: int = 4, detector_lag: int = 0, test_scales=(1.0,),
+                 blas_threads: int | None = 1,
                  seed: int = 0):
         self.model = model
         self.detector = detector
@@ -178,6 +182,7 @@ class MultiPedestrianTracker:
         self.min_hits = int(min_hits)
         self.seed = int(seed)
         self.blas_threads = None if blas_threads is None else max(int(blas_threads), 1)
+        self.test_scales = None if test_scales is None else tuple(float(v) for v in test_scales)
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
         self._next_detect = 0
@@ -399,7 +404,7 @@ class MultiPedestrianTracker:
         if mtr:
             t0 = time.perf_counter()
             mb = np.stack([tr.box for tr in mtr])
-            pose = self.model.pose_.predict([image], mb)
+            pose = self.model.pose_.predict([image], mb, test_scales=self.test_scales)
             self.counts["pose_runs"] += len(mtr)
             t1 = time.perf_counter()
             self.timings["pose"] += t1 - t0
