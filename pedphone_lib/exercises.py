@@ -167,6 +167,30 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              {"K": 25}, {"K": 100},
              Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),
              "fewer neighbours, fewer exemplar SVMs per frame: both modes get cheaper, their ratio stays small"),
+    Exercise("10.no_pretrain", "10", "Set `real_pretrain = False`: fine-tune the synthetic-trained network on the "
+             "photos directly, without first pre-training it on the real people of the other classes.",
+             {"real_pretrain": False}, {"real_pretrain": True},
+             Metric("real_pose_pck", {"network": "fine-tuned on the other half (after)", "threshold": 0.2},
+                    "r_wrist", tol=0.08),
+             "the held-out right wrist (PCK@0.2 against the automatic keypoints) falls, by a few hundredths on "
+             "the class profile, whose pre-training is one epoch on 400 people; the full profile's eight epochs "
+             "on 3,200 lift it further (compare the 'pre-trained on real people' row)"),
+    Exercise("10.K25", "10", "Set `K = 25`: a quarter of the pose neighbours of the full profile.",
+             {"K": 25}, {"K": None},
+             Metric("real_vs_baseline", {"method": "multi-cue fusion (pose+hands+gaze)"}, "balanced", tol=0.08),
+             "the fusion's balanced accuracy moves within the noise of so few photos: on real photos the "
+             "neighbourhood size is not what limits the method (notebook 10's diagnosis says what does)"),
+    Exercise("11.budget1", "11", "Set `budget = 1`: one pose-network run per frame for all the scene's tracks.",
+             {"budget": 1}, {"budget": 3},
+             Metric("apply_scene_tracks", {"pedestrian": "all"}, "accuracy where found", tol=0.08),
+             "the per-frame accuracy of the found pedestrians stays close to the default's: the GPDM filters "
+             "carry the poses between measurements (the benchmark measures the same for up to 32 people)"),
+    Exercise("11.detect30", "11", "Set `detect_every = 30`: the whole-frame detector a third as often.",
+             {"detect_every": 30}, {"detect_every": 10},
+             Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),
+             "fewer person-frames are found (on the class profile about a tenth fewer): a pedestrian the "
+             "detector missed, or one who enters, waits up to 30 frames for the next whole-frame run, while the "
+             "search around each measured track's box keeps the tracks already found on their people"),
 )}
 
 

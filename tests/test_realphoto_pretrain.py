@@ -115,3 +115,16 @@ def test_empty_keypoint_file_is_a_photo_without_keypoints(root, tmp_path):
     pre = pretraining_photos(copy, classes=("smoking",))
     i = list(pre.ids).index("smoking_001")
     assert not pre.plausible[i] and not pretraining_targets(pre)[1][i]
+
+
+def test_learning_curve_figure_labels_the_sizes_tried():
+    import matplotlib
+    matplotlib.use("Agg")
+    from pedphone_lib.realphoto.figures import plot_learning_curve
+
+    pts = np.array([[400, 0, 0.85, 0.7, 0.6, 0.50], [400, 1, 0.86, 0.7, 0.6, 0.48],
+                    [3200, 0, 0.87, 0.75, 0.69, 0.49]])
+    fig = plot_learning_curve(pts)
+    ax_pck, ax_fusion = fig.axes
+    assert [t.get_text() for t in ax_pck.get_xticklabels()] == ["400", "3,200"]
+    np.testing.assert_allclose(ax_fusion.lines[1].get_ydata(), [0.49, 0.49])    # the mean per size

@@ -96,3 +96,23 @@ def plot_confusions(y_true, preds: dict[str, np.ndarray], titles: dict[str, str]
         confusion_panel(ax, cm, f"{(titles or {}).get(name, name)}\noverall {acc:.3f}")
     fig.tight_layout()
     return fig
+
+
+def plot_learning_curve(points: np.ndarray):
+    """Held-out PCK and fusion balanced accuracy against the number of real people in the pose
+    pre-training: every draw (dots) and the mean per size (line), from the (P, 6) rows of
+    :func:`~pedphone_lib.realphoto.pretrain.learning_curve`.  Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    sizes = np.unique(points[:, 0])
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 2.8))
+    for ax, col, label in ((axes[0], 2, "held-out PCK@0.2 (mean)"), (axes[1], 5, "fusion balanced accuracy")):
+        ax.plot(points[:, 0], points[:, col], "o", alpha=0.5)
+        ax.plot(sizes, [points[points[:, 0] == n, col].mean() for n in sizes], "-")
+        ax.set_xscale("log")
+        ax.minorticks_off()    # the log axis's own labels (4 x 10^2 ...) crowd: label the sizes tried
+        ax.set_xticks(sizes, [f"{int(n):,}" for n in sizes])
+        ax.set_xlabel("real people in pose pre-training")
+        ax.set_ylabel(label)
+    fig.tight_layout()
+    return fig
