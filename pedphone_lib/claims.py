@@ -104,9 +104,8 @@ class SeedEffect:
     variance: float | None = None   # within-seed variance of ``effect`` (None: unknown)
     value: float = float("nan")     # the headline quantity ("ours"), e.g. accuracy of fusion
     ceiling: float | None = None    # the same effect with the annotated joints, if measured
-    ok: bool = True                 # a side condition of the claim (e.g. no joint falls)
-    # the side condition's margins (e.g. each joint's rise; NaN: not checked), judged on their
-    # mean over the seeds, so that one pedestrian's flip in one seed does not decide it
+    # a side condition's margins (e.g. each joint's rise; NaN: not checked), judged on their mean
+    # over the seeds, so that one pedestrian's flip in one seed does not decide it; None: no condition
     margins: np.ndarray | None = None
 
 
@@ -193,7 +192,7 @@ def _finetuning(t: SeedTables) -> SeedEffect:
     room = np.array([before[j] < AT_CEILING for j in JOINT_COLUMNS])
     # the mean of correlated joints: its sd is at most the mean of their sds
     return SeedEffect(float(diffs.mean()), float(sds.mean() ** 2), float(np.mean([after[j] for j in JOINT_COLUMNS])),
-                      ok=bool((diffs[room] >= 0).all()), margins=np.where(room, diffs, np.nan))
+                      margins=np.where(room, diffs, np.nan))
 
 
 def _hand_windows_small(t: SeedTables) -> SeedEffect:
@@ -427,9 +426,9 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
 
 def _side_ok(effects: list[SeedEffect]) -> bool:
     """A claim's side condition over the seeds: every margin's mean over the seeds that checked
-    it is >= 0 when the seeds give margins, else every seed's own ``ok``."""
+    it is >= 0 (True when the seeds give no margins)."""
     if any(g.margins is None for g in effects):
-        return all(g.ok for g in effects)
+        return True
     m = np.array([g.margins for g in effects], float)
     checked = np.isfinite(m).any(axis=0)
     with np.errstate(all="ignore"):

@@ -25,6 +25,7 @@ in every frame: the single-frame pipeline, the baseline the scheduling is measur
 from __future__ import annotations
 
 import copy
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -75,17 +76,13 @@ def schedule(last_measured: dict, budget: int | None) -> list:
     return order if budget is None else order[:max(int(budget), 0)]
 
 
-_CONTROLLER = []
-
-
+@functools.lru_cache(maxsize=1)
 def _blas_controller():
     """One ``threadpoolctl.ThreadpoolController`` for the process (building it scans the
     loaded libraries; its ``limit`` context then costs microseconds)."""
-    if not _CONTROLLER:
-        from threadpoolctl import ThreadpoolController
+    from threadpoolctl import ThreadpoolController
 
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0]
+    return ThreadpoolController()
 
 
 @dataclass

@@ -348,14 +348,8 @@ class GPDMParticleFilter:
 
     def propagate(self) -> None:
         """Sample every particle's next latent point from its model's dynamics GP."""
-        z = self._propagation_noise()
-        for m in np.unique(self.model_idx):
-            sel = np.flatnonzero(self.model_idx == m)
-            c = self._cache[m]
-            mu, var = c.model.dynamics_fast(self.latent[sel])
-            sd = np.sqrt(var + (self.process_noise * c.step) ** 2)
-            self.latent[sel] = mu + sd[:, None] * z[sel]
-        self._feat = self._map()
+        self.latent, self._feat = _latent_step(self._cache, self.process_noise, self.latent, self.model_idx,
+                                               self._propagation_noise(), self._cand_feat.shape[1])
 
     def advance(self, frame: int) -> None:
         """Propagate to ``frame`` (eq. 12 once a frame) without a measurement; the carried
@@ -523,6 +517,22 @@ class GPDMParticleFilter:
         return self.weights @ self._feat
 
 
+def _latent_step(caches, process_noise: float, latent, model_idx, z, n_features: int):
+    """One draw of eq. 12 for particles (rows of ``latent``, their models ``model_idx``) with the
+    standard normal draws ``z``: the next latent points and their 23-d pose features, each model's
+    particles in one call.  Returns (latent (P, d), features (P, n_features))."""
+    latent = np.array(latent, float)
+    feat = np.empty((len(latent), n_features))
+    for m in np.unique(model_idx):
+        sel = np.flatnonzero(model_idx == m)
+        c = caches[m]
+        mu, var = c.model.dynamics_fast(latent[sel])
+        sd = np.sqrt(var + (process_noise * c.step) ** 2)
+        latent[sel] = mu + sd[:, None] * z[sel]
+        feat[sel] = c.model.pose_mean(latent[sel])
+    return latent, feat
+
+
 def _column_nanmedian(a: np.ndarray) -> np.ndarray:
     """``np.nanmedian(a, axis=0)`` of a small (n, J) array, the same values, a tenth of the time
     (numpy takes a masked-array path for small inputs); an all-NaN column gives NaN."""
@@ -552,17 +562,9 @@ def advance_together(filters, frame: int) -> None:
         if len(group) < 2:
             continue
         first = group[0]
-        z = np.concatenate([f._propagation_noise() for f in group])
-        lat = np.concatenate([f.latent for f in group])
-        idx = np.concatenate([f.model_idx for f in group])
-        feat = np.empty((len(lat), first._cand_feat.shape[1]))
-        for m in np.unique(idx):
-            sel = np.flatnonzero(idx == m)
-            c = first._cache[m]
-            mu, var = c.model.dynamics_fast(lat[sel])
-            sd = np.sqrt(var + (first.process_noise * c.step) ** 2)
-            lat[sel] = mu + sd[:, None] * z[sel]
-            feat[sel] = c.model.pose_mean(lat[sel])
+        lat, feat = _latent_step(first._cache, first.process_noise, np.concatenate([f.latent for f in group]),
+                                 np.concatenate([f.model_idx for f in group]),
+                                 np.concatenate([f._propagation_noise() for f in group]), first._cand_feat.shape[1])
         start = 0
         for f in group:
             stop = start + len(f.latent)
