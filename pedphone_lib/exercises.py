@@ -150,7 +150,7 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("07.particles", "07", "Set `n_particles = 25`: a quarter of the particles.",
              {"n_particles": 25}, {"n_particles": None},
              Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
-             "mean PCK at 5 Hz falls a little or stays: with the belief-map refinement few particles suffice"),
+             "mean PCK at 5 Hz stays within about a hundredth: with the belief-map refinement few particles suffice"),
     Exercise("07.noise", "07", "Set `process_noise = 0.0`: no extra latent noise in the particles' dynamics.",
              {"process_noise": 0.0}, {"process_noise": 0.5},
              Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
@@ -166,7 +166,8 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("08.K25", "08", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
              {"K": 25}, {"K": 100},
              Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),
-             "fewer neighbours, fewer exemplar SVMs per frame: both modes get cheaper, their ratio stays small"),
+             "the cost ratio of sequential to single-frame mode stays small (read each mode's milliseconds in the cost "
+             "table: fewer neighbours mean fewer exemplar SVMs per frame)"),
     Exercise("10.no_pretrain", "10", "Set `real_pretrain = False`: fine-tune the synthetic-trained network on the "
              "photos directly, without first pre-training it on the real people of the other classes.",
              {"real_pretrain": False}, {"real_pretrain": True},
@@ -188,7 +189,7 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("11.detect30", "11", "Set `detect_every = 30`: the whole-frame detector a third as often.",
              {"detect_every": 30}, {"detect_every": 10},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),
-             "fewer person-frames are found (on the class profile about a tenth fewer): a pedestrian the "
+             "fewer person-frames are found (on the class profile about a quarter fewer): a pedestrian the "
              "detector missed, or one who enters, waits up to 30 frames for the next whole-frame run, while the "
              "search around each measured track's box keeps the tracks already found on their people"),
 )}

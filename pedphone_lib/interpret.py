@@ -229,12 +229,9 @@ def explain(topic: str, tables_dir: Path | str) -> list[str]:
 
 def show(topic: str, tables_dir: Path | str) -> None:
     """Show :func:`explain` as Markdown in a notebook (plain text elsewhere)."""
-    text = "\n\n".join(explain(topic, tables_dir))
-    try:
-        from IPython.display import Markdown, display
-        display(Markdown(text))
-    except ImportError:
-        print(text)
+    from .display import show_markdown
+
+    show_markdown("\n\n".join(explain(topic, tables_dir)))
 
 
 __all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "real_photos",

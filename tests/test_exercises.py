@@ -82,3 +82,23 @@ def test_a_metric_can_read_the_last_matching_row(tmp_path):
     assert exercises.EXERCISES["05.K_large"].metric.read(tmp_path) == 0.62
     with pytest.raises(KeyError, match="no row"):          # fusion at K = 100: not in this table
         exercises.EXERCISES["05.folds"].metric.read(tmp_path)
+
+
+def test_each_notebook_states_its_exercises_as_exercises_py_does_and_checks_them():
+    """The task and what to look for are written once, in exercises.py: a notebook's exercise cell
+    says the same (so a re-measured expectation reaches the student) and is followed by its check."""
+    import json
+
+    seen = set()
+    for nb in runner.notebooks():
+        cells = json.loads(nb.read_text())["cells"]
+        for i, c in enumerate(cells):
+            src = "".join(c["source"])
+            if c["cell_type"] != "markdown" or not src.startswith("### Exercise "):
+                continue
+            key = src.split("\n")[0][len("### Exercise "):].strip()
+            ex = exercises.EXERCISES[key]
+            assert src == f"### Exercise {key}\n\n{ex.task} What to look for: {ex.expect}.", (nb.name, key)
+            assert f'exercises.check("{key}"' in "".join(cells[i + 1]["source"]), (nb.name, key)
+            seen.add(key)
+    assert seen == set(exercises.EXERCISES)

@@ -104,12 +104,18 @@ def test_measurement_lookup_matches_pose_stage_lookup():
     assert m.lookup(pts)[0, 0] == 0 and m.lookup(pts)[1, 2] == 0
 
 
-def test_filters_advanced_together_follow_their_own_paths(model):
+def test_filters_advanced_together_follow_their_own_paths(model, monkeypatch):
     """advance_together (one batch per model for many pedestrians' filters) gives each filter
-    the particles it would get advancing alone, and the same estimates afterwards."""
+    the particles it would get advancing alone, and the same estimates afterwards, in one latent
+    step a frame for all three filters (not one each)."""
     import copy
 
+    from pedphone_lib.tracking import particle_filter as pf_module
     from pedphone_lib.tracking.particle_filter import advance_together
+
+    calls = []
+    step = pf_module._latent_step
+    monkeypatch.setattr(pf_module, "_latent_step", lambda *a: calls.append(len(a[2])) or step(*a))
 
     template = GPDMParticleFilter([model, model], n_particles=60, seed=0)
     runs = []
@@ -124,6 +130,7 @@ def test_filters_advanced_together_follow_their_own_paths(model):
             pf.step(0, boxes[0], meas["heatmaps"][0], meas["crop_affine"][0])
             filters.append((pf, boxes, meas))
         est = []
+        calls.clear()
         for t in range(1, 12):
             if batched:
                 advance_together([pf for pf, _, _ in filters], t)
@@ -131,6 +138,8 @@ def test_filters_advanced_together_follow_their_own_paths(model):
                 m = t % 4 == 0
                 est.append(pf.step(t, boxes[t], meas["heatmaps"][t], meas["crop_affine"][t]) if m else pf.step(t))
         runs.append((np.array(est), [pf.latent.copy() for pf, _, _ in filters]))
+        # batched: one step of all 3 x 60 particles a frame; alone: one step of 60 per filter and frame
+        assert calls == ([180] * 11 if batched else [60] * 33)
     (e0, l0), (e1, l1) = runs
     np.testing.assert_allclose(e1, e0, rtol=0, atol=1e-9)
     for a, b in zip(l0, l1):

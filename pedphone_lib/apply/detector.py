@@ -35,7 +35,6 @@ WINDOWS = {
     "inria": {"size": (64, 128), "person_px": 96.0, "shrink": (0.16, 0.11, 0.07)},
     "daimler": {"size": (48, 96), "person_px": 92.0, "shrink": (0.05, 0.02, 0.02)},
 }
-WINDOW_PERSON_PX = WINDOWS["inria"]["person_px"]
 
 
 def _hog(window: str) -> cv2.HOGDescriptor:

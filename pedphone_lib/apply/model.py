@@ -161,9 +161,7 @@ class PedestrianActivityModel(BaseEstimator):
         self.classes_ = np.array(ACTIVITIES)
         self._attach()
         self.bank_ = self._upstream_bank(pipe.upstream_["profile"], pipe.upstream_["seed"])
-        settings = {k: getattr(pipe, k) for k in ("profile", "seed", "K", "finetune_epochs", "lr", "trim", "crossfit",
-                                                  "max_finetune", "fusion_kernel", "finetune_pose", "pose_upper",
-                                                  "balance", "cues", "method")}
+        settings = {k: getattr(pipe, k) for k in ("profile", "seed", *self.PIPELINE_PARAMS)}
         self.manifest_ = {
             "format": BUNDLE_FORMAT, "library_version": __version__, "settings": settings,
             "upstream": pipe.upstream_,

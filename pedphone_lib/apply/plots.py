@@ -8,16 +8,10 @@ import cv2
 import numpy as np
 
 from ..constants import ACTIVITIES
+from ..data.schema import read_image
 
 RIGHT, WRONG, MISSED = "#2ca02c", "#d62728", "#d9d9d9"
 SHORT_LABELS = ("none", "text", "call")
-
-
-def read_image_rgb(path) -> np.ndarray:
-    img = cv2.imread(str(path))
-    if img is None:
-        raise ValueError(f"{path}: OpenCV cannot read this image")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def read_video_frames(path, frames) -> dict:
@@ -44,7 +38,7 @@ def show_photos(files, titles, width_ratios=None, height: float = 3.2):
     fig, axes = plt.subplots(1, len(files), figsize=(2.0 * len(files) + 1.5, height), squeeze=False,
                              gridspec_kw={"width_ratios": width_ratios} if width_ratios else None)
     for ax, f, t in zip(axes[0], files, titles):
-        ax.imshow(read_image_rgb(f))
+        ax.imshow(read_image(f))
         ax.set_title(t, fontsize=7)
         ax.axis("off")
     fig.tight_layout()

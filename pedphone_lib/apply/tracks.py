@@ -25,7 +25,6 @@ in every frame: the single-frame pipeline, the baseline the scheduling is measur
 from __future__ import annotations
 
 import copy
-import functools
 import time
 from dataclasses import dataclass, field
 
@@ -76,15 +75,6 @@ def schedule(last_measured: dict, budget: int | None) -> list:
     return order if budget is None else order[:max(int(budget), 0)]
 
 
-@functools.lru_cache(maxsize=1)
-def _blas_controller():
-    """One ``threadpoolctl.ThreadpoolController`` for the process (building it scans the
-    loaded libraries; its ``limit`` context then costs microseconds)."""
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
-
-
 @dataclass
 class Track:
     """One pedestrian followed through the video."""
@@ -106,7 +96,6 @@ class Track:
     box_frame: int = 0
     det_box: np.ndarray | None = None      # the last box a detection gave, and its frame
     det_frame: int = 0
-    near_misses: int = 0                   # searches around the box in a row that found nothing
 
 
 class MultiPedestrianTracker:
@@ -183,6 +172,7 @@ class MultiPedestrianTracker:
         self.tracks: dict[int, Track] = {}
         self._next_id = 0
         self._next_detect = 0
+        self._last_detect = None               # the frame of the last whole-frame run in the step
         self.timings = {k: 0.0 for k in ("detector", "detector_cpu", "detector_wait", "local_search", "pose", "gaze",
                                          "tracker", "esvm_terms", "terms")}
         self.counts = {"frames": 0, "detector_runs": 0, "local_searches": 0, "pose_runs": 0, "esvm_runs": 0}
@@ -192,10 +182,8 @@ class MultiPedestrianTracker:
 
             # the filter's per-model caches (candidate poses, variance grids) are the same
             # for every track: built once here, each track gets a shallow copy with its own state
-            t0 = time.perf_counter()
             self._pf_template = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles,
                                                    seed=self.seed)
-            self.setup_seconds = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ boxes
     def _new_track(self, box, frame: int, tid: int | None = None, confirmed: bool = False) -> Track:
@@ -226,7 +214,7 @@ class MultiPedestrianTracker:
             # pixels, so detections a frame or two apart move it less than ones ten apart
             gain = 0.5 * min(dt / 5.0, 1.0)
             tr.velocity = (1 - gain) * tr.velocity + gain * (box - tr.det_box) / dt
-        tr.box, tr.box_frame, tr.misses, tr.near_misses = box, frame, 0, 0
+        tr.box, tr.box_frame, tr.misses = box, frame, 0
         tr.det_box, tr.det_frame = box, frame
         tr.hits += 1
 
@@ -245,7 +233,6 @@ class MultiPedestrianTracker:
                 self._observe_box(tr, frame, b)
             else:
                 # not where the velocity put it: slow down rather than fly off across the frame
-                tr.near_misses += 1
                 tr.velocity *= 0.5
                 missed.append(tr)
         return missed
@@ -371,9 +358,9 @@ class MultiPedestrianTracker:
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
         """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
-        if self.blas_threads is None:
-            return self._step(frame, image, boxes, ids)
-        with _blas_controller().limit(limits=self.blas_threads, user_api="blas"):
+        from ..tracking.particle_filter import blas_threads
+
+        with blas_threads(self.blas_threads):
             return self._step(frame, image, boxes, ids)
 
     def _step(self, frame: int, image: np.ndarray, boxes, ids) -> list[dict]:
@@ -387,7 +374,7 @@ class MultiPedestrianTracker:
         # a new track has no pose to carry yet: it is measured beyond the budget
         measure |= {t for t in tids if self.tracks[t].last_measured is None}
         mtr = [tr for tr in trs if tr.id in measure]
-        if self.refresh and self._local and boxes is None and getattr(self, "_last_detect", None) != frame:
+        if self.refresh and self._local and boxes is None and self._last_detect != frame:
             self._search_near(frame, image, [tr for tr in mtr if frame - tr.det_frame >= self.refresh_every])
         # every filter to this frame first (eq. 12), all tracks' particles in one batch per model
         t0 = time.perf_counter()

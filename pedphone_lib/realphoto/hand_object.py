@@ -49,11 +49,9 @@ CLASS_HAND_OBJECT = {
 # bootstrap difference +0.009 (95 % interval -0.018 to +0.036); with all 8 label columns 0.479
 # (-0.054, interval -0.095 to -0.014: the noisy columns cost the linear SVMs more than they
 # tell), so only :data:`FUSION_LABELS` go to the fusion.
-SETTINGS = {
-    "smoke": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
-    "class": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
-    "full": {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100},
-}
+# One setting for every profile (the classifier is cheap); a profile may override it here.
+SETTINGS = {profile: {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100}
+            for profile in ("smoke", "class", "full")}
 HUE_BINS, SAT_BINS = 12, 4
 # The labels whose photo scores the fusion reads (the others are for the diagnosis).
 FUSION_LABELS = ("phone",)

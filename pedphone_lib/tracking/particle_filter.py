@@ -29,6 +29,7 @@ two measured boxes (:class:`BoxTracker`).
 """
 from __future__ import annotations
 
+import functools
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -362,7 +363,7 @@ class GPDMParticleFilter:
 
     def _advanced(self, frame: int, n_steps: int) -> None:
         self.residual *= self.residual_decay ** n_steps
-        self._since = getattr(self, "_since", 0) + n_steps
+        self._since += n_steps
         self.frame = int(frame)
 
     def particle_joints(self, box) -> np.ndarray:
@@ -457,7 +458,7 @@ class GPDMParticleFilter:
         sig = np.clip(np.nan_to_num(med, nan=self.refine_sigma[0]), *self.refine_sigma)
         out = self.refine(meas, prior, spread, box, sig)
         # the gain is per frame: a correction carried over n frames is trusted (1-g)^n
-        gain = 1.0 - (1.0 - self.residual_gain) ** max(getattr(self, "_since", 1), 1)
+        gain = 1.0 - (1.0 - self.residual_gain) ** max(self._since, 1)
         self._since = 0
         self.residual += gain * ((out - est) / box[2:] - self.residual)
         np.clip(self.residual, -MAX_RESIDUAL, MAX_RESIDUAL, out=self.residual)
@@ -605,17 +606,22 @@ def track_sequence(pf: GPDMParticleFilter, heatmaps, crop_affine, boxes, measure
 
 @contextmanager
 def blas_threads(n: int | None = 1):
-    """Limit the BLAS thread pool (small per-frame matrices run faster on one thread)."""
+    """Limit the BLAS thread pool (small per-frame matrices run faster on one thread); None
+    leaves it as it is."""
     if n is None:
         yield
         return
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+    with _blas_controller().limit(limits=int(n), user_api="blas"):
         yield
-        return
-    with threadpool_limits(limits=int(n), user_api="blas"):
-        yield
+
+
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    """One ``threadpoolctl.ThreadpoolController`` for the process: building it scans the loaded
+    libraries (about 0.6 ms), its ``limit`` context then costs microseconds, cheap enough per frame."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 # ---------------------------------------------------------------------------- simulation
