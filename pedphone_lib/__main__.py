@@ -44,7 +44,12 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--classes", nargs="*", default=None,
                    help="classes of both sets (name or name=activity; 'all': every class of the root, "
                         "the unmapped ones as none)")
-    e.add_argument("--test-classes", nargs="*", default=None, help="classes of the test set (default: --classes)")
+    e.add_argument("--test-classes", nargs="*", default=None,
+                   help="classes of the test set (default: --classes; 'default': the root's eight phone-question "
+                        "classes, e.g. with --classes all)")
+    e.add_argument("--max-others", type=int, default=None,
+                   help="at most this many training photos of classes outside the test set (a seeded choice "
+                        "spread over their classes; default all)")
     e.add_argument("--out", default=None)
     e.add_argument("--seed", type=int, default=0)
 

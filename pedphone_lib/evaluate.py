@@ -31,6 +31,8 @@ from .io import OutputDirError, check_output_dir, write_json, write_table
 from .metrics import accuracy_summary
 
 SPEC_KINDS = ("stanford40", "pedphone")
+# ``--test-classes default``: the root's default selection (the eight phone-question classes)
+DEFAULT_CLASSES = "default"
 
 
 class EvaluateError(ValueError):
@@ -134,13 +136,18 @@ def format_results(result: dict) -> str:
 # ------------------------------------------------------------------------- the command
 def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = None,
              out: str | Path | None = None, seed: int = 0, profile: str | None = None,
-             log=print, test_classes: Sequence[str] | None = None) -> dict:
+             log=print, test_classes: Sequence[str] | None = None, max_others: int | None = None) -> dict:
     """Train the multi-cue pipeline and the baseline on ``train_spec``, score both on
     ``test_spec``, write the results under ``out`` and return them (see the module doc).
 
     ``classes`` selects the classes of both sets (``["all"]``: every class of a Stanford 40
     root, those without a phone mapping as none); ``test_classes``, when given, those of the
-    test set (e.g. train on all 40 classes, test on the default 8)."""
+    test set (e.g. train on all 40 classes, test on the default 8: ``["default"]``).
+
+    Training photos of classes that the test set does not hold train the classifier only
+    (their joints from networks pre-trained without their keypoints,
+    :func:`~pedphone_lib.realphoto.other_classes.held_out_joints`); ``max_others`` caps how
+    many (a seeded choice spread over their classes; None = all)."""
     from .baseline import HogSvmBaseline
     from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
 
@@ -152,7 +159,9 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     except OutputDirError as e:
         raise EvaluateError(str(e)) from None
     train = load_spec(train_spec, "train", classes, seed=seed)
-    test = load_spec(test_spec, "test", classes if test_classes is None else test_classes, seed=seed)
+    if test_classes is not None and list(test_classes) == [DEFAULT_CLASSES]:
+        test_classes = []
+    test = load_spec(test_spec, "test", (classes if test_classes is None else test_classes) or None, seed=seed)
     overlap = len(set(train.image_paths.tolist()) & set(test.image_paths.tolist()))
     if overlap:
         log(f"warning: {overlap} test photos are also training photos; their scores are not held-out")
@@ -170,22 +179,45 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
         pipe = RealPhotoPipeline(profile=pipe.upstream_["profile"], seed=seed, log=log)
         pipe.load_upstream()
     log(f"upstream networks: {pipe.upstream_['pose']}, {pipe.upstream_['gaze']}")
+    work = paths.work_dir(pipe.profile, seed, "10_real")
+    # Training photos of classes the test set does not hold (``--classes all``) train the
+    # classifier only, as more variety of "none"; the pose network is fine-tuned on the rest.
+    others = None
+    if hasattr(train, "class_names") and hasattr(test, "class_names"):
+        is_other = ~np.isin(train.class_names, np.unique(test.class_names))
+        if is_other.any() and not is_other.all():
+            rows = np.flatnonzero(is_other)
+            if max_others is not None and len(rows) > max_others:
+                from .realphoto.other_classes import choose_others
+
+                rows = rows[choose_others(train.subset(rows), max_others, seed)]
+            others = (train.subset(rows), [tr_img[i] for i in rows])
+            keep = np.flatnonzero(~is_other)
+            train, tr_img = train.subset(keep), [tr_img[i] for i in keep]
+            log(f"training: {len(rows)} photos of {len(set(others[0].class_names.tolist()))} classes outside the "
+                f"test set's train the classifier as more variety; pose fine-tuned on the other {len(train)}")
     pretrained = None
     if hasattr(train, "class_names") and pipe.finetune_pose:
         # real-people pose pre-training on the training root's other photos (never a test photo)
         from .realphoto.pretrain import PretrainError, pretrain_pipeline
 
         try:
-            cache = paths.work_dir(pipe.profile, seed, "10_real") / "cpm_real_pretrained.pt"
             pre, photos = pretrain_pipeline(pipe, train.root, exclude_ids=np.concatenate([train.ids, test.ids]),
-                                            cache=cache, log=log)
+                                            cache=work / "cpm_real_pretrained.pt", log=log)
             pretrained = {"n_photos": int(pre.history["n_photos"]), "n_synthetic": int(pre.history["n_synthetic"]),
                           "classes": sorted(set(photos.class_names.tolist())), "key": pre.key}
             log(f"pose pre-trained on {pre.history['n_photos']} real people of {len(photos)} other photos")
         except PretrainError as e:
             log(f"no pose pre-training on real people: {e}")
-    pipe.fit(train, tr_img)
+    if others is not None:
+        others = (*others, _other_joints(pipe, train, test, others, work, log))
+    pipe.fit(train, tr_img, others=others)
     res = pipe.predict_set(test, te_img)
+    n_others = 0 if others is None else len(others[0])
+    if others is not None:   # the baseline trains on the same photos as the method
+        from .stanford40 import concat_sets
+
+        train, tr_img = concat_sets(train, others[0]), tr_img + others[1]
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
     pred_base = base.predict(te_img, test.boxes)
     # What the hand and gaze cues add: the same fusion SVMs on the pose columns alone (refit
@@ -196,6 +228,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
                "pose_only_fusion": accuracy_summary(test.activity, pred_pose),
                "baseline_hog_svm": accuracy_summary(test.activity, pred_base)}
     result = {"train": train_spec, "test": test_spec, "n_train": len(train), "n_test": len(test),
+              "n_other_class_photos": n_others,
               "classes": train.manifest.get("activity_map") if hasattr(train, "class_names") else None,
               "overlap": overlap, "seed": int(seed), "profile": pipe.profile, "upstream": pipe.upstream_,
               "pose_pretrained": pretrained, "methods": methods, "baseline_C": base.C_,
@@ -210,11 +243,22 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     return result
 
 
+def _other_joints(pipe, train, test, others, work: Path, log) -> np.ndarray:
+    """Held-out joints of the other-class training photos (see :func:`evaluate`)."""
+    o_set, o_img = others
+    if not pipe.finetune_pose:
+        return pipe.pose_synthetic_.predict(o_img, o_set.boxes)["joints"]
+    from .realphoto.other_classes import held_out_joints
+
+    return held_out_joints(pipe, o_set.root, o_set, o_img, np.concatenate([train.ids, test.ids]), n_splits=2,
+                           cache_dir=work, log=log)
+
+
 def evaluate_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib evaluate`` (exit status 0 ok, 2 bad input)."""
     try:
         evaluate(args.train, args.test, classes=args.classes, out=args.out, seed=args.seed,
-                 test_classes=getattr(args, "test_classes", None))
+                 test_classes=getattr(args, "test_classes", None), max_others=getattr(args, "max_others", None))
     except (DatasetError, EvaluateError, paths.MissingStageOutput, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

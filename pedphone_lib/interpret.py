@@ -57,10 +57,18 @@ def table4_vs_paper(t: SeedTables) -> list[str]:
     out = [f"With all cues this run classifies {_f(ours)} of the test pedestrians correctly; the paper reports "
            f"{_f(paper)}, {_f(paper - ours)} {'more' if paper > ours else 'less'}."]
     try:
+        from .metrics import wilson_interval
+
         counts = t.row("fig2_activity_counts", split="test")
-        majority = max(counts[a] for a in C.ACTIVITIES) / counts["total"]
+        n = int(counts["total"])
+        majority = max(counts[a] for a in C.ACTIVITIES) / n
+        lo, hi = wilson_interval(round(ours * n), n)
+        sure = (f"clearly above it: the 95 % interval of this accuracy on {n} test pedestrians, {_f(lo)} to "
+                f"{_f(hi)}, lies above it." if lo > majority else
+                f"but on {n} test pedestrians the 95 % interval of this accuracy, {_f(lo)} to {_f(hi)}, still "
+                "holds the baseline: more test pedestrians would be needed to tell them apart.")
         out.append(f"Always answering the most common activity would score {_f(majority)}: "
-                   + (f"the cues add {_f(ours - majority)} to that." if ours - majority >= SAME_WITHIN else
+                   + (f"the cues add {_f(ours - majority)} to that, {sure}" if ours - majority >= SAME_WITHIN else
                       "this run's classifier is no better than that, so its cues carry no usable evidence here "
                       "(with so few or so poorly estimated joints, see the ceiling below)."))
     except MissingTable:
@@ -207,6 +215,25 @@ def real_photos(t: SeedTables) -> list[str]:
     return out
 
 
+def other_classes(t: SeedTables) -> list[str]:
+    """What photos of the other Stanford 40 classes, added to training as "none", did to fusion."""
+    try:
+        _, rows = t.table("real_other_classes")
+        plain = t.row("real_other_classes", method="multi-cue fusion", **{"training set": "eight classes"})
+    except MissingTable:
+        return ["This run wrote no real-photo comparison with the other classes in training "
+                "(notebook 10, `other_classes = True`)."]
+    label = next(r[1] for r in rows if r[0] == "multi-cue fusion" and r[1] != "eight classes")
+    wide = t.row("real_other_classes", method="multi-cue fusion", **{"training set": label})
+    d, lo, hi = wide["difference"], wide["ci low"], wide["ci high"]
+    verdict = ("does not separate from training on the eight classes alone (the interval holds zero)" if lo <= 0 <= hi
+               else "helps: the interval lies above zero" if lo > 0 else "hurts: the interval lies below zero")
+    moves = ", ".join(f"{a.replace('_', ' ')} {_f(plain[a])} -> {_f(wide[a])}" for a in C.ACTIVITIES)
+    return [f"With {label[2:].replace(' as none', '')} in every fold's training set as \"none\", the fusion's "
+            f"balanced accuracy moves {_f(plain['balanced'])} -> {_f(wide['balanced'])} ({d:+.3f}, 95 % interval "
+            f"{lo:+.3f} to {hi:+.3f}): more variety of \"none\" {verdict}.  Recall per class: {moves}."]
+
+
 TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "table4": table4_vs_paper,
     "texting_hands": texting_with_hands,
@@ -214,6 +241,7 @@ TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "sequential": sequential_vs_single,
     "hand_windows": hand_windows,
     "real_photos": real_photos,
+    "other_classes": other_classes,
 }
 
 
@@ -234,5 +262,5 @@ def show(topic: str, tables_dir: Path | str) -> None:
     show_markdown("\n\n".join(explain(topic, tables_dir)))
 
 
-__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "real_photos",
+__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "other_classes", "real_photos",
            "sequential_vs_single", "show", "table4_vs_paper", "texting_with_hands"]

@@ -119,6 +119,15 @@ class Stanford40Set(PedestrianSet):
                              meta=[self.meta[i] for i in index], **kw)
 
 
+def concat_sets(*sets: "Stanford40Set") -> "Stanford40Set":
+    """One set holding the rows of ``sets`` in order (root and manifest of the first)."""
+    if not sets:
+        raise ValueError("concat_sets needs at least one set")
+    kw = {k: np.concatenate([getattr(s, k) for s in sets]) for k in PedestrianSet._ARRAYS + Stanford40Set._EXTRA}
+    return Stanford40Set(root=sets[0].root, kind=sets[0].kind, manifest=sets[0].manifest,
+                         meta=[m for s in sets for m in s.meta], **kw)
+
+
 # ------------------------------------------------------------------------------ reading
 def check_root(root: str | Path) -> Path:
     """Return ``root`` as a Path if it has the official layout, else raise naming what lacks."""

@@ -208,6 +208,71 @@ def check_whole_pipeline(root, out):
     assert {"pred_multi_cue_fusion", "pred_pose_only_fusion", "pred_baseline_hog_svm"} <= set(cols)
 
 
+def check_other_classes_train_the_classifier(root, out):
+    """``--classes all --test-classes default`` on a layout with a class outside the eight:
+    its photos train the classifier and the baseline (held-out joints), the test set is the
+    eight classes'; and the cross-validation with those photos keeps the scored photos' folds
+    and never scores an added one."""
+    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate, pipeline
+    from pedphone_lib.realphoto import other_classes as oc
+
+    extra = sorted({p.name.rsplit("_", 1)[0] for p in (root / "JPEGImages").glob("*.jpg")} - set(DEFAULT_CLASSES))
+    assert extra, "the layout needs a class outside the eight"
+    n_extra = len(load_stanford40(root, classes=extra, split="train"))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pipeline, "upstream_files", lambda profile=None, seed=0: _orig("smoke", seed))
+        mp.setitem(pipeline.SETTINGS, "smoke",
+                   {**pipeline.SETTINGS["smoke"], "finetune_epochs": 2, "crossfit": 2, "K": 10})
+        args = argparse.Namespace(train=f"stanford40:{root}", test=f"stanford40:{root}", classes=["all"],
+                                  test_classes=["default"], max_others=None, out=str(out), seed=0)
+        assert evaluate_cli(args) == 0
+    res = json.loads((out / "evaluate.json").read_text())
+    assert res["n_other_class_photos"] == n_extra and res["n_train"] == 24 + n_extra and res["n_test"] == 12
+    assert res["pose_pretrained"]["classes"] == extra    # Q's pose pre-trained on the others' people
+    for s in res["methods"].values():
+        assert np.sum(s["confusion"]) == 12
+
+    ds = load_stanford40(root, split="train")
+    images = read_set_images(ds)
+    pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
+    joints = pipe.pose_synthetic_.predict(images, ds.boxes)["joints"]
+    plain = cross_validate(pipe, ds, images, joints, n_folds=4, methods=("fusion",), unbalanced=False)
+    wide = oc.cross_validate_with_others(pipe, ds, images, joints, root, n_others=3, n_folds=4,
+                                         cache_dir=out / "work", log=lambda *a: None)
+    assert wide["n_others"] == 3 and wide["classes"] == extra
+    np.testing.assert_array_equal(wide["folds"], plain["folds"])
+    for k in ("fusion/pose_only", "fusion/pose_hands_gaze"):
+        assert wide["pred"][k].shape == (len(ds),) and ((wide["pred"][k] >= 0) & (wide["pred"][k] < 3)).all()
+    rows = oc.comparison_rows(ds.activity, plain["pred"], wide["pred"], 3, n_boot=50)
+    assert [r[0] for r in rows] == ["multi-cue fusion"] * 2 + ["pose only (fusion)"] * 2
+    assert rows[0][6] == "" and rows[1][6] == pytest.approx(rows[1][5] - rows[0][5])
+
+
+def test_cross_validate_refuses_extra_scores_with_train_only_rows():
+    from pedphone_lib.realphoto import cross_validate
+
+    ds = load_stanford40(write_fake_stanford40(paths.Path(__import__("tempfile").mkdtemp()) / "r", n_train=5),
+                         split="train")
+    with pytest.raises(ValueError, match="give extra or train_only"):
+        cross_validate(None, ds, [], np.zeros((len(ds), 8, 2)), extra={"x": {}}, train_only=np.ones(len(ds), bool))
+
+
+def test_choose_others_spreads_over_the_classes():
+    from types import SimpleNamespace
+
+    from pedphone_lib.realphoto.other_classes import choose_others
+
+    pool = SimpleNamespace(class_names=np.array(["a"] * 10 + ["b"] * 2 + ["c"] * 6))
+    rows = choose_others(pool, 7, seed=1)
+    names = pool.class_names[rows]
+    assert len(set(rows.tolist())) == 7 and (np.diff(rows) > 0).all()
+    assert sorted(np.unique(names, return_counts=True)[1].tolist()) == [2, 2, 3]   # b gives its 2, a and c the rest
+    np.testing.assert_array_equal(rows, choose_others(pool, 7, seed=1))
+    assert len(choose_others(pool, None)) == 18 and len(choose_others(pool, 50)) == 18
+    with pytest.raises(ValueError):
+        choose_others(pool, 0)
+
+
 def check_cross_validation_keeps_each_fold_out(root):
     """Neighbours and best-matching exemplars of a held-out row always come from other folds,
     every cue set and method predicts every row, and the baseline runs on the same folds."""
@@ -236,6 +301,11 @@ def check_cross_validation_keeps_each_fold_out(root):
 @SKIP_NO_UPSTREAM
 def test_whole_pipeline_on_a_drawn_layout(fake, tmp_path):
     check_whole_pipeline(fake, tmp_path / "out")
+
+
+@SKIP_NO_UPSTREAM
+def test_other_classes_train_the_classifier(fake, tmp_path):
+    check_other_classes_train_the_classifier(fake, tmp_path / "out")
 
 
 @SKIP_NO_UPSTREAM

@@ -29,7 +29,11 @@ def test_table4_names_the_pose_cost_and_the_rest(tmp_path):
     assert "no better than that" not in text          # no counts table: no majority sentence at all
     write_table("fig2_activity_counts", [["test", 90, 30, 30, 150]],
                 ["split", "none", "texting", "phone_call", "total"], tmp_path)
-    assert "the cues add 0.130" in " ".join(interpret.explain("table4", tmp_path))
+    text = " ".join(interpret.explain("table4", tmp_path))
+    assert "the cues add 0.130" in text and "clearly above it" in text      # 0.73 of 150: interval 0.65-0.80
+    _ablation(tmp_path, all_cues=0.65, annotated=0.75)
+    text = " ".join(interpret.explain("table4", tmp_path))
+    assert "the cues add 0.050" in text and "still holds the baseline" in text   # 0.65 of 150: 0.57-0.72
     _ablation(tmp_path, all_cues=0.60, annotated=0.75)
     assert "no better than that" in " ".join(interpret.explain("table4", tmp_path))
     # a run whose perfect joints close most of the gap says the opposite
@@ -107,6 +111,22 @@ def test_real_photos_level_or_above(tmp_path):
                 ["term", "none", "texting", "phone_call"], tmp_path)
     text = " ".join(interpret.explain("real_photos", tmp_path))
     assert "above pose alone" in text and "has something to add" in text
+
+
+def test_other_classes_helps_or_not(tmp_path):
+    from pedphone_lib.realphoto.other_classes import COMPARISON_COLUMNS
+
+    def table(d, lo, hi):
+        rows = [["multi-cue fusion", "eight classes", 0.40, 0.62, 0.44, 0.487, "", "", ""],
+                ["multi-cue fusion", "+ 800 other-class photos as none", 0.55, 0.60, 0.40, 0.487 + d, d, lo, hi],
+                ["pose only (fusion)", "eight classes", 0.42, 0.69, 0.37, 0.494, "", "", ""]]
+        write_table("real_other_classes", rows, COMPARISON_COLUMNS, tmp_path)
+        return " ".join(interpret.explain("other_classes", tmp_path))
+
+    text = table(0.01, -0.03, 0.05)
+    assert "With 800 other-class photos" in text and "does not separate" in text and "none 0.400 -> 0.550" in text
+    assert "helps" in table(0.06, 0.02, 0.10) and "0.487 -> 0.547" in table(0.06, 0.02, 0.10)
+    assert "hurts" in table(-0.06, -0.10, -0.02)
 
 
 def test_missing_tables_give_a_sentence_not_an_error(tmp_path):

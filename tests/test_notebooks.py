@@ -68,13 +68,16 @@ def test_smoke_run_of_every_notebook(isolated_dirs):
     check_predict_reproduces_stage_cues()
     # The real-photo pipeline and the evaluate command on the networks just trained, on a
     # drawn Stanford 40 layout (test_evaluate.py runs them only where data/ has networks).
-    from test_evaluate import check_cross_validation_keeps_each_fold_out, check_whole_pipeline
+    from test_evaluate import (check_cross_validation_keeps_each_fold_out, check_other_classes_train_the_classifier,
+                               check_whole_pipeline)
 
     from pedphone_lib.stanford40 import write_fake_stanford40
 
-    layout = write_fake_stanford40(data / "drawn_stanford40", n_train=8, n_test=4, seed=2)
+    layout = write_fake_stanford40(data / "drawn_stanford40", n_train=8, n_test=4, seed=2,
+                                   classes=("texting_message", "phoning", "drinking", "applauding"))
     check_whole_pipeline(layout, data / "evaluate")
     check_cross_validation_keeps_each_fold_out(layout)
+    check_other_classes_train_the_classifier(layout, data / "evaluate_all")
     report = (reports / "report.md").read_text()
     assert "table2_pose_pck" in report and "Not produced in this run: table" not in report
     check_student_copies_run(data.parent / "student", reports)

@@ -7,6 +7,8 @@
 - :mod:`.pretrain` pose pre-training on the real people of the photos that are not evaluated.
 - :mod:`.hand_object` beyond the paper: a classifier of the object in a hand window, cross-fitted,
   whose scores the fusion may read beside the paper's cues.
+- :mod:`.other_classes` the photos of the classes outside the phone question as more variety
+  of "none" in training, with held-out joints.
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame

@@ -16,7 +16,7 @@ from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
                    joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
-                   progress=None, extra: dict | None = None) -> dict:
+                   progress=None, extra: dict | None = None, train_only: np.ndarray | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -37,6 +37,11 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     :func:`.hand_object.nested_scores` returns them for these ``folds``} adds the predictions
     "fusion/pose_hands_gaze+<name>", "fusion/pose_only+<name>" and "fusion/<name>_only": the
     fusion SVMs of the same kind with those columns beside the paper's.
+
+    ``train_only`` (N,) bool marks rows that join every fold's training set and are never
+    scored (their ``folds`` entry is -1 and their predictions stay -1): e.g. photos of other
+    classes added as more variety of "none".  The folds are drawn over the other rows alone,
+    so the scored rows fall into the same folds with and without them.
     """
     from ..classify.fusion import CUE_SETS
     from ..stanford40 import folds_by_label
@@ -45,10 +50,16 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     y = np.asarray(ds.activity, int)
     boxes = np.asarray(ds.boxes, float)
     strat = ds.class_names if hasattr(ds, "class_names") else y
-    folds = folds_by_label(strat, n_folds, pipe.seed)
+    n = len(ds)
+    if train_only is not None and extra:
+        raise ValueError("cross_validate: extra cue scores cover the scored rows only; give extra or train_only")
+    scored = np.ones(n, bool) if train_only is None else ~np.asarray(train_only, bool)
+    if scored.shape != (n,):
+        raise ValueError(f"cross_validate: train_only has shape {np.shape(train_only)}, expected ({n},)")
+    folds = np.full(n, -1, np.int64)
+    folds[scored] = folds_by_label(np.asarray(strat)[scored], n_folds, pipe.seed)
     cues = pipe.compute_cues(images, boxes, joints, training=True)
     objects = derived_objects(ds, joints)
-    n = len(ds)
     pred = {f"{m}/{c}": np.full(n, -1) for m in methods for c in cue_sets}
     if unbalanced:
         pred["fusion/pose_hands_gaze/unbalanced"] = np.full(n, -1)

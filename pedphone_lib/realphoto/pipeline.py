@@ -401,14 +401,26 @@ class RealPhotoPipeline:
         self.timings["classifier_fit"] = self.timings.get("classifier_fit", 0.0) + time.perf_counter() - t1
         return ens, clf
 
-    def fit(self, train: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> "RealPhotoPipeline":
-        """Fit every stage on a training set (pose fine-tuning, ESVMs, classifier)."""
+    def fit(self, train: PedestrianSet, images: Sequence[np.ndarray] | None = None,
+            others: tuple | None = None) -> "RealPhotoPipeline":
+        """Fit every stage on a training set (pose fine-tuning, ESVMs, classifier).
+
+        ``others`` (set, images, joints (M, 8, 2) px) adds photos to the classifier's
+        training set only, with joints estimated elsewhere (the other classes as "none",
+        :mod:`.other_classes`); the pose network is fine-tuned on ``train`` alone."""
         images = read_set_images(train) if images is None else list(images)
         est = self.estimate_joints(train, images)
         self.train_joints_ = est
-        cues = self.compute_cues(images, train.boxes, est["joints"], training=True)
-        self.objects_ = derived_objects(train, est["joints"])
-        self.ensemble_, self.classifier_ = self.fit_classifier(train.boxes, train.activity, self.objects_, cues)
+        joints, boxes = est["joints"], np.asarray(train.boxes, float)
+        if others is not None:
+            from ..stanford40 import concat_sets
+
+            o_set, o_images, o_joints = others
+            train, images = concat_sets(train, o_set), images + list(o_images)
+            joints, boxes = np.concatenate([joints, o_joints]), np.concatenate([boxes, o_set.boxes])
+        cues = self.compute_cues(images, boxes, joints, training=True)
+        self.objects_ = derived_objects(train, joints)
+        self.ensemble_, self.classifier_ = self.fit_classifier(boxes, train.activity, self.objects_, cues)
         self.train_cues_ = cues
         return self
 
