@@ -48,8 +48,10 @@ SETTINGS = {
     "smoke": {"n_singles": 150, "n_sequences": 3, "sequence_train": 1, "sequence_frames": 60,
               "n_pose_pretrain": 200, "n_gaze_pretrain": 200, "activity_mix": (0.6, 0.2, 0.2),
               "height_px": (80, 500), "test_fraction": 0.25, "scene_size": (640, 480), "gaze_size": 224},
-    # a lab session: enough test pedestrians (150) for the ablation's order to show, ~1/5 of full
-    "class": {"n_singles": 600, "n_sequences": 5, "sequence_train": 2, "sequence_frames": 80,
+    # a lab session: 1,200 pedestrians (300 test, about 3/4 of full).  With 600 (150 test) the
+    # fusion sat at the majority baseline (0.593 against 0.60) and no interval could separate
+    # the two; doubling the pedestrians lifted it to 0.653, with the pose network unchanged
+    "class": {"n_singles": 1200, "n_sequences": 5, "sequence_train": 2, "sequence_frames": 80,
               "n_pose_pretrain": 400, "n_gaze_pretrain": 500, "activity_mix": (0.6, 0.2, 0.2),
               "height_px": (80, 500), "test_fraction": 0.25, "scene_size": (640, 480), "gaze_size": 224},
     "full": {"n_singles": 1586, "n_sequences": 7, "sequence_train": 3, "sequence_frames": 300,
