@@ -257,6 +257,15 @@ def test_cross_validate_refuses_extra_scores_with_train_only_rows():
         cross_validate(None, ds, [], np.zeros((len(ds), 8, 2)), extra={"x": {}}, train_only=np.ones(len(ds), bool))
 
 
+def test_other_class_photos_are_of_the_classes_not_evaluated(fake):
+    from pedphone_lib.realphoto.other_classes import other_class_photos
+
+    ds = load_stanford40(fake, split="train", max_per_class=3)     # the eight's unscored photos stay out
+    others = other_class_photos(fake, ds)
+    assert set(others.class_names.tolist()) == {"applauding"} and len(others) == 8
+    assert (others.activity == 0).all() and not set(others.ids.tolist()) & set(ds.ids.tolist())
+
+
 def test_choose_others_spreads_over_the_classes():
     from types import SimpleNamespace
 

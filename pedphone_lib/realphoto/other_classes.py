@@ -75,12 +75,23 @@ def held_out_joints(pipe, root: str | Path, photos, images: Sequence[np.ndarray]
     return joints
 
 
+def other_class_photos(root: str | Path, ds):
+    """The photos of ``root``'s classes that ``ds`` (the evaluated set) does not hold: not its
+    own classes' unscored photos, which carry their classes' labels, not "none"."""
+    from ..stanford40 import available_classes
+
+    evaluated = set(np.asarray(ds.class_names).astype(str).tolist())
+    return pretraining_photos(root, exclude_ids=ds.ids,
+                              classes=[c for c in available_classes(root) if c not in evaluated])
+
+
 def cross_validate_with_others(pipe, ds, images: Sequence[np.ndarray], joints: np.ndarray, root: str | Path,
                                n_others: int | None = None, n_folds: int = 5, baseline=None,
                                cache_dir: str | Path | None = None, log=print) -> dict:
     """The cross-validation of :func:`~.crossval.cross_validate` over the evaluated photos
-    ``ds`` (with their cross-fitted ``joints``), with ``n_others`` photos of the root's other
-    classes (None: the profile's :data:`N_OTHERS`) in every fold's training set as "none".
+    ``ds`` (with their cross-fitted ``joints``), with ``n_others`` photos of the root's classes
+    that ``ds`` does not hold (None: the profile's :data:`N_OTHERS`) in every fold's training
+    set, with their classes' activities ("none" for every class without a phone mapping).
 
     The scored photos fall into the same folds as without the others, so the predictions
     pair row by row with those of a plain run.  Only the fusion of the pose-only and full
@@ -93,7 +104,7 @@ def cross_validate_with_others(pipe, ds, images: Sequence[np.ndarray], joints: n
     from .crossval import cross_validate
     from .pipeline import read_set_images
 
-    pool = pretraining_photos(root, exclude_ids=ds.ids)
+    pool = other_class_photos(root, ds)
     rows = choose_others(pool, N_OTHERS[pipe.profile] if n_others is None else n_others, pipe.seed)
     others = pool.subset(rows)
     o_img = read_set_images(others)
@@ -134,4 +145,4 @@ COMPARISON_COLUMNS = ["method", "training set", "none", "texting", "phone_call",
 
 
 __all__ = ["COMPARISON_COLUMNS", "N_OTHERS", "choose_others", "comparison_rows", "cross_validate_with_others",
-           "held_out_joints"]
+           "held_out_joints", "other_class_photos"]
