@@ -49,6 +49,27 @@ def hand_windows(t: SeedTables, alpha: float | None = None) -> list[str]:
     return out
 
 
+def _mcnemar_vs_majority(acc: dict, counts: dict) -> dict:
+    """Exact McNemar test of a classifier against always answering the most common activity,
+    from its per-class accuracies ``acc`` and the test ``counts`` per activity alone: whether
+    the baseline is right depends only on a pedestrian's class, so the per-class accuracies
+    fix both discordant counts.  Returns :func:`~pedphone_lib.metrics.mcnemar_exact`'s dict
+    plus ``majority`` (the activity index)."""
+    import numpy as np
+
+    from .metrics import mcnemar_exact
+
+    top = max(range(len(C.ACTIVITIES)), key=lambda i: counts[C.ACTIVITIES[i]])
+    y, pred = [], []
+    for i, a in enumerate(C.ACTIVITIES):
+        n = int(counts[a])
+        right = int(round(float(acc[a]) * n))
+        y += [i] * n
+        pred += [i] * right + [(i + 1) % len(C.ACTIVITIES)] * (n - right)   # any wrong label
+    y = np.asarray(y)
+    return {**mcnemar_exact(y, np.asarray(pred), np.full(len(y), top)), "majority": top}
+
+
 def table4_vs_paper(t: SeedTables) -> list[str]:
     """All cues' accuracy against the paper's, split into what the pose estimate costs (the
     annotated-joint ceiling) and what the data's own difficulty costs."""
@@ -57,18 +78,17 @@ def table4_vs_paper(t: SeedTables) -> list[str]:
     out = [f"With all cues this run classifies {_f(ours)} of the test pedestrians correctly; the paper reports "
            f"{_f(paper)}, {_f(paper - ours)} {'more' if paper > ours else 'less'}."]
     try:
-        from .metrics import wilson_interval
-
         counts = t.row("fig2_activity_counts", split="test")
         n = int(counts["total"])
         majority = max(counts[a] for a in C.ACTIVITIES) / n
-        lo, hi = wilson_interval(round(ours * n), n)
-        sure = (f"clearly above it: the 95 % interval of this accuracy on {n} test pedestrians, {_f(lo)} to "
-                f"{_f(hi)}, lies above it." if lo > majority else
-                f"but on {n} test pedestrians the 95 % interval of this accuracy, {_f(lo)} to {_f(hi)}, still "
-                "holds the baseline: more test pedestrians would be needed to tell them apart.")
+        m = _mcnemar_vs_majority(t.row("table4_cue_ablation", cues="pose_hands_gaze"), counts)
+        sure = (f"on the same {n} test pedestrians an exact McNemar test against always answering "
+                f"\"{C.ACTIVITIES[m['majority']].replace('_', ' ')}\" counts {m['a_only']} pedestrians that only the "
+                f"classifier gets right and {m['b_only']} that only the baseline does (p = {m['p_value']:.3f}): "
+                + ("clearly above the baseline." if m["p_value"] < SIGNIFICANT_P else
+                   "not yet separable from it; more test pedestrians would be needed to tell them apart."))
         out.append(f"Always answering the most common activity would score {_f(majority)}: "
-                   + (f"the cues add {_f(ours - majority)} to that, {sure}" if ours - majority >= SAME_WITHIN else
+                   + (f"the cues add {_f(ours - majority)} to that; {sure}" if ours - majority >= SAME_WITHIN else
                       "this run's classifier is no better than that, so its cues carry no usable evidence here "
                       "(with so few or so poorly estimated joints, see the ceiling below)."))
     except MissingTable:

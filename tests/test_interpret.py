@@ -30,10 +30,16 @@ def test_table4_names_the_pose_cost_and_the_rest(tmp_path):
     write_table("fig2_activity_counts", [["test", 90, 30, 30, 150]],
                 ["split", "none", "texting", "phone_call", "total"], tmp_path)
     text = " ".join(interpret.explain("table4", tmp_path))
-    assert "the cues add 0.130" in text and "clearly above it" in text      # 0.73 of 150: interval 0.65-0.80
-    _ablation(tmp_path, all_cues=0.65, annotated=0.75)
+    # all cues 0.84 / 0.57 / 0.53 of 90 / 30 / 30: 17 + 16 = 33 texters and callers right that "none"
+    # gets wrong, 14 of the 90 "none" wrong that it gets right
+    assert "the cues add 0.130" in text and "counts 33 pedestrians" in text and "and 14 that" in text
+    assert "clearly above the baseline" in text                                   # p = 0.008
+    write_table("fig2_activity_counts", [["test", 60, 20, 20, 100]],
+                ["split", "none", "texting", "phone_call", "total"], tmp_path)
     text = " ".join(interpret.explain("table4", tmp_path))
-    assert "the cues add 0.050" in text and "still holds the baseline" in text   # 0.65 of 150: 0.57-0.72
+    assert "counts 22 pedestrians" in text and "not yet separable" in text        # 22 against 10: p = 0.05
+    write_table("fig2_activity_counts", [["test", 90, 30, 30, 150]],
+                ["split", "none", "texting", "phone_call", "total"], tmp_path)
     _ablation(tmp_path, all_cues=0.60, annotated=0.75)
     assert "no better than that" in " ".join(interpret.explain("table4", tmp_path))
     # a run whose perfect joints close most of the gap says the opposite
