@@ -146,7 +146,9 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("06.threads", "06", "Set `threads = None` (the default thread pools) and compare the timing.",
              {"threads": None}, {"threads": 1},
              Metric("timing_ms_per_pedestrian", {"part": "total"}, "single_ms", rel=2.5),
-             "one pedestrian at a time gains nothing from more threads; on a shared machine it gets slower"),
+             "the time per pedestrian changes by well under the factor of two either way: one pedestrian's "
+             "small arrays leave little for more threads to share, and on a machine whose cores are busy with "
+             "other work more threads make it slower"),
     Exercise("07.particles", "07", "Set `n_particles = 25`: a quarter of the particles.",
              {"n_particles": 25}, {"n_particles": None},
              Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
@@ -173,9 +175,11 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              {"real_pretrain": False}, {"real_pretrain": True},
              Metric("real_pose_pck", {"network": "fine-tuned on the other half (after)", "threshold": 0.2},
                     "r_wrist", tol=0.08),
-             "the held-out right wrist (PCK@0.2 against the automatic keypoints) falls, by a few hundredths on "
-             "the class profile, whose pre-training is one epoch on 400 people; the full profile's eight epochs "
-             "on 3,200 lift it further (compare the 'pre-trained on real people' row)"),
+             "after fine-tuning, the held-out right wrist (PCK@0.2 against the automatic keypoints) hardly "
+             "moves on the class profile, whose pre-training is one epoch on 400 people, although that epoch "
+             "alone lifts the network well above the synthetic-trained one (the 'pre-trained on real people, "
+             "not fine-tuned' row of the default run); on the full profile eight epochs on 3,200 people raise "
+             "the fine-tuned right wrist by about 0.07"),
     Exercise("10.K25", "10", "Set `K = 25`: a quarter of the pose neighbours of the full profile.",
              {"K": 25}, {"K": None},
              Metric("real_vs_baseline", {"method": "multi-cue fusion (pose+hands+gaze)"}, "balanced", tol=0.08),
@@ -184,8 +188,9 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("11.budget1", "11", "Set `budget = 1`: one pose-network run per frame for all the scene's tracks.",
              {"budget": 1}, {"budget": 3},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "accuracy where found", tol=0.08),
-             "the per-frame accuracy of the found pedestrians stays close to the default's: the GPDM filters "
-             "carry the poses between measurements (the benchmark measures the same for up to 32 people)"),
+             "the per-frame accuracy of the found pedestrians does not fall: the GPDM filters carry the poses "
+             "between measurements (on the class profile's short scene it moves by up to a tenth between runs, "
+             "either way; the benchmark measures the same for up to 32 people)"),
     Exercise("11.detect30", "11", "Set `detect_every = 30`: the whole-frame detector a third as often.",
              {"detect_every": 30}, {"detect_every": 10},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),
