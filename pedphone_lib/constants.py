@@ -61,6 +61,9 @@ PAPER_TABLE4 = {  # cue subset: (none, texting, phone_call, overall)
     "pose_hands": (0.93, 0.71, 0.81, 0.916),
     "pose_hands_gaze": (0.97, 0.88, 0.89, 0.946),
 }
+# The workbook's target on real photos (not a number of the paper, which has no Stanford 40
+# experiment): multi-cue fusion balanced accuracy on unseen photos of the eight classes.
+REAL_PHOTO_TARGET = 0.60
 PAPER_TABLE5 = {
     "untracked": (1.000, 1.000, 0.990, 1.000, 0.960, 1.000, 1.000, 0.940),
     "30Hz": (1.000, 1.000, 1.000, 1.000, 0.980, 1.000, 1.000, 0.940),

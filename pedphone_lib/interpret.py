@@ -232,6 +232,19 @@ def real_photos(t: SeedTables) -> list[str]:
                       else "The hand or gaze term separates calls on its own, so fusion has something to add."))
     except MissingTable:
         pass
+    try:   # the ceiling: the detector's keypoints as every photo's joints (notebook 10, keypoints_all_folds)
+        kp = t.row("real_keypoints_cv", method="fusion (pose+hands+gaze)")
+        est = t.row("real_vs_baseline", method="multi-cue fusion (pose+hands+gaze)")
+        target = C.REAL_PHOTO_TARGET
+        out.append(f"With the automatic keypoints as every photo's joints, in all folds, the same fusion reaches "
+                   f"{_f(kp['balanced'])} balanced accuracy (estimated joints: {_f(est['balanced'])}; texting "
+                   f"{_f(kp['texting'])}, calls {_f(kp['phone_call'])}): "
+                   + (f"even joints as good as the detector's leave the method below the target of {target:.2f}, so "
+                      "the pose estimate is not all that holds it back." if kp["balanced"] < target else
+                      f"joints as good as the detector's would carry the method to the target of {target:.2f}, so "
+                      "the pose estimate is what holds it back."))
+    except MissingTable:
+        pass
     return out
 
 

@@ -117,6 +117,15 @@ def test_real_photos_level_or_above(tmp_path):
                 ["term", "none", "texting", "phone_call"], tmp_path)
     text = " ".join(interpret.explain("real_photos", tmp_path))
     assert "above pose alone" in text and "has something to add" in text
+    assert "automatic keypoints as every photo's joints" not in text      # no ceiling table, no sentence
+    acc = ["method", "none", "texting", "phone_call", "overall", "balanced"]
+    write_table("real_vs_baseline", [["multi-cue fusion (pose+hands+gaze)", 0.40, 0.62, 0.44, 0.44, 0.488]], acc,
+                tmp_path)
+    write_table("real_keypoints_cv", [["fusion (pose+hands+gaze)", 0.45, 0.70, 0.55, 0.50, 0.567]], acc, tmp_path)
+    text = " ".join(interpret.explain("real_photos", tmp_path))
+    assert "reaches 0.567" in text and "estimated joints: 0.488" in text and "not all that holds it back" in text
+    write_table("real_keypoints_cv", [["fusion (pose+hands+gaze)", 0.55, 0.70, 0.65, 0.60, 0.633]], acc, tmp_path)
+    assert "the pose estimate is what holds it back" in " ".join(interpret.explain("real_photos", tmp_path))
 
 
 def test_other_classes_helps_or_not(tmp_path):
