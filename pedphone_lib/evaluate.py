@@ -186,11 +186,10 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if hasattr(train, "class_names") and hasattr(test, "class_names"):
         is_other = ~np.isin(train.class_names, np.unique(test.class_names))
         if is_other.any() and not is_other.all():
-            rows = np.flatnonzero(is_other)
-            if max_others is not None and len(rows) > max_others:
-                from .realphoto.other_classes import choose_others
+            from .realphoto.other_classes import choose_others
 
-                rows = rows[choose_others(train.subset(rows), max_others, seed)]
+            rows = np.flatnonzero(is_other)
+            rows = rows[choose_others(train.subset(rows), max_others, seed)]   # all when max_others is None
             others = (train.subset(rows), [tr_img[i] for i in rows])
             keep = np.flatnonzero(~is_other)
             train, tr_img = train.subset(keep), [tr_img[i] for i in keep]
@@ -214,7 +213,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     pipe.fit(train, tr_img, others=others)
     res = pipe.predict_set(test, te_img)
     n_others = 0 if others is None else len(others[0])
-    if others is not None:   # the baseline trains on the same photos as the method
+    if n_others:   # the baseline trains on the same photos as the method
         from .stanford40 import concat_sets
 
         train, tr_img = concat_sets(train, others[0]), tr_img + others[1]

@@ -178,8 +178,9 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "after fine-tuning, the held-out right wrist (PCK@0.2 against the automatic keypoints) hardly "
              "moves on the class profile, whose pre-training is one epoch on 400 people, although that epoch "
              "alone lifts the network well above the synthetic-trained one (the 'pre-trained on real people, "
-             "not fine-tuned' row of the default run); on the full profile eight epochs on 3,200 people raise "
-             "the fine-tuned right wrist by about 0.07"),
+             "not fine-tuned' row of the default run); on the full profile eight epochs on 3,200 people raised "
+             "the fine-tuned right wrist by about 0.07 when they were chosen (with an earlier, narrower pose "
+             "network: pedphone_lib.realphoto.pretrain)"),
     Exercise("10.K25", "10", "Set `K = 25`: a quarter of the pose neighbours of the full profile.",
              {"K": 25}, {"K": None},
              Metric("real_vs_baseline", {"method": "multi-cue fusion (pose+hands+gaze)"}, "balanced", tol=0.08),

@@ -248,11 +248,10 @@ def check_other_classes_train_the_classifier(root, out):
     assert rows[0][6] == "" and rows[1][6] == pytest.approx(rows[1][5] - rows[0][5])
 
 
-def test_cross_validate_refuses_extra_scores_with_train_only_rows():
+def test_cross_validate_refuses_extra_scores_with_train_only_rows(fake):
     from pedphone_lib.realphoto import cross_validate
 
-    ds = load_stanford40(write_fake_stanford40(paths.Path(__import__("tempfile").mkdtemp()) / "r", n_train=5),
-                         split="train")
+    ds = load_stanford40(fake, split="train", check_images=False)
     with pytest.raises(ValueError, match="give extra or train_only"):
         cross_validate(None, ds, [], np.zeros((len(ds), 8, 2)), extra={"x": {}}, train_only=np.ones(len(ds), bool))
 

@@ -57,10 +57,11 @@ def held_out_joints(pipe, root: str | Path, photos, images: Sequence[np.ndarray]
     pipe._need_upstream()
     pst = PRETRAIN_SETTINGS[pipe.profile]
     ids = np.asarray(photos.ids).astype(str)
-    split = np.random.default_rng(pipe.seed).permutation(len(ids)) % max(int(n_splits), 1)
+    n_splits = max(int(n_splits), 1)
+    split = np.random.default_rng(pipe.seed).permutation(len(ids)) % n_splits
     joints = np.full((len(ids), 8, 2), np.nan)
     boxes = np.asarray(photos.boxes, float)
-    for s in range(max(int(n_splits), 1)):
+    for s in range(n_splits):
         part = np.flatnonzero(split == s)
         try:
             pool = pretraining_photos(root, exclude_ids=np.concatenate([np.asarray(exclude_ids, str), ids[part]]),

@@ -409,9 +409,7 @@ class RealPhotoPipeline:
         training set only, with joints estimated elsewhere (the other classes as "none",
         :mod:`.other_classes`); the pose network is fine-tuned on ``train`` alone."""
         images = read_set_images(train) if images is None else list(images)
-        est = self.estimate_joints(train, images)
-        self.train_joints_ = est
-        joints, boxes = est["joints"], np.asarray(train.boxes, float)
+        joints, boxes = self.estimate_joints(train, images)["joints"], np.asarray(train.boxes, float)
         if others is not None:
             from ..stanford40 import concat_sets
 
@@ -419,9 +417,8 @@ class RealPhotoPipeline:
             train, images = concat_sets(train, o_set), images + list(o_images)
             joints, boxes = np.concatenate([joints, o_joints]), np.concatenate([boxes, o_set.boxes])
         cues = self.compute_cues(images, boxes, joints, training=True)
-        self.objects_ = derived_objects(train, joints)
-        self.ensemble_, self.classifier_ = self.fit_classifier(boxes, train.activity, self.objects_, cues)
-        self.train_cues_ = cues
+        self.ensemble_, self.classifier_ = self.fit_classifier(boxes, train.activity, derived_objects(train, joints),
+                                                               cues)
         return self
 
     def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
