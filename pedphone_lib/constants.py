@@ -64,6 +64,10 @@ PAPER_TABLE4 = {  # cue subset: (none, texting, phone_call, overall)
 # The workbook's target on real photos (not a number of the paper, which has no Stanford 40
 # experiment): multi-cue fusion balanced accuracy on unseen photos of the eight classes.
 REAL_PHOTO_TARGET = 0.60
+# ... and the pose network's on held-out photos: PCK@0.2 against the automatic keypoints, the
+# mean over the joints and each wrist.
+REAL_PCK_TARGET = 0.90
+REAL_WRIST_TARGET = 0.80
 PAPER_TABLE5 = {
     "untracked": (1.000, 1.000, 0.990, 1.000, 0.960, 1.000, 1.000, 0.940),
     "30Hz": (1.000, 1.000, 1.000, 1.000, 0.980, 1.000, 1.000, 0.940),

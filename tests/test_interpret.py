@@ -126,6 +126,28 @@ def test_real_photos_level_or_above(tmp_path):
     assert "reaches 0.567" in text and "estimated joints: 0.488" in text and "not all that holds it back" in text
     write_table("real_keypoints_cv", [["fusion (pose+hands+gaze)", 0.55, 0.70, 0.65, 0.60, 0.633]], acc, tmp_path)
     assert "the pose estimate is what holds it back" in " ".join(interpret.explain("real_photos", tmp_path))
+    assert "The wrists" not in text                                        # no pose table, no sentence
+
+
+def test_real_pose_ceiling_reads_the_pose_table(tmp_path):
+    from pedphone_lib.constants import JOINTS
+
+    def pose_table(held, seen):
+        rows = [["fine-tuned on the other half (after)", 0.2, 0.98, 0.97, 0.94, 0.86, held[0], 0.94, 0.84, held[1]],
+                ["fine-tuned on the other half (after)", 0.1, 0.9, 0.9, 0.8, 0.6, 0.5, 0.8, 0.6, 0.4],
+                ["pre-trained on real people, on photos it trained on", 0.1, 0.9, 0.9, 0.8, 0.6, 0.5, 0.8, 0.6, 0.5],
+                ["pre-trained on real people, on photos it trained on", 0.2, 0.97, 0.97, 0.93, 0.82, seen[0], 0.93,
+                 0.8, seen[1]]]
+        write_table("real_pose_pck", rows, ["network", "threshold"] + list(JOINTS), tmp_path)
+        return " ".join(interpret.explain("real_photos", tmp_path))
+
+    write_table("real_significance", [["fusion - pose only", 0.005, -0.034, 0.045, 0.4]],
+                ["comparison", "balanced difference", "ci low", "ci high", "share not better"], tmp_path)
+    text = pose_table((0.749, 0.686), (0.754, 0.746))
+    assert "0.749 / 0.686" in text and "0.754 / 0.746" in text and "lies above what its trimmed loss fits" in text
+    text = pose_table((0.749, 0.686), (0.85, 0.83))
+    assert "what is missing on held-out photos is generalisation" in text
+    assert "both reach the target" in pose_table((0.82, 0.81), (0.85, 0.83))
 
 
 def test_other_classes_helps_or_not(tmp_path):

@@ -128,3 +128,27 @@ def test_learning_curve_figure_labels_the_sizes_tried():
     ax_pck, ax_fusion = fig.axes
     assert [t.get_text() for t in ax_pck.get_xticklabels()] == ["400", "3,200"]
     np.testing.assert_allclose(ax_fusion.lines[1].get_ydata(), [0.49, 0.49])    # the mean per size
+
+
+def test_photo_network_resizes_the_input_and_keeps_the_weights(root, tmp_path):
+    from pedphone_lib.realphoto.pretrain import photo_network
+
+    init = _untrained()
+    assert photo_network(init) is init                              # nothing asked: the same network
+    net = photo_network(init, (96, 48), flip=0.5)
+    assert net.heatmap_size == (24, 12) and tuple(net.settings["input_size"]) == (96, 48)
+    assert net.settings["flip_test"] and net.settings["finetune"]["aug"]["flip"] == 0.5
+    assert all(torch.equal(a, b) for a, b in zip(init.model.state_dict().values(), net.model.state_dict().values()))
+    assert tuple(init.settings["input_size"]) == (64, 32) and not init.settings["flip_test"]    # left as it was
+    pre = pretraining_photos(root)
+    out = net.predict(list(pre.image_paths[:2]), pre.boxes[:2])
+    assert out["heatmaps"].shape == (2, 8, 24, 12) and np.isfinite(out["joints"]).all()
+    est = pretrain_on_photos(init, pre, epochs=1, lr=1e-3, seed=0, input_size=(96, 48), flip=0.5)
+    assert tuple(est.settings["input_size"]) == (96, 48) and est.settings["flip_test"]
+    plain = pretrain_on_photos(init, pre, epochs=1, lr=1e-3, seed=0)
+    assert est.key != plain.key
+    for bad in ((95, 48), (0, 48), (96,)):
+        with pytest.raises(PretrainError, match="multiples of 4"):
+            photo_network(init, bad)
+    with pytest.raises(PretrainError, match="flip"):
+        photo_network(init, flip=1.5)

@@ -47,10 +47,27 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # pre-training corpus, same 8 epochs, 1.5 times the iterations) did worse on every count:
 # PCK mean 0.864 (wrists 0.734 / 0.668; pre-trained alone 0.823), fusion 0.477 (texting
 # 0.68, call 0.31), so the real people are pre-trained on alone.
+#
+# ``input_size`` (None: the starting network's 96 x 48) gives the photo network a larger
+# input, the synthetic network's weights carried over (every layer is a convolution or a
+# global pooling); ``flip`` > 0 mirrors that share of the photo crops in training (joints
+# swapped right <-> left) and averages each prediction with its mirror image.  Measured on
+# the same 800 photos (seed 0, two torch threads, one draw each; held-out PCK@0.2 mean,
+# right / left wrist, PCK@0.1 mean, fusion balanced): 96 x 48 without flips 0.873, 0.75 /
+# 0.69, 0.69, 0.488 (the committed run); with flips 0.875, 0.70 / 0.73, 0.70, 0.512;
+# 96 x 64 with flips 0.881, 0.71 / 0.74, 0.72, 0.500; 128 x 96 with flips 0.888, 0.75 /
+# 0.74, 0.76, 0.468, at 2.7 times the pose cost (the full profile's run would pass its 25
+# minutes).  A larger input localises the joints better (PCK@0.1 +0.06) but hardly moves
+# PCK@0.2 or the fusion, so the default stays; the same pre-trained network agrees with the
+# wrists of its own training photos no better than with held-out ones (notebook 10's
+# pose table), so what limits the wrists at PCK@0.2 is the automatic keypoints, not pixels.
 PRETRAIN_SETTINGS = {
-    "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0},
-    "class": {"epochs": 1, "lr": 3e-3, "trim": 0.2, "max_photos": 400, "synthetic_share": 0.0},
-    "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0},
+    "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0,
+              "input_size": None, "flip": 0.0},
+    "class": {"epochs": 1, "lr": 3e-3, "trim": 0.2, "max_photos": 400, "synthetic_share": 0.0,
+              "input_size": None, "flip": 0.0},
+    "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0,
+             "input_size": None, "flip": 0.0},
 }
 
 
@@ -102,6 +119,32 @@ def photo_settings(init: PoseEstimator, lr: float, epochs: int, upper: float | N
     return st
 
 
+def photo_network(init: PoseEstimator, input_size: Sequence[int] | None = None, flip: float = 0.0) -> PoseEstimator:
+    """A copy of ``init`` set up for photos: input ``input_size`` (H, W) px, multiples of 4
+    (None: ``init``'s), its weights carried over, and ``flip`` the share of mirrored crops in
+    training, with mirrored test predictions averaged in when ``flip`` > 0.  ``init`` is not
+    modified; with neither change the copy is ``init`` itself."""
+    from ..pose.cpm import build
+    from ..pose.settings import model_config
+
+    if not 0.0 <= float(flip) <= 1.0:
+        raise PretrainError(f"flip must be a share in [0, 1], got {flip}")
+    size = tuple(init.settings["input_size"]) if input_size is None else tuple(int(v) for v in input_size)
+    if len(size) != 2 or min(size) < 4 or any(v % 4 for v in size):
+        raise PretrainError(f"input_size must be (H, W) px, positive multiples of 4, got {input_size}")
+    if size == tuple(init.settings["input_size"]) and float(flip) == 0.0:
+        return init
+    st = copy.deepcopy(init.settings)
+    st["input_size"] = size
+    st["finetune"] = {**st["finetune"], "aug": {**st["finetune"].get("aug", {}), "flip": float(flip)}}
+    st["flip_test"] = bool(st.get("flip_test", False) or flip > 0)
+    model = build(model_config(st))
+    model.load_state_dict(init.model.state_dict())     # same layers: only the maps' size changes
+    key = None if init.key is None else settings_key({"photo network of": init.key, "input_size": list(size),
+                                                      "flip": float(flip)})
+    return PoseEstimator(model, settings=st, device=init.device, key=key)
+
+
 def synthetic_corpus(profile: str, seed: int = 0):
     """The synthetic pose pre-training corpus (``pose_pretrain``) of a profile, for mixing in."""
     from .. import paths
@@ -145,11 +188,14 @@ def pretrain_key(ds, st: dict, init_key: str | None, seed: int, trim: float, syn
 
 def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim: float = 0.2, seed: int = 0,
                        upper: float | None = 1.0, synthetic=None, synthetic_share: float = 0.0,
+                       input_size: Sequence[int] | None = None, flip: float = 0.0,
                        cache: str | Path | None = None, device=None, log=print) -> PoseEstimator:
     """A copy of ``init`` trained on the keypoints of the photos ``ds`` (trimmed loss).
 
     Args:
         init: the starting network (the synthetic-trained CPM); not modified.
+        input_size, flip: the photo network's input and mirrored share (see
+            :func:`photo_network`; None and 0: as ``init``).
         ds: the pre-training photos (:func:`pretraining_photos`).
         epochs, lr, trim: schedule and the trimmed share of joints per batch.
         upper: the fraction of the box the network looks at (1.0: whole box, as the photo
@@ -167,6 +213,7 @@ def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim:
         raise PretrainError(f"trim must be in [0, 1), got {trim}")
     if synthetic_share < 0:
         raise PretrainError(f"synthetic_share must be >= 0, got {synthetic_share}")
+    init = photo_network(init, input_size, flip)
     st = photo_settings(init, lr, epochs, upper)
     targets, usable = pretraining_targets(ds)
     rows = np.flatnonzero(usable)
@@ -199,19 +246,22 @@ def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim:
         est.key = key
     else:
         est = train_or_load(Path(cache), key, train, device=device, log=log)
-    # prediction-time settings follow the starting network's (they never retrain)
+    # prediction-time settings follow the photo network's (they never retrain)
     est.settings = {**est.settings, **{k: init.settings[k] for k in ("flip_test", "test_scales") if k in init.settings}}
     return est
 
 
 def pretrain_pipeline(pipe, root: str | Path, exclude_ids: Sequence[str], *, epochs: int | None = None,
                       synthetic_share: float | None = None, max_photos: int | None | str = "profile",
+                      input_size: Sequence[int] | None | str = "profile", flip: float | None = None,
                       seed: int | None = None, cache: str | Path | None = None, log=print):
     """Pre-train the starting network of a :class:`~pedphone_lib.evaluate.RealPhotoPipeline`
     on the photos of ``root`` that are not in ``exclude_ids`` and set ``pipe.pose_pretrained_``.
 
-    ``epochs``, ``synthetic_share``, ``max_photos`` ("profile": the profile's) default to
-    :data:`PRETRAIN_SETTINGS` of ``pipe.profile``; ``seed`` to the pipeline's.
+    ``epochs``, ``synthetic_share``, ``max_photos`` and ``input_size`` ("profile": the
+    profile's), ``flip`` default to :data:`PRETRAIN_SETTINGS` of ``pipe.profile``; ``seed`` to
+    the pipeline's.  The fine-tuning that follows starts from the returned network, so it
+    keeps its input size and flips.
     Returns (the pre-trained :class:`PoseEstimator`, the pre-training photos).
     """
     pst = PRETRAIN_SETTINGS[pipe.profile]
@@ -223,7 +273,9 @@ def pretrain_pipeline(pipe, root: str | Path, exclude_ids: Sequence[str], *, epo
     synthetic = synthetic_corpus(pipe.upstream_["profile"], pipe.upstream_["seed"]) if share > 0 else None
     est = pretrain_on_photos(pipe.pose_synthetic_, photos, epochs=pst["epochs"] if epochs is None else int(epochs),
                              lr=pst["lr"], trim=pst["trim"], seed=seed, synthetic=synthetic,
-                             synthetic_share=share, cache=cache, device=pipe.device, log=log)
+                             synthetic_share=share, cache=cache, device=pipe.device, log=log,
+                             input_size=pst.get("input_size") if input_size == "profile" else input_size,
+                             flip=float(pst.get("flip", 0.0) if flip is None else flip))
     pipe.pose_pretrained_ = est
     return est, photos
 
@@ -283,5 +335,5 @@ CURVE_COLUMNS = ["pre-training photos", "draws", "PCK mean", "PCK mean range", "
 
 
 __all__ = ["CURVE_COLUMNS", "PRETRAIN_SETTINGS", "PretrainError", "concat_samples", "curve_table", "learning_curve",
-           "photo_settings", "pretrain_key", "pretrain_on_photos", "pretrain_pipeline", "pretraining_photos",
-           "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
+           "photo_network", "photo_settings", "pretrain_key", "pretrain_on_photos", "pretrain_pipeline",
+           "pretraining_photos", "pretraining_targets", "synthetic_corpus", "synthetic_rows"]
