@@ -14,6 +14,7 @@ import time
 import numpy as np
 import torch
 
+from pedphone_lib import paths
 from pedphone_lib.data import cmu
 from pedphone_lib.tracking.gpdm import GPDM
 from pedphone_lib.tracking.particle_filter import (GPDMParticleFilter, blas_threads, simulate_measurements,

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from pedphone_lib import io, paths
-from pedphone_lib.classify import ActivityClassifier
+from pedphone_lib.classify.pipeline import load_stage_classifier
 from pedphone_lib.paths import stage_notebook
 from pedphone_lib.data import load_dataset
 from pedphone_lib.hands import ExemplarSVMEnsemble
@@ -47,7 +47,7 @@ def main() -> None:
     est = io.load_npz(req("01_pose", "estimates_sequences.npz", "01", "pose estimates"))
     gaze = io.load_npz(req("04_gaze", "features_sequences.npz", "04", "gaze features"))
     ens = ExemplarSVMEnsemble.load(req("03_esvm", "ensemble.npz", "03", "the ESVM ensemble"))
-    clf = ActivityClassifier.load(req("05_fusion", f"classifier_K{a.K}.pkl", "05", "the classifier"))
+    clf = load_stage_classifier(p, s, a.K)
     bank = tm.load_bank(req("07_tracking", "gpdm_bank.npz", "07", "the GPDM bank"))
     every = tm.measure_every(a.measurement_hz, ds.fps(test_ids[0]))
     n_particles = a.particles or tm.SETTINGS[p]["n_particles"]

@@ -192,6 +192,27 @@ def test_classifier_records_the_estimates_it_was_fitted_on(tmp_path):
             ActivityClassifier.load(tmp_path / name, made_from="EST-B")
 
 
+def test_stage_classifier_is_refused_when_missing_stale_or_from_another_split(data_root):
+    from pedphone_lib.classify import ActivityClassifier
+    from pedphone_lib.classify.pipeline import classifier_path, load_stage_classifier
+    from pedphone_lib.classify.standin import standin_cues
+
+    with pytest.raises(paths.MissingStageOutput, match="K = 10 classifier.*05_pose_neighbours_fusion"):
+        load_stage_classifier("smoke", 0, 10)
+    d = standin_cues(60, 0, seed=0)
+    ex = {k: d[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted")}
+    ids = np.array([f"p{i:03d}" for i in range(60)])
+    ActivityClassifier(K=10, quiet=True).fit(d["boxes"], d["y"], joints=d["joints"], gaze_features=d["gaze"],
+                                             hand_scores=d["p"], exemplars=ex, ids=ids).save(
+        classifier_path("smoke", 0, 10), made_from="EST-A")
+    clf = load_stage_classifier("smoke", 0, 10, made_from="EST-A", train_ids=ids)
+    assert clf.K_ == 10 and list(clf.train_ids_) == list(ids)
+    with pytest.raises(paths.StaleStageOutput, match="rerun 05_pose_neighbours_fusion"):
+        load_stage_classifier("smoke", 0, 10, made_from="EST-B")
+    with pytest.raises(paths.StaleStageOutput, match="another train split"):
+        load_stage_classifier("smoke", 0, 10, made_from="EST-A", train_ids=ids[::-1])
+
+
 def test_gaze_stage_features_record_their_estimates():
     from pedphone_lib.gaze.features import stage_features
 

@@ -519,6 +519,23 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
             "gaze": gaze, "p": p, "exemplars": exemplars, "dataset": ds, "estimates_key": stored_key(pose)}
 
 
+def classifier_path(profile: str, seed: int, K: int) -> Path:
+    """Where notebook 05 writes its fitted classifier of ``K`` pose neighbours."""
+    return paths.work_dir(profile, seed, "05_fusion") / f"classifier_K{int(K)}.pkl"
+
+
+def load_stage_classifier(profile: str, seed: int, K: int, made_from: str | None = None,
+                          train_ids: np.ndarray | None = None) -> ActivityClassifier:
+    """Notebook 05's fitted classifier of ``K`` neighbours, refused (naming notebook 05) when
+    it is missing, fitted on other pose estimates than ``made_from`` (their key), or fitted on
+    another train split than ``train_ids`` (the pedestrian ids, in order)."""
+    path = paths.require(classifier_path(profile, seed, K), stage_notebook("05"), f"the fitted K = {K} classifier")
+    clf = ActivityClassifier.load(path, made_from=made_from)
+    if train_ids is not None and (clf.train_ids_ is None or not np.array_equal(clf.train_ids_, train_ids)):
+        raise paths.StaleStageOutput(f"{path} was fitted on another train split: re-run {stage_notebook('05')}")
+    return clf
+
+
 def load_stage_models(profile: str, seed: int = 0,
                       which=("pose_estimator", "ensemble", "gaze_extractor")) -> dict:
     """The fitted upstream models named in ``which``: ``pose_estimator`` (01),

@@ -59,8 +59,9 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # 0.74, 0.76, 0.468, at 2.7 times the pose cost (the full profile's run would pass its 25
 # minutes).  A larger input localises the joints better (PCK@0.1 +0.06) but hardly moves
 # PCK@0.2 or the fusion, so the default stays; the same pre-trained network agrees with the
-# wrists of its own training photos no better than with held-out ones (notebook 10's
-# pose table), so what limits the wrists at PCK@0.2 is the automatic keypoints, not pixels.
+# wrists of its own training photos hardly better than the fine-tuned one with held-out ones
+# (0.75 / 0.75, notebook 10's pose table), so what holds the wrists at PCK@0.2 is the
+# automatic keypoints, not pixels.
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0,
               "input_size": None, "flip": 0.0},
