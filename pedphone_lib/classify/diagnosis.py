@@ -102,7 +102,7 @@ def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed:
     an already fitted ``(clf, terms)`` (e.g. ``{(): ...}`` for the method's own
     classifier), which is used instead of a refit.
     """
-    tr, te = cues["split"] == "train", cues["split"] == "test"
+    te = cues["split"] == "test"
     y = cues["activity"]
     names = {"pose": "joints", "hand": "p", "gaze": "gaze"}
     rows, fitted = [], {}
@@ -115,9 +115,8 @@ def cue_source_rows(cues: dict, alt: dict, K: int = 100, n_folds: int = 5, seed:
         else:
             src = {c: (alt if c in swap else cues)[names[c]] for c in CUE_SOURCES}
             # quiet: K beyond a small train split is cut (clf.K_ and clf.fit_notes_ say so)
-            clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set, quiet=True).fit(
-                cues["boxes"][tr], y[tr], joints=src["pose"][tr], gaze_features=src["gaze"][tr],
-                hand_scores=src["hand"][tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
+            clf = ActivityClassifier(K=K, n_folds=n_folds, seed=seed, cues=cue_set, quiet=True).fit_stage_cues(
+                cues, joints=src["pose"], gaze_features=src["gaze"], hand_scores=src["hand"])
             terms = clf.cue_terms(src["pose"][te], cues["boxes"][te], src["gaze"][te], src["hand"][te])
         fitted[tuple(swap)] = (clf, terms)
         pred = clf.decide(terms)

@@ -455,6 +455,20 @@ class ActivityClassifier(BaseEstimator):
             setattr(obj, k, state[k])
         return obj
 
+    def fit_stage_cues(self, cues: dict, joints=None, gaze_features=None, hand_scores=None) -> "ActivityClassifier":
+        """Fit on the train split of the stage cues of :func:`load_stage_cues`.
+
+        ``joints`` (N, 8, 2), ``gaze_features`` (N, D), ``hand_scores`` (N, 2, E) replace the
+        stored cues of all N pedestrians (e.g. annotated instead of estimated joints); the
+        train rows are taken from them here.
+        """
+        tr = np.asarray(cues["split"]) == "train"
+        joints = cues["joints"] if joints is None else joints
+        gaze_features = cues["gaze"] if gaze_features is None else gaze_features
+        hand_scores = cues["p"] if hand_scores is None else hand_scores
+        return self.fit(cues["boxes"][tr], cues["activity"][tr], joints=joints[tr], gaze_features=gaze_features[tr],
+                        hand_scores=hand_scores[tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
+
     # ------------------------------------------------------------------ stage files
     @classmethod
     def from_artifacts(cls, profile: str, seed: int = 0, load_models: bool = True, **params) -> "ActivityClassifier":
@@ -466,13 +480,8 @@ class ActivityClassifier(BaseEstimator):
         also loads the pose network, the ensemble and the gaze network so that
         :meth:`predict` works from images.  ``params`` go to the constructor.
         """
-        a = load_stage_cues(profile, seed)
-        tr = a["split"] == "train"
         models = load_stage_models(profile, seed) if load_models else {}
-        clf = cls(seed=params.pop("seed", seed), **params, **models)
-        clf.fit(a["boxes"][tr], a["activity"][tr], joints=a["joints"][tr], gaze_features=a["gaze"][tr],
-                hand_scores=a["p"][tr], exemplars=a["exemplars"], ids=a["ids"][tr])
-        return clf
+        return cls(seed=params.pop("seed", seed), **params, **models).fit_stage_cues(load_stage_cues(profile, seed))
 
 
 def load_stage_cues(profile: str, seed: int = 0) -> dict:
