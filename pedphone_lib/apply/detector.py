@@ -96,17 +96,9 @@ class HogPedestrianDetector:
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"HogPedestrianDetector.detect: expected an (H, W, 3) image, got {img.shape}")
         up = WINDOWS[self.window]["person_px"] / (self.min_height if min_height is None else float(min_height))
-        work = img if up == 1.0 else cv2.resize(img, None, fx=up, fy=up,
-                                                 interpolation=cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA)
-        gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
-        s = self.win_stride
-        rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),
-                                                    padding=(8, 8), scale=self.scale)
-        if len(rects) == 0:
+        boxes, scores = self._search(img, up)
+        if len(boxes) == 0:
             return np.zeros((0, 4)), np.zeros(0)
-        rects = np.asarray(rects, float).reshape(-1, 4) / up
-        scores = np.asarray(weights, float).reshape(-1)
-        boxes = self._shrink(rects)
         keep = scores >= self.min_score
         boxes, scores = boxes[keep], scores[keep]
         order = nms(boxes, scores, self.nms_iou)
@@ -133,17 +125,11 @@ class HogPedestrianDetector:
             x1, y1 = int(min(x + w + max(pad_x, 0), W)), int(min(y + h + pad_y, H))
             if (x1 - x0) * up < win_w or (y1 - y0) * up < win_h:
                 continue
-            roi = cv2.resize(np.ascontiguousarray(img[y0:y1, x0:x1]), None, fx=up, fy=up,
-                             interpolation=cv2.INTER_LINEAR)
-            gray = cv2.cvtColor(roi, cv2.COLOR_RGB2GRAY)
-            s = self.win_stride
-            rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),
-                                                        padding=(8, 8), scale=self.scale, groupThreshold=1)
-            if len(rects) == 0:
+            # a weak grouping (1 window suffices): one person is sought, the IoU below picks it
+            r, wts = self._search(img[y0:y1, x0:x1], up, interpolation=cv2.INTER_LINEAR, groupThreshold=1)
+            if len(r) == 0:
                 continue
-            r = self._shrink(np.asarray(rects, float).reshape(-1, 4) / up)
             r[:, :2] += (x0, y0)
-            wts = np.asarray(weights, float).reshape(-1)
             ok = wts >= self.min_score
             if not ok.any():
                 continue
@@ -152,6 +138,25 @@ class HogPedestrianDetector:
             if m[best] > 0:
                 out[k], score[k] = clip_boxes(r[best], W, H)[0], wts[best]
         return out, score
+
+    def _search(self, img: np.ndarray, up: float, interpolation: int | None = None,
+                **grouping) -> tuple[np.ndarray, np.ndarray]:
+        """The HOG windows found in ``img`` (H, W, 3) searched at ``up`` times its size: boxes
+        (M, 4) px in ``img``'s frame, shrunk to the person, and their SVM scores (M,).
+        ``interpolation`` None resizes only when ``up`` != 1 (linear up, area down);
+        ``grouping`` goes to OpenCV's window grouping (e.g. ``groupThreshold``)."""
+        if interpolation is None and up == 1.0:
+            work = img
+        else:
+            inter = (cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA) if interpolation is None else interpolation
+            work = cv2.resize(np.ascontiguousarray(img), None, fx=up, fy=up, interpolation=inter)
+        gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
+        s = self.win_stride
+        rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),
+                                                    padding=(8, 8), scale=self.scale, **grouping)
+        if len(rects) == 0:
+            return np.zeros((0, 4)), np.zeros(0)
+        return self._shrink(np.asarray(rects, float).reshape(-1, 4) / up), np.asarray(weights, float).reshape(-1)
 
     def _shrink(self, rects: np.ndarray) -> np.ndarray:
         sx, st, sb = self.shrink
