@@ -38,7 +38,8 @@ def notebooks(only: list[str] | None = None) -> list[Path]:
     return found
 
 
-def _commit() -> str:
+def commit_id() -> str:
+    """The short commit of the checkout, "-dirty" when tracked sources (not reports) differ from it."""
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=paths.REPO_ROOT,
                              capture_output=True, text=True, timeout=10)
@@ -138,7 +139,7 @@ def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, thr
     nbs = notebooks(only)
     if not nbs:
         raise FileNotFoundError(f"no numbered notebooks found in {NOTEBOOK_DIR}")
-    record = {"commit": _commit(), "profile": profile, "seed": int(seed),
+    record = {"commit": commit_id(), "profile": profile, "seed": int(seed),
               "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "notebooks": {}}
     run_json = rdir / ("run.json" if not only else "run_partial.json")
     total = time.perf_counter()

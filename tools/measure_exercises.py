@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -82,9 +81,7 @@ def main(argv=None) -> int:
     os.environ[paths.WRITE_REPORTS_ENV] = "1"          # the class run's committed-report tables
     keys = args.only or list(exercises.EXERCISES)
     kept = [r for r in exercises.read_ranges() if args.only and r["exercise"] not in keys]
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=paths.REPO_ROOT, capture_output=True,
-                            text=True).stdout.strip()
-    source = f"commit {commit}, seed {args.seed}, {time.strftime('%Y-%m-%d')}"
+    source = f"commit {runner.commit_id()}, seed {args.seed}, {time.strftime('%Y-%m-%d')}"
     rows = [[r["exercise"], r["profile"], r["run"], json.dumps(r["params"], sort_keys=True), r["value"],
              r["low"], r["high"], r.get("source", "")] for r in kept]
     with tempfile.TemporaryDirectory(prefix="pedphone-exercises-") as tmp:
