@@ -265,6 +265,11 @@ def test_crossfit_pose_cache_is_keyed_by_the_image_bytes(tmp_path):
     assert n >= 2 and cache.is_file()
     again = _photo_pipeline(calls).estimate_joints(ds, images, final=False, cache=cache)
     assert len(calls) == n and np.array_equal(again["joints"], first["joints"])
+    # the same starting network read from another folder (a moved data folder): still reused
+    moved = _photo_pipeline(calls)
+    moved.upstream_ = {"pose": str(tmp_path / "elsewhere" / "cpm_finetuned.pt")}
+    moved.estimate_joints(ds, images, final=False, cache=cache)
+    assert len(calls) == n
     # the same ids, boxes and keypoints, one photo's pixels changed: recomputed
     changed = [im.copy() for im in images]
     changed[3][0, 0] ^= 1

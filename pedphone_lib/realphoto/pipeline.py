@@ -312,7 +312,10 @@ class RealPhotoPipeline:
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
                                 "pretrained": getattr(getattr(self, "pose_pretrained_", None), "key", None),
                                 "test_scales": list(self.pose_synthetic_.test_scales()),
-                                "init_path": self.upstream_.get("pose") if hasattr(self, "upstream_") else None})
+                                # the file's path only where the network has no content key: a
+                                # data folder moved elsewhere keeps its caches
+                                "init_path": None if self.pose_synthetic_.key is not None else
+                                (self.upstream_.get("pose") if hasattr(self, "upstream_") else None)})
             cache = Path(cache)
             z = read_npz_cache(cache, key)     # None when missing, damaged or made from other inputs
             if z is not None:
