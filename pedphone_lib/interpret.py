@@ -250,18 +250,18 @@ def real_photos(t: SeedTables) -> list[str]:
 
 
 def _real_pose_ceiling(t: SeedTables) -> list[str]:
-    """The wrists held out against the same pre-trained network on photos it trained on
-    (notebook 10's pose table): whether the wrist target lies above what the network fits."""
+    """The wrists held out against the same fine-tuned networks on the half each trained on
+    (notebook 10's pose table): whether the wrist target lies above what the networks fit."""
     try:
         after = t.row("real_pose_pck", network="fine-tuned on the other half (after)", threshold=0.2)
-        seen = t.row("real_pose_pck", network="pre-trained on real people, on photos it trained on", threshold=0.2)
+        seen = t.row("real_pose_pck", network="fine-tuned, on the half it trained on", threshold=0.2)
     except MissingTable:
         return []
     target = C.REAL_WRIST_TARGET
     held, fit = min(after["r_wrist"], after["l_wrist"]), min(seen["r_wrist"], seen["l_wrist"])
     return [f"The wrists, PCK@0.2 against the automatic keypoints: {_f(after['r_wrist'])} / {_f(after['l_wrist'])} "
-            f"(right / left) on held-out photos, {_f(seen['r_wrist'])} / {_f(seen['l_wrist'])} on photos the "
-            "pre-trained network trained on: "
+            f"(right / left) on held-out photos, {_f(seen['r_wrist'])} / {_f(seen['l_wrist'])} on the half each "
+            "network was fine-tuned on: "
             + (f"even where it saw the keypoints, the network does not follow the detector's wrists to the target of "
                f"{target:.2f}, so the target lies above what its trimmed loss fits in these noisy keypoints, not only "
                "above what it generalises." if fit < target else

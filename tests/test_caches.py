@@ -248,7 +248,11 @@ def _photo_pipeline(calls):
 
     def finetune(images, boxes, targets, rows=None, desc=""):
         calls.append(desc)
-        return _FakeCPM()
+        net = _FakeCPM()
+        if desc.startswith("fold "):       # fold f's network answers f + 1 px off the synthetic one
+            base, off = net.predict, int(desc.split()[-1]) + 1
+            net.predict = lambda images, boxes: {"joints": base(images, boxes)["joints"] + off}
+        return net
 
     pipe.finetune = finetune
     return pipe
@@ -265,6 +269,11 @@ def test_crossfit_pose_cache_is_keyed_by_the_image_bytes(tmp_path):
     assert n >= 2 and cache.is_file()
     again = _photo_pipeline(calls).estimate_joints(ds, images, final=False, cache=cache)
     assert len(calls) == n and np.array_equal(again["joints"], first["joints"])
+    assert first["joints_seen"].shape == (8, 8, 2) and np.isfinite(first["joints_seen"]).all()
+    assert np.array_equal(again["joints_seen"], first["joints_seen"])      # stored beside the held-out joints
+    # a photo's held-out joints come from the other half's network, its "seen" ones from its own half's
+    gap = (first["joints_seen"] - first["joints"])[:, 0, 0]
+    np.testing.assert_allclose(gap, np.where(first["fold"] == 0, 1.0, -1.0), atol=1e-9)
     # the same starting network read from another folder (a moved data folder): still reused
     moved = _photo_pipeline(calls)
     moved.upstream_ = {"pose": str(tmp_path / "elsewhere" / "cpm_finetuned.pt")}

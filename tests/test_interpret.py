@@ -135,9 +135,9 @@ def test_real_pose_ceiling_reads_the_pose_table(tmp_path):
     def pose_table(held, seen):
         rows = [["fine-tuned on the other half (after)", 0.2, 0.98, 0.97, 0.94, 0.86, held[0], 0.94, 0.84, held[1]],
                 ["fine-tuned on the other half (after)", 0.1, 0.9, 0.9, 0.8, 0.6, 0.5, 0.8, 0.6, 0.4],
-                ["pre-trained on real people, on photos it trained on", 0.1, 0.9, 0.9, 0.8, 0.6, 0.5, 0.8, 0.6, 0.5],
-                ["pre-trained on real people, on photos it trained on", 0.2, 0.97, 0.97, 0.93, 0.82, seen[0], 0.93,
-                 0.8, seen[1]]]
+                ["fine-tuned, on the half it trained on", 0.1, 0.9, 0.9, 0.8, 0.6, 0.5, 0.8, 0.6, 0.5],
+                ["fine-tuned, on the half it trained on", 0.2, 0.97, 0.97, 0.93, 0.82, seen[0], 0.93, 0.8, seen[1]],
+                ["pre-trained on real people, on photos it trained on", 0.2, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9]]
         write_table("real_pose_pck", rows, ["network", "threshold"] + list(JOINTS), tmp_path)
         return " ".join(interpret.explain("real_photos", tmp_path))
 

@@ -282,7 +282,9 @@ class RealPhotoPipeline:
         """Fine-tune on ``ds`` (if it has keypoints) and estimate the joints of its photos.
 
         Returns dict: ``joints`` (N, 8, 2) px, each photo's joints from a network that did
-        not train on it when ``crossfit`` >= 2 (else from the final network); ``joints_synthetic``
+        not train on it when ``crossfit`` >= 2 (else from the final network); ``joints_seen`` (N, 8, 2)
+        px, each photo's joints from the network that did train on it (how closely the network
+        fits the keypoints it saw, beside how it generalises); ``joints_synthetic``
         from the synthetic-trained network; ``fold`` (N,) the cross-fitting fold; ``usable``
         (N,) rows whose keypoints were training targets; ``histories`` the training logs.
         With ``final`` also fine-tunes on all of ``ds`` and sets ``self.pose_`` to it (the
@@ -307,7 +309,7 @@ class RealPhotoPipeline:
                                 "boxes": boxes.round(2).tolist(),
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
                                 "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,
-                                "crossfit": self.crossfit,
+                                "crossfit": self.crossfit, "outputs": 2,     # 2: with joints_seen
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
                                 "pretrained": getattr(getattr(self, "pose_pretrained_", None), "key", None),
@@ -321,7 +323,8 @@ class RealPhotoPipeline:
             if z is not None:
                 self.log(f"pose: photos, keypoints and settings unchanged; reusing {cache}")
                 self.timings["pose"] = time.perf_counter() - t0
-                return {"joints": z["joints"], "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
+                return {"joints": z["joints"], "joints_seen": z["joints_seen"],
+                        "joints_synthetic": z["joints_synthetic"], "fold": z["fold"],
                         "usable": z["usable"], "histories": json.loads(str(z["histories"]))}
         out = {"joints_synthetic": self.pose_synthetic_.predict(images, boxes)["joints"],
                "fold": np.zeros(len(ds), np.int64), "usable": usable, "histories": {}}
@@ -330,7 +333,7 @@ class RealPhotoPipeline:
                 self.log(f"pose: only {int(usable.sum())} photos have usable keypoints; keeping the "
                          "synthetic-trained network")
             self.pose_ = self.pose_synthetic_
-            out["joints"] = out["joints_synthetic"]
+            out["joints"] = out["joints_seen"] = out["joints_synthetic"]
             self.timings["pose"] = time.perf_counter() - t0
             return out
         self.log(f"pose: fine-tuning on {int(usable.sum())} of {len(ds)} photos "
@@ -342,22 +345,26 @@ class RealPhotoPipeline:
         if self.crossfit >= 2 and len(ds) >= 2 * self.crossfit:
             fold = folds_by_label(np.asarray(ds.activity), self.crossfit, self.seed) \
                 if np.bincount(ds.activity).min() >= self.crossfit else np.arange(len(ds)) % self.crossfit
-            joints = np.full((len(ds), 8, 2), np.nan)
+            joints, joints_seen = np.full((len(ds), 8, 2), np.nan), np.full((len(ds), 8, 2), np.nan)
             for f in range(self.crossfit):
                 te = np.flatnonzero(fold == f)
                 est = self.finetune(images, boxes, targets, rows=np.flatnonzero(fold != f), desc=f"fold {f}")
                 joints[te] = est.predict([images[i] for i in te], boxes[te])["joints"]
+                seen = np.flatnonzero(fold != f)
+                joints_seen[seen] = est.predict([images[i] for i in seen], boxes[seen])["joints"]
                 out["histories"][f"fold{f}"] = est.history
             out["fold"] = fold
         else:
-            joints = self.pose_.predict(images, boxes)["joints"]
+            joints = joints_seen = self.pose_.predict(images, boxes)["joints"]
         out["joints"] = joints
+        out["joints_seen"] = joints_seen
         self.timings["pose"] = time.perf_counter() - t0
         if key is not None:
             hist = {k: {"iterations": int(h["iterations"]), "seconds": float(h["seconds"]),
                         "loss": [float(v) for v in h["loss"]], "epoch_loss": [float(v) for v in h["epoch_loss"]]}
                     for k, h in out["histories"].items()}
-            save_npz(cache, key=np.array(key), joints=joints, joints_synthetic=out["joints_synthetic"],
+            save_npz(cache, key=np.array(key), joints=joints, joints_seen=joints_seen,
+                     joints_synthetic=out["joints_synthetic"],
                      fold=out["fold"], usable=out["usable"], histories=np.array(json.dumps(hist)))
         return out
 
