@@ -250,24 +250,22 @@ def real_photos(t: SeedTables) -> list[str]:
 
 
 def _real_pose_ceiling(t: SeedTables) -> list[str]:
-    """The wrists held out against the same fine-tuned networks on the half each trained on
-    (notebook 10's pose table): whether the wrist target lies above what the networks fit."""
+    """Each wrist held out against the same fine-tuned networks on the half each trained on
+    (notebook 10's pose table): is what it lacks generalisation, or the fit itself?"""
     try:
         after = t.row("real_pose_pck", network="fine-tuned on the other half (after)", threshold=0.2)
         seen = t.row("real_pose_pck", network="fine-tuned, on the half it trained on", threshold=0.2)
     except MissingTable:
         return []
     target = C.REAL_WRIST_TARGET
-    held, fit = min(after["r_wrist"], after["l_wrist"]), min(seen["r_wrist"], seen["l_wrist"])
-    return [f"The wrists, PCK@0.2 against the automatic keypoints: {_f(after['r_wrist'])} / {_f(after['l_wrist'])} "
-            f"(right / left) on held-out photos, {_f(seen['r_wrist'])} / {_f(seen['l_wrist'])} on the half each "
-            "network was fine-tuned on: "
-            + (f"even where it saw the keypoints, the network does not follow the detector's wrists to the target of "
-               f"{target:.2f}, so the target lies above what its trimmed loss fits in these noisy keypoints, not only "
-               "above what it generalises." if fit < target else
-               f"where it saw the keypoints it follows the detector's wrists to the target of {target:.2f}, so what "
-               "is missing on held-out photos is generalisation." if held < target else
-               f"both reach the target of {target:.2f}.")]
+    parts = []
+    for side, joint in (("right", "r_wrist"), ("left", "l_wrist")):
+        held, fit = after[joint], seen[joint]
+        why = ("reaches the target" if held >= target else
+               "fitted to the target where it was seen, so what it lacks is generalisation" if fit >= target else
+               "below the target even where it was seen: the trimmed loss does not fit these keypoints there")
+        parts.append(f"{side} {_f(held)} held out, {_f(fit)} on the half each network was fine-tuned on ({why})")
+    return [f"The wrists, PCK@0.2 against the automatic keypoints, target {target:.2f}: " + "; ".join(parts) + "."]
 
 
 def other_classes(t: SeedTables) -> list[str]:

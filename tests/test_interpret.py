@@ -143,11 +143,12 @@ def test_real_pose_ceiling_reads_the_pose_table(tmp_path):
 
     write_table("real_significance", [["fusion - pose only", 0.005, -0.034, 0.045, 0.4]],
                 ["comparison", "balanced difference", "ci low", "ci high", "share not better"], tmp_path)
-    text = pose_table((0.749, 0.686), (0.754, 0.746))
-    assert "0.749 / 0.686" in text and "0.754 / 0.746" in text and "lies above what its trimmed loss fits" in text
-    text = pose_table((0.749, 0.686), (0.85, 0.83))
-    assert "what is missing on held-out photos is generalisation" in text
-    assert "both reach the target" in pose_table((0.82, 0.81), (0.85, 0.83))
+    text = pose_table((0.749, 0.686), (0.833, 0.751))
+    assert "right 0.749 held out, 0.833 on the half" in text and "left 0.686 held out, 0.751" in text
+    assert text.count("what it lacks is generalisation") == 1 and text.count("even where it was seen") == 1
+    text = pose_table((0.749, 0.686), (0.79, 0.75))
+    assert text.count("even where it was seen") == 2 and "generalisation" not in text
+    assert pose_table((0.82, 0.81), (0.85, 0.83)).count("reaches the target") == 2
 
 
 def test_other_classes_helps_or_not(tmp_path):

@@ -58,10 +58,9 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # 96 x 64 with flips 0.881, 0.71 / 0.74, 0.72, 0.500; 128 x 96 with flips 0.888, 0.75 /
 # 0.74, 0.76, 0.468, at 2.7 times the pose cost (the full profile's run would pass its 25
 # minutes).  A larger input localises the joints better (PCK@0.1 +0.06) but hardly moves
-# PCK@0.2 or the fusion, so the default stays; the same pre-trained network agrees with the
-# wrists of its own training photos hardly better than the fine-tuned one with held-out ones
-# (0.75 / 0.75, notebook 10's pose table), so what holds the wrists at PCK@0.2 is the
-# automatic keypoints, not pixels.
+# PCK@0.2 or the fusion, so the default stays.  Notebook 10's pose table says what does hold
+# the wrists: on the half each fine-tuned network trained on they reach 0.83 / 0.75 against
+# 0.75 / 0.69 held out (the right wrist fits, the left does not even there).
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0,
               "input_size": None, "flip": 0.0},
