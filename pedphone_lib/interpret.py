@@ -263,7 +263,7 @@ def _real_pose_ceiling(t: SeedTables) -> list[str]:
         held, fit = after[joint], seen[joint]
         why = ("reaches the target" if held >= target else
                "fitted to the target where it was seen, so what it lacks is generalisation" if fit >= target else
-               "below the target even where it was seen: the trimmed loss does not fit these keypoints there")
+               "below the target even where it was seen: the network does not fit these keypoints even there")
         parts.append(f"{side} {_f(held)} held out, {_f(fit)} on the half each network was fine-tuned on ({why})")
     return [f"The wrists, PCK@0.2 against the automatic keypoints, target {target:.2f}: " + "; ".join(parts) + "."]
 

@@ -347,11 +347,10 @@ class RealPhotoPipeline:
                 if np.bincount(ds.activity).min() >= self.crossfit else np.arange(len(ds)) % self.crossfit
             joints, joints_seen = np.full((len(ds), 8, 2), np.nan), np.full((len(ds), 8, 2), np.nan)
             for f in range(self.crossfit):
-                te = np.flatnonzero(fold == f)
-                est = self.finetune(images, boxes, targets, rows=np.flatnonzero(fold != f), desc=f"fold {f}")
+                te, tr = np.flatnonzero(fold == f), np.flatnonzero(fold != f)
+                est = self.finetune(images, boxes, targets, rows=tr, desc=f"fold {f}")
                 joints[te] = est.predict([images[i] for i in te], boxes[te])["joints"]
-                seen = np.flatnonzero(fold != f)
-                joints_seen[seen] = est.predict([images[i] for i in seen], boxes[seen])["joints"]
+                joints_seen[tr] = est.predict([images[i] for i in tr], boxes[tr])["joints"]
                 out["histories"][f"fold{f}"] = est.history
             out["fold"] = fold
         else:

@@ -54,7 +54,7 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 # swapped right <-> left) and averages each prediction with its mirror image.  Measured on
 # the same 800 photos (seed 0, two torch threads, one draw each; held-out PCK@0.2 mean,
 # right / left wrist, PCK@0.1 mean, fusion balanced): 96 x 48 without flips 0.873, 0.75 /
-# 0.69, 0.69, 0.488 (the committed run); with flips 0.875, 0.70 / 0.73, 0.70, 0.512;
+# 0.69, 0.69, 0.488 (the committed run, one thread); with flips 0.875, 0.70 / 0.73, 0.70, 0.512;
 # 96 x 64 with flips 0.881, 0.71 / 0.74, 0.72, 0.500; 128 x 96 with flips 0.888, 0.75 /
 # 0.74, 0.76, 0.468, at 2.7 times the pose cost (the full profile's run would pass its 25
 # minutes).  A larger input localises the joints better (PCK@0.1 +0.06) but hardly moves
@@ -274,8 +274,8 @@ def pretrain_pipeline(pipe, root: str | Path, exclude_ids: Sequence[str], *, epo
     est = pretrain_on_photos(pipe.pose_synthetic_, photos, epochs=pst["epochs"] if epochs is None else int(epochs),
                              lr=pst["lr"], trim=pst["trim"], seed=seed, synthetic=synthetic,
                              synthetic_share=share, cache=cache, device=pipe.device, log=log,
-                             input_size=pst.get("input_size") if input_size == "profile" else input_size,
-                             flip=float(pst.get("flip", 0.0) if flip is None else flip))
+                             input_size=pst["input_size"] if input_size == "profile" else input_size,
+                             flip=float(pst["flip"] if flip is None else flip))
     pipe.pose_pretrained_ = est
     return est, photos
 
