@@ -56,14 +56,18 @@ def main(argv: list[str] | None = None) -> int:
     # applying a trained model: fit once, predict on photos, folders and videos
     f = sub.add_parser("fit", help="train the single-frame pipeline on a dataset and save one model bundle")
     f.add_argument("--train", required=True, help="DATASET spec: pedphone:DIR or stanford40:ROOT")
-    f.add_argument("--out", required=True, help="model bundle folder to write")
+    f.add_argument("--out", required=True, help="model bundle folder to write (new or empty)")
+    f.add_argument("--overwrite", action="store_true", help="replace the bundle already in --out")
     f.add_argument("--profile", default=None, choices=["smoke", "class", "full"],
                    help="training settings (default: those of the synthetic networks found, full before smoke)")
     f.add_argument("--seed", type=int, default=0)
     p = sub.add_parser("predict", help="apply a model bundle to images, folders and videos")
     p.add_argument("--model", required=True, help="model bundle folder written by `fit`")
     p.add_argument("inputs", nargs="+", help="image files, video files or folders")
-    p.add_argument("--out", required=True, help="folder for predictions.jsonl and the annotated copies")
+    p.add_argument("--out", required=True, help="folder for predictions.jsonl and the annotated copies (new or empty)")
+    p.add_argument("--overwrite", action="store_true", help="replace the predict output already in --out")
+    p.add_argument("--keep-partial", action="store_true",
+                   help="keep the records of a video that fails part-way (default: none of its records)")
     p.add_argument("--boxes", default=None, help="person boxes (JSON or CSV) instead of the detector")
     p.add_argument("--budget", type=int, default=3, help="video: pose-network runs per frame (scheduling)")
     p.add_argument("--test-scales", type=float, nargs="+", default=[1.0],

@@ -86,6 +86,52 @@ def load_npz(path: Path | str) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
+STATE_META = "meta_json"
+
+
+class StateFileError(ValueError):
+    """A state file (:func:`save_state`) cannot be read: damaged, a pickle, or another format."""
+
+
+def save_state(path: Path | str, meta: dict, arrays: dict) -> Path:
+    """A fitted model as one .npz without pickles: plain-valued ``meta`` (JSON, stored as the
+    text member ``meta_json``) beside numeric or text ``arrays``.  Readable by
+    :func:`load_state` and by nothing that could run code."""
+    if STATE_META in arrays:
+        raise ValueError(f"save_state: {STATE_META!r} is reserved for the metadata")
+    text = json.dumps(meta, sort_keys=True, default=_json_default, allow_nan=True)
+    for name, a in arrays.items():
+        if np.asarray(a).dtype.hasobject:
+            raise TypeError(f"save_state: array {name!r} holds Python objects; only numbers and text can be stored")
+    return save_npz(path, **{STATE_META: np.array(text)}, **arrays)
+
+
+def load_state(path: Path | str, fmt: str, what: str) -> tuple[dict, dict[str, np.ndarray]]:
+    """(meta, arrays) of a file written by :func:`save_state` whose ``meta["format"]`` is ``fmt``.
+
+    Raises :class:`StateFileError` naming ``path`` for a missing, truncated or damaged file,
+    a pickle (never unpickled: ``allow_pickle=False``), or a file of another format."""
+    path = Path(path)
+    if not path.is_file():
+        raise StateFileError(f"{what} {path} does not exist")
+    try:
+        arrays = load_npz(path)
+    except Exception as e:  # noqa: BLE001 -- zipfile, zlib, numpy and pickle refusals alike
+        head = path.read_bytes()[:2]
+        kind = "a pickle, which this version never reads" if head[:1] == b"\x80" else f"{type(e).__name__}: {e}"
+        raise StateFileError(f"{path}: not a readable {what} file ({kind})") from None
+    if STATE_META not in arrays or arrays[STATE_META].dtype.kind != "U" or arrays[STATE_META].ndim != 0:
+        raise StateFileError(f"{path}: not a {what} file (no {STATE_META} member)")
+    try:
+        meta = json.loads(str(arrays.pop(STATE_META)))
+    except json.JSONDecodeError as e:
+        raise StateFileError(f"{path}: the {what} file's metadata is not valid JSON ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != fmt:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise StateFileError(f"{path}: format {got!r}, expected {fmt!r}")
+    return meta, arrays
+
+
 def stored_key(arrays: dict, name: str = "key") -> str | None:
     """The string an artefact stores under ``name`` (None when it stores none)."""
     return str(arrays[name]) if name in arrays else None
@@ -130,6 +176,35 @@ def check_output_dir(path: Path | str, what: str = "output folder") -> Path:
         raise OutputDirError(f"{what} {path}: cannot create a folder there, {probe} is a file")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OutputDirError(f"{what} {path}: {probe} is not writable")
+    return path
+
+
+def check_owned_output_dir(path: Path | str, what: str, written_by_us, overwrite: bool = False, inputs=(),
+                           what_it_holds: str = "an earlier result") -> Path:
+    """:func:`check_output_dir`, and the folder is one a command may fill without losing
+    anything it did not write: it does not exist, is empty, or holds only entries that
+    ``written_by_us(name)`` accepts (an earlier output of the same command), which is
+    replaced only with ``overwrite``.  It is not one of ``inputs``, inside one, or a folder
+    holding one.  Raises :class:`OutputDirError` naming the folder and what is wrong."""
+    path = check_output_dir(path, what)
+    real = Path(os.path.realpath(path))
+    for inp in inputs:
+        r = Path(os.path.realpath(inp))
+        if real == r or r in real.parents:
+            raise OutputDirError(f"{what} {path} is {'the input' if real == r else 'inside the input'} {inp}; "
+                                 "choose a folder outside the inputs")
+        if real in r.parents:
+            raise OutputDirError(f"{what} {path} holds the input {inp}; choose a folder outside the inputs")
+    if path.is_dir():
+        names = sorted(p.name for p in path.iterdir())
+        foreign = [n for n in names if not written_by_us(n)]
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+            raise OutputDirError(f"{what} {path} is not empty and is not {what_it_holds}: it holds {shown}; "
+                                 "choose a new or empty folder (nothing was written)")
+        if names and not overwrite:
+            raise OutputDirError(f"{what} {path} already holds {what_it_holds}; add --overwrite to replace it "
+                                 "(nothing was written)")
     return path
 
 

@@ -8,7 +8,6 @@ import shutil
 import numpy as np
 import pytest
 
-from pedphone_lib.realphoto import pipeline as realphoto_pipeline
 from pedphone_lib.apply import (ModelBundleError, MultiPedestrianTracker, PedestrianActivityModel, associate,
                                 iou_matrix, nms, recall_by_height, schedule)
 from pedphone_lib.apply.predict import PredictError, read_boxes, run_predict
@@ -99,13 +98,6 @@ def test_model_is_a_scikit_learn_estimator():
 
 
 # ------------------------------------------------------------------ the street scene
-@pytest.fixture(scope="module")
-def scene(tmp_path_factory):
-    from pedphone_lib.data.scene import generate_scene
-
-    return generate_scene("smoke", 5, tmp_path_factory.mktemp("scene") / "S", n_frames=4, n_people=3, progress=False)
-
-
 def test_scene_writes_video_and_ground_truth(scene):
     import cv2
 
@@ -127,39 +119,7 @@ def test_scene_writes_video_and_ground_truth(scene):
     assert (scene / records).read_bytes() == (again / records).read_bytes()
 
 
-# ------------------------------------------------------------------ a small fitted bundle
-@pytest.fixture(scope="module")
-def bundle(tmp_path_factory):
-    """A bundle fitted on 36 drawn pedestrians, starting from untrained pose and gaze networks
-    (what is tested is the plumbing: the same code path as with trained networks)."""
-    from pedphone_lib.data.synthetic import generate_all
-    from pedphone_lib.gaze.heads import HeadGeometry
-    from pedphone_lib.gaze.network import GazeNet
-    from pedphone_lib.gaze.train import save_checkpoint
-    from pedphone_lib.pose import PoseEstimator
-
-    root = tmp_path_factory.mktemp("bundle")
-    import torch
-
-    torch.manual_seed(0)
-    pose = PoseEstimator(settings="smoke", device="cpu").save(root / "pose.pt")
-    net = GazeNet(crop_px=32, width=8, fc=(32, 16))
-    gaze = save_checkpoint(root / "gaze.pt", net, {"geometry": HeadGeometry(crop_px=32).to_dict(), "data_hash": "",
-                                                   "history": {}, "train_index": [], "held_index": [],
-                                                   "n_train_examples": 0}, {}, 0, "untrained")
-    data = generate_all("smoke", seed=4, out=root / "D", workers=1, settings={"n_singles": 36}, progress=False,
-                        corpora=("singles",))
-    mp = pytest.MonkeyPatch()
-    mp.setattr(realphoto_pipeline, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
-    try:
-        model = PedestrianActivityModel(profile="smoke", seed=0, device="cpu", log=lambda *a: None, K=5,
-                                        finetune_pose=False).fit(f"pedphone:{data / 'singles'}")
-        model.save(root / "M")
-    finally:
-        mp.undo()
-    return {"model": model, "path": root / "M", "data": data / "singles", "root": root}
-
-
+# ------------------------------------------------------------------ a small fitted bundle (conftest.py)
 def test_save_load_round_trip_gives_identical_predictions(bundle):
     from pedphone_lib.data.schema import load_dataset
 
@@ -176,7 +136,7 @@ def test_save_load_round_trip_gives_identical_predictions(bundle):
     man = json.loads((bundle["path"] / "manifest.json").read_text())
     assert man["training_data"]["n"] == int((load_dataset(bundle["data"]).split == "train").sum())
     assert len(man["training_data"]["sha256"]) == 64 and man["library_version"]
-    assert set(man["files"]) >= {"pose.pt", "gaze.pt", "ensemble.npz", "classifier.pkl"}
+    assert set(man["files"]) >= {"pose.pt", "gaze.pt", "ensemble.npz", "classifier.npz"}
 
 
 def test_a_damaged_or_foreign_bundle_is_refused(bundle, tmp_path):

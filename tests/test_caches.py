@@ -183,11 +183,11 @@ def test_classifier_records_the_estimates_it_was_fitted_on(tmp_path):
     ex = {k: d[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted")}
     clf = ActivityClassifier(K=10, quiet=True).fit(d["boxes"], d["y"], joints=d["joints"], gaze_features=d["gaze"],
                                                    hand_scores=d["p"], exemplars=ex)
-    clf.save(tmp_path / "keyed.pkl", made_from="EST-A")
-    clf.save(tmp_path / "older.pkl")
-    assert isinstance(ActivityClassifier.load(tmp_path / "keyed.pkl", made_from="EST-A"), ActivityClassifier)
-    assert isinstance(ActivityClassifier.load(tmp_path / "older.pkl"), ActivityClassifier)
-    for name in ("keyed.pkl", "older.pkl"):
+    clf.save(tmp_path / "keyed.npz", made_from="EST-A")
+    clf.save(tmp_path / "older.npz")
+    assert isinstance(ActivityClassifier.load(tmp_path / "keyed.npz", made_from="EST-A"), ActivityClassifier)
+    assert isinstance(ActivityClassifier.load(tmp_path / "older.npz"), ActivityClassifier)
+    for name in ("keyed.npz", "older.npz"):
         with pytest.raises(paths.StaleStageOutput, match=f"{name}.*rerun 05_pose_neighbours_fusion.ipynb"):
             ActivityClassifier.load(tmp_path / name, made_from="EST-B")
 

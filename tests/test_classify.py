@@ -1,4 +1,6 @@
 """Pose feature, evidence terms (eqs. 7-10), cross-validated scores, late fusion."""
+import json
+
 import numpy as np
 import pytest
 
@@ -570,26 +572,55 @@ def test_refit_fusion_equals_a_clone_fitted_from_scratch():
 
 
 def test_classifier_file_holds_exactly_its_parameters_and_fitted_attributes(tmp_path):
-    import pickle
+    import zipfile
 
-    from pedphone_lib.classify.pipeline import FITTED_ATTRIBUTES
+    from pedphone_lib.classify.pipeline import CLASSIFIER_FORMAT, FITTED_ATTRIBUTES
+    from pedphone_lib.io import load_state, save_state
 
     clf, d, te = _fit_standin(n=200, n_test=60, K=20, cues="pose_hands")
-    path = clf.save(tmp_path / "clf.pkl", made_from="abc")
+    path = clf.save(tmp_path / "clf.npz", made_from="abc")
     back = ActivityClassifier.load(path)
     assert back.get_params() == clf.get_params() and back.made_from_ == "abc"
     args = (d["joints"][te], d["boxes"][te], d["gaze"][te], d["p"][te])
     np.testing.assert_array_equal(back.predict_proba_from_cues(*args), clf.predict_proba_from_cues(*args))
-    state = pickle.loads(path.read_bytes())
-    assert set(FITTED_ATTRIBUTES) <= set(state)
-    for change, match in (({"extra_": 1}, "unknown key.*extra_"), ({"fusion_": None}, None)):
-        bad = dict(state, **change)
-        if match is None:
-            del bad["fusion_"]
-            match = "lacks key.*fusion_"
-        (tmp_path / "bad.pkl").write_bytes(pickle.dumps(bad))
-        with pytest.raises(ValueError, match=f"bad.pkl.*{match}"):
-            ActivityClassifier.load(tmp_path / "bad.pkl")
+    np.testing.assert_array_equal(back.predict_from_cues(*args), clf.predict_from_cues(*args))
+    assert all(hasattr(back, k) for k in FITTED_ATTRIBUTES)
+    # the file is an .npz of numbers and text only
+    with zipfile.ZipFile(path) as z:
+        assert all(n.endswith(".npy") for n in z.namelist())
+    meta, arrays = load_state(path, CLASSIFIER_FORMAT, "ActivityClassifier")
+    for change, match in ((("arrays", "extra_"), "unknown key.*extra_"), (("drop", "y_"), "lacks key.*y_"),
+                          (("params", "nonsense"), "unknown key.*nonsense"), (("K", "abc"), "K must be an integer")):
+        m, a = json.loads(json.dumps(meta)), dict(arrays)
+        if change[0] == "arrays":
+            a[change[1]] = np.zeros(3)
+        elif change[0] == "drop":
+            del a[change[1]]
+        elif change[0] == "params":
+            m["params"][change[1]] = 1
+        else:
+            m["params"]["K"] = change[1]
+        save_state(tmp_path / "bad.npz", m, a)
+        with pytest.raises(ValueError, match=f"bad.npz.*{match}"):
+            ActivityClassifier.load(tmp_path / "bad.npz")
+
+
+def test_classifier_files_that_could_run_code_are_refused_unread(tmp_path):
+    """A pickle (the old format, or any payload) and an .npz member holding a pickled
+    object are refused without being unpickled: the payload never runs."""
+    import pickle
+
+    from payloads import Payload, swap_npz_member
+
+    Payload.marker = tmp_path / "ran"
+    clf, _, _ = _fit_standin(n=80, n_test=0, K=10, cues="pose_hands")
+    (tmp_path / "old.npz").write_bytes(pickle.dumps({"K": Payload()}))
+    with pytest.raises(ValueError, match="old.npz: not a readable ActivityClassifier file .*pickle"):
+        ActivityClassifier.load(tmp_path / "old.npz")
+    swap_npz_member(clf.save(tmp_path / "good.npz"), tmp_path / "swapped.npz", "y_.npy")
+    with pytest.raises(ValueError, match="swapped.npz"):
+        ActivityClassifier.load(tmp_path / "swapped.npz")
+    assert not Payload.marker.exists()
 
 
 def test_fit_caveats_are_returned_and_warned_unless_quiet():

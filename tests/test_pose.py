@@ -303,7 +303,7 @@ def test_a_checkpoint_from_before_context_pool_loads_and_fine_tunes(tmp_path):
     imgs, joints, boxes = stick_figures(4, seed=2)
     st = resolve_settings("smoke", context_pool="mean")
     path = PoseEstimator(settings=st, device="cpu").save(tmp_path / "old.pt")
-    ck = torch.load(path, weights_only=False)
+    ck = torch.load(path, weights_only=True)            # plain values only: no code can run
     del ck["settings"]["context_pool"]                 # as written before the setting existed
     torch.save(ck, path)
     est = PoseEstimator.load(path, device="cpu")
@@ -311,6 +311,24 @@ def test_a_checkpoint_from_before_context_pool_loads_and_fine_tunes(tmp_path):
     model, hist = train_cpm(dict(images=imgs, boxes=boxes, joints=joints), est.settings, init=est, phase="finetune",
                             epochs=1, device="cpu", progress=False)
     assert model.pool == "mean" and len(hist["loss"]) >= 1
+
+
+def test_a_checkpoint_holding_an_object_is_refused_without_running_it(tmp_path):
+    """``torch.load(weights_only=True)``: a pickled object anywhere in the checkpoint (a
+    payload whose unpickling would write a file) is refused, and the payload never runs."""
+    from payloads import Payload
+
+    Payload.marker = marker = tmp_path / "ran"
+    path = PoseEstimator(settings="smoke", device="cpu").save(tmp_path / "ok.pt")
+    ck = torch.load(path, weights_only=True)
+    assert PoseEstimator.load(path, device="cpu").settings["input_size"] == ck["settings"]["input_size"]
+    ck["history"] = {"loss": [1.0], "note": Payload()}
+    torch.save(ck, tmp_path / "evil.pt")
+    torch.save(Payload(), tmp_path / "whole.pt")
+    for name in ("evil.pt", "whole.pt"):
+        with pytest.raises(ValueError, match=f"{name} is unreadable or holds objects other than tensors"):
+            PoseEstimator.load(tmp_path / name, device="cpu")
+    assert not marker.exists()
 
 
 def test_loss_supervises_every_stage_and_trims_outliers():

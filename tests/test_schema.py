@@ -22,8 +22,8 @@ def _img():
     return (np.arange(200 * 100 * 3) % 251).astype(np.uint8).reshape(200, 100, 3)
 
 
-def _write(root, records, kind="singles", manifest=None):
-    with DatasetWriter(root, kind, manifest) as w:
+def _write(root, records, kind="singles", manifest=None, overwrite=False):
+    with DatasetWriter(root, kind, manifest, overwrite=overwrite) as w:
         for r in records:
             w.add(r, _img())
     return root
@@ -163,7 +163,7 @@ def test_writer_is_atomic(tmp_path):
     root = _write(tmp_path / "ds", [_record(0), _record(1)])
     before = (root / "records.jsonl").read_bytes()
     with pytest.raises(RuntimeError):
-        with DatasetWriter(root, "singles") as w:
+        with DatasetWriter(root, "singles", overwrite=True) as w:
             w.add(_record(5), _img())
             raise RuntimeError("interrupted")
     # the old dataset is intact and no staging folder is left behind
@@ -171,7 +171,32 @@ def test_writer_is_atomic(tmp_path):
     assert len(load_dataset(root)) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
     # a completed write replaces the folder in one go (no stale images survive)
-    _write(root, [_record(7)])
+    _write(root, [_record(7)], overwrite=True)
     ds = load_dataset(root)
     assert ds.ids.tolist() == ["p007"] and not (root / "images" / "p000.png").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
+
+
+def test_the_writer_replaces_only_a_dataset_it_could_have_written(tmp_path):
+    """An existing folder is replaced only when empty or a dataset; a generator's writer
+    replaces only its own datasets (or any with overwrite=True); a folder holding anything
+    else is refused before any work."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "precious.txt").write_text("x")
+    with pytest.raises(DatasetError, match="mine exists and is not a dataset folder .precious.txt"):
+        DatasetWriter(mine, "singles")
+    assert (mine / "precious.txt").read_text() == "x"
+    gen = _write(tmp_path / "gen", [_record(0)], manifest={"generator": "pedphone.test"})
+    _write(gen, [_record(0), _record(1)], manifest={"generator": "pedphone.test"})      # same generator: replaced
+    assert len(load_dataset(gen)) == 2
+    with pytest.raises(DatasetError, match="already holds a dataset .pedphone.test. that this writer did not"):
+        DatasetWriter(gen, "singles", {"generator": "someone.else"})
+    with DatasetWriter(gen, "singles", {"generator": "someone.else"}, overwrite=True) as w:
+        w.add(_record(3), _img())
+    assert load_dataset(gen).ids.tolist() == ["p003"]
+    _write(gen, [_record(4)])                       # a writer of its own dataset (no generator) replaces it
+    assert load_dataset(gen).ids.tolist() == ["p004"]
+    (tmp_path / "empty").mkdir()
+    _write(tmp_path / "empty", [_record(0)])
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

@@ -85,6 +85,14 @@ class HogPedestrianDetector:
         """Height (px) of the person the window holds: the smallest found at the image's own scale."""
         return WINDOWS[self.window]["person_px"]
 
+    def min_image_size(self, min_height: float | None = None) -> tuple[int, int]:
+        """The smallest image (w, h) px searched: the window at the image's search scale.
+        OpenCV's ``detectMultiScale`` corrupts memory on images smaller than its window
+        (padding included), so :meth:`detect` finds nobody in a smaller one without calling it."""
+        up = WINDOWS[self.window]["person_px"] / (self.min_height if min_height is None else float(min_height))
+        win_w, win_h = WINDOWS[self.window]["size"]
+        return int(np.ceil(win_w / up)), int(np.ceil(win_h / up))
+
     def __repr__(self) -> str:
         return (f"HogPedestrianDetector(window={self.window!r}, min_height={self.min_height:g}, scale={self.scale:g}, "
                 f"hit_threshold={self.hit_threshold:g})")
@@ -150,6 +158,9 @@ class HogPedestrianDetector:
         else:
             inter = (cv2.INTER_LINEAR if up > 1 else cv2.INTER_AREA) if interpolation is None else interpolation
             work = cv2.resize(np.ascontiguousarray(img), None, fx=up, fy=up, interpolation=inter)
+        win_w, win_h = WINDOWS[self.window]["size"]
+        if work.shape[1] < win_w or work.shape[0] < win_h:
+            return np.zeros((0, 4)), np.zeros(0)      # no window fits; OpenCV would crash, not refuse
         gray = cv2.cvtColor(np.ascontiguousarray(work), cv2.COLOR_RGB2GRAY)
         s = self.win_stride
         rects, weights = self._hog.detectMultiScale(gray, hitThreshold=self.hit_threshold, winStride=(s, s),

@@ -9,12 +9,19 @@ images; ``save`` / ``load`` write and read a bundle folder::
     MODEL/pose.pt            the fine-tuned pose network (PoseEstimator checkpoint)
     MODEL/gaze.pt            the frozen gaze network
     MODEL/ensemble.npz       the exemplar-SVM ensemble
-    MODEL/classifier.pkl     neighbour database, evidence terms and fusion SVMs
+    MODEL/classifier.npz     neighbour database, evidence terms and fusion SVMs
     MODEL/gpdm_bank.npz      the GPDMs of the pose tracker (paper V-A), when available
 
-``load`` refuses a bundle of another library version or format, and any file whose
-checksum differs from the manifest's, with a message naming the file.  The checksums find
-damage, not tampering: ``classifier.pkl`` is a pickle, so load only bundles you trust.
+No file of a bundle can run code: the arrays are .npz read with ``allow_pickle=False``,
+the networks torch state dicts and plain values read with ``weights_only=True``, the rest
+JSON.  ``load`` refuses a bundle of another library version or format, a manifest whose
+settings or file list are not what :meth:`save` writes (a name outside the bundle, an
+unknown file), any file whose checksum differs from the manifest's, and any file that
+cannot be read as its format, with a message naming the file.  The checksums find damage;
+what makes a bundle from elsewhere safe to load is that none of its formats executes.
+
+``save`` never deletes what it did not write: the folder must be new, empty, or a bundle
+(replaced only by ``fit --overwrite``), and not an input (:func:`check_model_out`).
 """
 from __future__ import annotations
 
@@ -22,6 +29,7 @@ import hashlib
 import json
 import os
 import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Sequence
@@ -33,9 +41,15 @@ from sklearn.utils.validation import check_is_fitted
 from .. import __version__, paths
 from ..constants import ACTIVITIES, N_CLASSES
 
-BUNDLE_FORMAT = "pedphone-model/1"
-FILES = ("pose.pt", "gaze.pt", "ensemble.npz", "classifier.pkl")
+BUNDLE_FORMAT = "pedphone-model/2"
+FILES = ("pose.pt", "gaze.pt", "ensemble.npz", "classifier.npz")
 OPTIONAL_FILES = ("gpdm_bank.npz",)
+MANIFEST = "manifest.json"
+# What bundles of earlier formats held beside these: replaced (never read) by a new fit.
+LEGACY_FILES = ("classifier.pkl",)
+# The fewest training pedestrians of each activity present: the classifier's train score
+# vectors come from stratified 5-fold cross-validation (ActivityClassifier's n_folds).
+MIN_PER_CLASS = 5
 
 
 class ModelBundleError(ValueError):
@@ -53,14 +67,24 @@ def sha256_file(path: Path | str, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+def _canonical(a, decimals: int = 3) -> bytes:
+    """Bytes of a float array that equal arrays share: rounded, NaN as one fixed value plus its mask."""
+    a = np.round(np.asarray(a, np.float64), decimals)
+    missing = np.isnan(a)
+    return np.where(missing, 0.0, a).tobytes() + np.packbits(missing).tobytes()
+
+
 def training_data_hash(ds) -> str:
-    """sha256 over the training rows' ids, boxes, labels and image bytes: what the model saw."""
+    """sha256 over what the model saw of each training row: id, box, annotated joints and
+    their visibility, hands, objects, activity, and the bytes of every image."""
     h = hashlib.sha256()
     seen: set[str] = set()
     for i in range(len(ds)):
-        h.update(str(ds.ids[i]).encode())
-        h.update(np.asarray(ds.boxes[i], np.float64).round(3).tobytes())
-        h.update(np.int64(ds.activity[i]).tobytes())
+        h.update(str(ds.ids[i]).encode() + b"\0")
+        for a in (ds.boxes[i], ds.joints[i], ds.hands[i]):
+            h.update(_canonical(a))
+        for a in (ds.joint_vis[i], ds.hand_vis[i], ds.objects[i], ds.activity[i]):
+            h.update(np.asarray(a, np.int64).tobytes())
         p = str(ds.image_paths[i])
         if p not in seen:
             seen.add(p)
@@ -148,8 +172,14 @@ class PedestrianActivityModel(BaseEstimator):
         if isinstance(train, (str, os.PathLike)):
             spec = str(train)
             train = load_spec(spec, "train", seed=self.seed)
-        if len(np.unique(train.activity)) < 2:
+        counts = np.bincount(np.asarray(train.activity, int), minlength=N_CLASSES)
+        if (counts > 0).sum() < 2:
             raise ValueError(f"{spec or train.root}: the training set holds a single activity; need at least two")
+        few = [f"{ACTIVITIES[c]} ({counts[c]})" for c in range(N_CLASSES) if 0 < counts[c] < MIN_PER_CLASS]
+        if few:
+            raise ValueError(f"{spec or train.root}: too few training pedestrians of {', '.join(few)}: each activity "
+                             f"present needs at least {MIN_PER_CLASS} (the classifier's {MIN_PER_CLASS}-fold "
+                             "cross-validation); add pedestrians or leave that activity out")
         images = read_set_images(train) if images is None else list(images)
         pipe = RealPhotoPipeline(profile=self.profile, seed=self.seed, upstream_profile=self.upstream_profile,
                                  upstream_seed=self.upstream_seed, device=self.device, log=self.log,
@@ -255,19 +285,21 @@ class PedestrianActivityModel(BaseEstimator):
         return out
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | Path) -> Path:
-        """Write the bundle folder ``path`` atomically (staged beside it, then renamed)."""
+    def save(self, path: str | Path, overwrite: bool = False) -> Path:
+        """Write the bundle folder ``path``, staged beside it and then moved in.
+
+        ``path`` must be new, empty, or a bundle (replaced only with ``overwrite``): see
+        :func:`check_model_out`, which is checked again here before anything is written."""
         self._check_fitted()
-        path = Path(path)
-        stage = path.parent / f".{path.name}.partial"
-        if stage.exists():
-            shutil.rmtree(stage)
-        stage.mkdir(parents=True)
+        path = check_model_out(path, overwrite=overwrite)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # a fresh staging folder of our own, so that nothing of anyone else's is ever removed
+        stage = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent))
         try:
             self.pose_.save(stage / "pose.pt")
             self._save_gaze(stage / "gaze.pt")
             self.ensemble_.save(stage / "ensemble.npz")
-            self.classifier_.save(stage / "classifier.pkl")
+            self.classifier_.save(stage / "classifier.npz")
             if getattr(self, "bank_", None):
                 from ..tracking.models import save_bank
 
@@ -276,17 +308,11 @@ class PedestrianActivityModel(BaseEstimator):
             man = {**self.manifest_, "files": files, "saved": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
             from ..io import write_json
 
-            write_json(stage / "manifest.json", man)
+            write_json(stage / MANIFEST, man)
+            _move_bundle_in(stage, path)
         except BaseException:
             shutil.rmtree(stage, ignore_errors=True)
             raise
-        old = path.parent / f".{path.name}.old"
-        if old.exists():
-            shutil.rmtree(old)
-        if path.exists():
-            os.replace(path, old)
-        os.replace(stage, path)
-        shutil.rmtree(old, ignore_errors=True)
         self.manifest_ = man
         return path
 
@@ -298,7 +324,9 @@ class PedestrianActivityModel(BaseEstimator):
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None, log=print) -> "PedestrianActivityModel":
-        """Read a bundle written by :meth:`save`, checking format, version and checksums."""
+        """Read a bundle written by :meth:`save`, checking format, version, settings and
+        checksums (:func:`check_bundle`); every file is read by a reader that cannot run
+        code, and one that cannot be read as its format raises :class:`ModelBundleError`."""
         from ..classify import ActivityClassifier
         from ..gaze import GazeFeatureExtractor
         from ..hands import ExemplarSVMEnsemble
@@ -311,19 +339,25 @@ class PedestrianActivityModel(BaseEstimator):
         obj = cls(profile=st["profile"], seed=st["seed"], upstream_profile=up.get("profile"),
                   upstream_seed=up.get("seed"), device=device, log=log,
                   **{k: st[k] for k in cls.PIPELINE_PARAMS if k in st})
-        try:
-            obj.pose_ = PoseEstimator.load(path / "pose.pt", device=device)
-            obj.gaze_ = GazeFeatureExtractor.load(path / "gaze.pt", device=device)
-            obj.ensemble_ = ExemplarSVMEnsemble.load(path / "ensemble.npz")
-            obj.classifier_ = ActivityClassifier.load(path / "classifier.pkl")
-            obj.bank_ = None
-            if (path / "gpdm_bank.npz").is_file():
-                from ..tracking.models import load_bank
+        readers = (("pose.pt", "pose_", lambda f: PoseEstimator.load(f, device=device)),
+                   ("gaze.pt", "gaze_", lambda f: GazeFeatureExtractor.load(f, device=device)),
+                   ("ensemble.npz", "ensemble_", ExemplarSVMEnsemble.load),
+                   ("classifier.npz", "classifier_", ActivityClassifier.load))
+        for name, attr, read in readers:
+            try:
+                setattr(obj, attr, read(path / name))
+            except Exception as e:  # noqa: BLE001 -- zip, torch, numpy and format errors alike
+                raise ModelBundleError(f"model bundle {path}: {name} passed its checksum but cannot be read "
+                                       f"as a {name.rsplit('.', 1)[1]} file ({type(e).__name__}: {e})") from None
+        obj.bank_ = None
+        if (path / "gpdm_bank.npz").is_file():
+            from ..tracking.models import load_bank
 
+            try:
                 obj.bank_ = load_bank(path / "gpdm_bank.npz")
-        except (OSError, ValueError, KeyError, EOFError, ImportError, AttributeError) as e:
-            raise ModelBundleError(f"model bundle {path}: a file passed its checksum but cannot be read "
-                                   f"({type(e).__name__}: {e})") from None
+            except Exception as e:  # noqa: BLE001
+                raise ModelBundleError(f"model bundle {path}: gpdm_bank.npz passed its checksum but cannot be "
+                                       f"read ({type(e).__name__}: {e})") from None
         obj.gaze_path_ = path / "gaze.pt"
         obj.classes_ = np.array(ACTIVITIES)
         obj.manifest_ = man
@@ -331,29 +365,125 @@ class PedestrianActivityModel(BaseEstimator):
         return obj
 
 
+def _move_bundle_in(stage: Path, path: Path) -> None:
+    """Put the staged bundle at ``path``: a rename when ``path`` is new; into an empty folder
+    or over an earlier bundle file by file, its manifest removed first and written last,
+    so that the folder is never taken for a bundle mixing two fits."""
+    if not path.exists():
+        os.replace(stage, path)
+        return
+    (path / MANIFEST).unlink(missing_ok=True)
+    new = {f.name for f in stage.iterdir()}
+    for name in sorted(new - {MANIFEST}):
+        os.replace(stage / name, path / name)
+    for name in set(FILES + OPTIONAL_FILES + LEGACY_FILES) - new:
+        (path / name).unlink(missing_ok=True)
+    os.replace(stage / MANIFEST, path / MANIFEST)
+    stage.rmdir()
+
+
+def is_bundle_file(name: str) -> bool:
+    """Whether ``name`` is a file a bundle folder holds (what :meth:`save` writes, or wrote
+    in an earlier format)."""
+    return name in FILES + OPTIONAL_FILES + LEGACY_FILES + (MANIFEST,)
+
+
+def check_model_out(out: Path | str, overwrite: bool = False, inputs=()) -> Path:
+    """``out`` (resolved) if a bundle may be written there: a new or empty folder, or an
+    earlier bundle (only with ``overwrite``), not an input, not inside one and not holding
+    one; else :class:`~pedphone_lib.io.OutputDirError` naming it.  Creates nothing."""
+    from ..io import check_owned_output_dir
+
+    out = Path(os.path.abspath(out))
+    return check_owned_output_dir(out, "--out", is_bundle_file, overwrite=overwrite, inputs=inputs,
+                                  what_it_holds="a model bundle")
+
+
+def _setting_checks() -> dict:
+    """Per stored setting: (test, what it must be)."""
+    def opt_int(lo):
+        return (lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool) and v >= lo),
+                f"None or a whole number >= {lo}")
+
+    def opt_float(lo, hi=np.inf, open_lo=False):
+        return (lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                                        and (v > lo if open_lo else v >= lo) and v <= hi),
+                f"None or a number in {'(' if open_lo else '['}{lo:g}, {hi:g}]")
+
+    from ..classify.fusion import CUE_SETS
+
+    def is_bool(v):
+        return isinstance(v, bool)
+
+    return {"profile": (lambda v: v in paths.PROFILES, f"one of {list(paths.PROFILES)}"),
+            "seed": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+            "K": opt_int(1), "finetune_epochs": opt_int(0), "crossfit": opt_int(1), "max_finetune": opt_int(1),
+            "lr": opt_float(0, open_lo=True), "trim": opt_float(0, 1), "pose_upper": opt_float(0, 1, open_lo=True),
+            "fusion_kernel": (lambda v: v is None or v in ("rbf", "linear", "cv"), "None, 'rbf', 'linear' or 'cv'"),
+            "finetune_pose": (is_bool, "true or false"), "balance": (is_bool, "true or false"),
+            "cues": (lambda v: v in CUE_SETS, f"one of {list(CUE_SETS)}"),
+            "method": (lambda v: v in ("fusion", "map"), "'fusion' or 'map'")}
+
+
 def check_bundle(path: Path | str) -> dict:
     """The manifest of a bundle folder after checking it; raises :class:`ModelBundleError`
-    saying what is wrong (missing, other format or version, missing or damaged file)."""
+    saying what is wrong (missing, other format or version, settings or file list that
+    :meth:`PedestrianActivityModel.save` does not write, missing, unknown or damaged file)."""
     path = Path(path)
-    mpath = path / "manifest.json"
+    mpath = path / MANIFEST
+    refit = "refit it with this version (`python -m pedphone_lib fit --train DATA --out MODEL`)"
     if not path.is_dir():
         raise ModelBundleError(f"model bundle {path} does not exist (make one with `python -m pedphone_lib fit`)")
     if not mpath.is_file():
         raise ModelBundleError(f"{path}: no manifest.json, not a pedphone model bundle")
     try:
-        man = json.loads(mpath.read_text())
+        man = json.loads(mpath.read_bytes().decode("utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ModelBundleError(f"{mpath}: damaged, not valid JSON ({e})") from None
-    if not isinstance(man, dict) or man.get("format") != BUNDLE_FORMAT:
-        raise ModelBundleError(f"{mpath}: format {man.get('format') if isinstance(man, dict) else None!r}, "
-                               f"expected {BUNDLE_FORMAT!r}")
+    if not isinstance(man, dict):
+        raise ModelBundleError(f"{mpath}: expected a JSON object, got {type(man).__name__}")
+    if man.get("format") == "pedphone-model/1":
+        raise ModelBundleError(f"{path}: an older bundle (format pedphone-model/1, whose classifier is a pickle, "
+                               f"which this version never reads); {refit}")
+    if man.get("format") != BUNDLE_FORMAT:
+        raise ModelBundleError(f"{mpath}: format {man.get('format')!r}, expected {BUNDLE_FORMAT!r}")
     if man.get("library_version") != __version__:
         raise ModelBundleError(f"{path}: made by pedphone_lib {man.get('library_version')!r}, this is {__version__!r}; "
-                               "refit the model with this version (`python -m pedphone_lib fit`)")
-    files = man.get("files") or {}
+                               f"{refit}")
+    st = man.get("settings")
+    if not isinstance(st, dict):
+        raise ModelBundleError(f"{mpath}: field 'settings' must be an object of the training's settings")
+    checks = _setting_checks()
+    unknown = sorted(set(st) - set(checks))
+    if unknown:
+        raise ModelBundleError(f"{mpath}: unknown setting(s) {unknown} in field 'settings'")
+    for k in ("profile", "seed"):
+        if k not in st:
+            raise ModelBundleError(f"{mpath}: field 'settings' lacks {k!r}")
+    for k, v in st.items():
+        ok, must = checks[k]
+        if not ok(v):
+            raise ModelBundleError(f"{mpath}: setting {k!r} is {json.dumps(v)}, it must be {must}")
+    up = man.get("upstream", {})
+    if not isinstance(up, dict):
+        raise ModelBundleError(f"{mpath}: field 'upstream' must be an object")
+    files = man.get("files")
+    if not isinstance(files, dict):
+        raise ModelBundleError(f"{mpath}: field 'files' must map file names to sha256 digests, got "
+                               f"{type(files).__name__}")
+    for name, digest in files.items():
+        if name not in FILES + OPTIONAL_FILES:
+            raise ModelBundleError(f"{mpath}: field 'files' lists {name!r}, which is not a file of a bundle "
+                                   f"(expected {list(FILES + OPTIONAL_FILES)})")
+        if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
+            raise ModelBundleError(f"{mpath}: the sha256 of {name} is not 64 hex digits")
     for name in FILES:
         if name not in files:
             raise ModelBundleError(f"{mpath}: lists no checksum for {name}")
+    extra = sorted(f.name for f in path.iterdir() if f.name != MANIFEST and f.name not in files)
+    if extra:
+        raise ModelBundleError(f"{path}: holds {extra}, which its manifest does not list; a bundle holds only "
+                               "what `fit` wrote")
     for name, digest in files.items():
         f = path / name
         if not f.is_file():
@@ -363,16 +493,23 @@ def check_bundle(path: Path | str) -> dict:
     return man
 
 
+def _train_root(spec: str) -> Path | None:
+    """The folder a dataset spec reads (``pedphone:DIR``, ``stanford40:ROOT``), if it names one."""
+    kind, _, rest = str(spec).partition(":")
+    return Path(rest) if rest and kind in ("pedphone", "stanford40") else None
+
+
 def fit_cli(args) -> int:
-    """``python -m pedphone_lib fit --train SPEC --out MODEL [--profile P] [--seed N]``."""
+    """``python -m pedphone_lib fit --train SPEC --out MODEL [--overwrite] [--profile P] [--seed N]``."""
     import sys
 
     from ..data.schema import DatasetError
     from ..evaluate import EvaluateError
+    from ..io import OutputDirError
 
-    out = Path(args.out)
     try:
-        check_output_dir(out, "--out")
+        root = _train_root(args.train)
+        out = check_model_out(args.out, overwrite=args.overwrite, inputs=[root] if root is not None else [])
         profile = args.profile
         if profile is None:
             from ..realphoto import upstream_files
@@ -380,8 +517,8 @@ def fit_cli(args) -> int:
             profile = upstream_files(None, args.seed)[0]
         model = PedestrianActivityModel(profile=profile, seed=args.seed)
         model.fit(args.train)
-        model.save(out)
-    except (DatasetError, EvaluateError, ModelBundleError, paths.MissingStageOutput, ValueError) as e:
+        model.save(out, overwrite=args.overwrite)
+    except (DatasetError, EvaluateError, ModelBundleError, OutputDirError, paths.MissingStageOutput, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     m = model.manifest_
@@ -401,16 +538,6 @@ def fit_default_model(profile: str, seed: int = 0, path: Path | str | None = Non
     :func:`default_model_path` unless ``path``)."""
     spec = f"pedphone:{paths.require(paths.dataset_dir(profile, seed) / 'singles', '00_dataset.ipynb', 'the singles')}"
     model = PedestrianActivityModel(profile=profile, seed=seed, upstream_profile=profile, log=log).fit(spec)
-    model.save(default_model_path(profile, seed) if path is None else path)
+    # the default path is the notebook's own work folder: a re-run replaces its earlier bundle
+    model.save(default_model_path(profile, seed) if path is None else path, overwrite=path is None)
     return model
-
-
-def check_output_dir(out: Path | str, flag: str = "--out") -> Path:
-    """``out`` must be a folder we can create or write into (checked before any work)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{flag} {out}: exists and is not a folder")
-    parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{flag} {out}: {parent} is not writable")
-    return out

@@ -15,9 +15,23 @@ Writes ``DIR/predictions.jsonl``, one line per person per image or video frame::
      "activity", "probabilities": {class: p}, "cues": {"gaze", "hand", "prior": [3 floats]},
      "pose_measured", "esvm_ran"}          (track/frame/flags for video frames)
 
-and an annotated copy of every input beside it (``<name>_annotated.jpg`` / ``.mp4``): box,
-skeleton, label and confidence.  A file that cannot be read is reported by name and skipped;
-the exit status is then 1, with the other files' results written.
+``DIR/predictions.meta.json``, what the run read: per input its status (``ok``, ``short``:
+a video that decoded fewer frames than its header announces, ``partial``: a video that
+failed part-way whose frames were kept with ``--keep-partial``, ``skipped``) with the
+reason, its records, and for videos the frames decoded against the header's count; and an
+annotated copy of every input (``<name>_annotated.jpg`` / ``.mp4``): box, skeleton, label
+and confidence.  Both files are written at the end, replacing an earlier run's only then.
+
+Each input is checked before native code sees it (an image too small for the detector, a
+box that is not finite, too small, or not within the image); one that fails is named,
+skipped and counted, and every other input's results are written.  A video that fails
+part-way keeps none of its records unless ``--keep-partial``.  Exit status
+(:func:`exit_code`): 0 every input read in full; 1 some input skipped or kept in part;
+3 none skipped, but some video shorter than its header says (truncated or damaged);
+2 bad arguments, nothing done.
+
+The output folder is checked before any work: it must be new, empty, or an earlier
+``predict`` output (replaced only with ``--overwrite``), and not inside an input.
 """
 from __future__ import annotations
 
@@ -37,24 +51,53 @@ IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 VIDEO_EXT = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".webm"}
 COLOURS = {0: (60, 180, 75), 1: (255, 140, 0), 2: (220, 40, 60)}   # RGB per activity
 SHORT = {0: "none", 1: "texting", 2: "call"}
+# The smallest person box (w, h) px classified: below it the pose crop and the hand windows
+# (a fraction of the box height) hold too few pixels to mean anything.
+MIN_BOX_PX = (4.0, 16.0)
+# How far (px) a given box may reach past the image's border (1-based box conventions).
+BOX_TOLERANCE_PX = 1.0
+EXIT_OK, EXIT_SKIPPED, EXIT_USAGE, EXIT_SHORT = 0, 1, 2, 3
+RESULTS, META = "predictions.jsonl", "predictions.meta.json"
 
 
 class PredictError(ValueError):
     """A bad input or output argument of ``predict``; the message names it."""
 
 
+class InputError(PredictError):
+    """One input cannot be used (the run skips it and goes on); the message names it."""
+
+
+def _num(v) -> str:
+    """A number as people write it (no numpy repr, no trailing zeros)."""
+    return f"{float(v):g}"
+
+
+def _box_text(b) -> str:
+    return "[" + ", ".join(_num(v) for v in b) + "]"
+
+
 # ------------------------------------------------------------------------------ inputs
-def expand_inputs(inputs) -> list[tuple[str, Path, dict]]:
-    """(kind, path, extra) per file to process: kind "image" or "video"; a dataset folder
-    gives its images with ``extra["boxes"]``.  Raises :class:`PredictError` for a missing path."""
-    out = []
+def expand_inputs(inputs) -> tuple[list[tuple[str, Path, dict]], dict[str, str]]:
+    """((kind, path, extra) per file to process, {input: reason} of folders that cannot be
+    read): kind "image" or "video"; a dataset folder gives its images with
+    ``extra["boxes"]``.  Raises :class:`PredictError` for a path that does not exist."""
+    from ..data.schema import DatasetError
+
+    out, bad = [], {}
     for raw in inputs:
         p = Path(raw)
         if not p.exists():
             raise PredictError(f"input {raw}: no such file or folder")
-        if p.is_dir():
+        if not p.is_dir():
+            out.append(("video" if p.suffix.lower() in VIDEO_EXT else "image", p, {}))
+            continue
+        try:
             if (p / "scene.json").is_file():
                 meta = json.loads((p / "scene.json").read_text())
+                if not isinstance(meta, dict) or not isinstance(meta.get("video"), str) or \
+                        Path(meta["video"]).name != meta["video"]:
+                    raise InputError(f"{p / 'scene.json'}: field 'video' must name a file in the folder")
                 out.append(("video", p / meta["video"], {}))
             elif (p / "manifest.json").is_file() and (p / "records.jsonl").is_file():
                 from ..data.schema import load_dataset
@@ -69,9 +112,34 @@ def expand_inputs(inputs) -> list[tuple[str, Path, dict]]:
                     ext = f.suffix.lower()
                     if f.is_file() and ext in IMAGE_EXT | VIDEO_EXT and not f.stem.endswith("_annotated"):
                         out.append(("video" if ext in VIDEO_EXT else "image", f, {}))
-        else:
-            out.append(("video" if p.suffix.lower() in VIDEO_EXT else "image", p, {}))
-    return out
+        except (OSError, ValueError, UnicodeDecodeError, DatasetError) as e:
+            bad[str(p)] = str(e)
+    return out, bad
+
+
+def _decode_text(path: Path) -> str:
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise PredictError(f"--boxes {path}: not UTF-8 text (byte {e.start} cannot be decoded)") from None
+
+
+def _as_boxes(v, where: str) -> np.ndarray:
+    """(N, 4) float boxes from a JSON value: a list of [x, y, w, h] lists of numbers."""
+    if not isinstance(v, list) or not all(isinstance(b, list) for b in v):
+        raise PredictError(f"{where}: expected a list of [x, y, w, h] boxes, got {json.dumps(v)[:60]}")
+    for i, b in enumerate(v, 1):
+        if len(b) != 4 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in b):
+            raise PredictError(f"{where}: box {i} must be 4 numbers [x, y, w, h], got {json.dumps(b)[:60]}")
+    return np.asarray(v, float).reshape(-1, 4)
+
+
+def _check_box_values(a: np.ndarray, where: str) -> None:
+    for i, b in enumerate(a, 1):
+        if not np.isfinite(b).all():
+            raise PredictError(f"{where}: box {i} {_box_text(b)} holds a value that is not a finite number")
+        if b[2] <= 0 or b[3] <= 0:
+            raise PredictError(f"{where}: box {i} {_box_text(b)}: boxes must be [x, y, w, h] with positive size")
 
 
 def read_boxes(path) -> dict:
@@ -80,45 +148,82 @@ def read_boxes(path) -> dict:
     JSON: ``{"file name": [[x, y, w, h], ...]}`` for images, ``{"file name": {"frame": [[...], ...]}}``
     for videos.  CSV: header ``file,frame,x,y,w,h`` (frame empty for images).  File names
     match the input's name or its full path.  Returns {name: array (N, 4)} or
-    {name: {frame: array}}.
+    {name: {frame: array}}.  Every value is checked here (numbers, finite, positive size);
+    whether a box lies within its image is checked per input.
     """
     path = Path(path)
     if not path.is_file():
         raise PredictError(f"--boxes {path}: no such file")
+    text = _decode_text(path)
     out: dict = {}
     if path.suffix.lower() == ".csv":
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        need = {"file", "x", "y", "w", "h"}
-        if not rows or not need <= set(rows[0]):
-            raise PredictError(f"--boxes {path}: expected a header with {sorted(need | {'frame'})}")
+        rows = list(csv.DictReader(text.splitlines()))
+        need = ("file", "x", "y", "w", "h")
+        if not rows or not set(need) <= set(rows[0]):
+            raise PredictError(f"--boxes {path}: expected a header with {sorted(set(need) | {'frame'})}")
+        per: dict = {}
         for i, r in enumerate(rows, 2):
+            lack = [k for k in need if r.get(k) is None or not str(r[k]).strip()]
+            if lack:
+                raise PredictError(f"--boxes {path}: line {i}: no value for {', '.join(lack)}")
             try:
                 b = [float(r[k]) for k in ("x", "y", "w", "h")]
             except ValueError:
                 raise PredictError(f"--boxes {path}: line {i}: x, y, w, h must be numbers") from None
             fr = (r.get("frame") or "").strip()
+            _check_box_values(np.array([b]), f"--boxes {path}: line {i}")
+            if fr:
+                if not fr.isdigit():
+                    raise PredictError(f"--boxes {path}: line {i}: frame {fr!r} must be a whole number >= 0")
+                kind = "video"
+            else:
+                kind = "image"
+            if per.setdefault(r["file"], kind) != kind:
+                raise PredictError(f"--boxes {path}: line {i}: {r['file']!r} has rows with and without a frame")
             if fr:
                 out.setdefault(r["file"], {}).setdefault(int(fr), []).append(b)
             else:
                 out.setdefault(r["file"], []).append(b)
-    else:
-        try:
-            raw = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise PredictError(f"--boxes {path}: not valid JSON ({e})") from None
-        if not isinstance(raw, dict):
-            raise PredictError(f"--boxes {path}: expected an object mapping file names to boxes")
-        for k, v in raw.items():
-            out[k] = {int(f): b for f, b in v.items()} if isinstance(v, dict) else v
-    for k, v in out.items():
-        items = v.values() if isinstance(v, dict) else [v]
-        for b in items:
-            a = np.asarray(b, float)
-            if a.size and (a.ndim != 2 or a.shape[1] != 4 or (a[:, 2:] <= 0).any()):
-                raise PredictError(f"--boxes {path}: {k}: boxes must be [x, y, w, h] with positive size")
-    return {k: ({f: np.asarray(b, float).reshape(-1, 4) for f, b in v.items()} if isinstance(v, dict)
-                else np.asarray(v, float).reshape(-1, 4)) for k, v in out.items()}
+        return {k: ({f: np.asarray(b, float).reshape(-1, 4) for f, b in v.items()} if isinstance(v, dict)
+                    else np.asarray(v, float).reshape(-1, 4)) for k, v in out.items()}
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PredictError(f"--boxes {path}: not valid JSON ({e})") from None
+    if not isinstance(raw, dict):
+        raise PredictError(f"--boxes {path}: expected an object mapping file names to boxes")
+    for k, v in raw.items():
+        where = f"--boxes {path}: {k!r}"
+        if isinstance(v, dict):
+            frames = {}
+            for f, b in v.items():
+                if not str(f).isdigit():
+                    raise PredictError(f"{where}: frame {f!r} must be a whole number >= 0")
+                frames[int(f)] = _as_boxes(b, f"{where} frame {f}")
+                _check_box_values(frames[int(f)], f"{where} frame {f}")
+            out[k] = frames
+        else:
+            out[k] = _as_boxes(v, where)
+            _check_box_values(out[k], where)
+    return out
+
+
+def check_boxes(boxes, width: int, height: int, where: str) -> np.ndarray:
+    """``boxes`` (N, 4) if every one is finite, at least :data:`MIN_BOX_PX` and within the
+    ``width`` x ``height`` image (to :data:`BOX_TOLERANCE_PX`); else :class:`InputError`
+    naming ``where``, the box and the rule."""
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    tol = BOX_TOLERANCE_PX
+    for i, (x, y, w, h) in enumerate(b, 1):
+        desc = f"{where}: box {i} {_box_text((x, y, w, h))}"
+        if not np.isfinite([x, y, w, h]).all():
+            raise InputError(f"{desc} holds a value that is not a finite number")
+        if w < MIN_BOX_PX[0] or h < MIN_BOX_PX[1]:
+            raise InputError(f"{desc} is smaller than {_num(MIN_BOX_PX[0])} x {_num(MIN_BOX_PX[1])} px, "
+                             "too small to classify")
+        if x < -tol or y < -tol or x + w > width + tol or y + h > height + tol:
+            raise InputError(f"{desc} is not within the {width} x {height} px image")
+    return b
 
 
 def _boxes_for(boxes: dict | None, path: Path):
@@ -161,6 +266,35 @@ def annotate(image: np.ndarray, records: list[dict]) -> np.ndarray:
     return img
 
 
+# ------------------------------------------------------------------------------ output folder
+def written_by_predict(name: str) -> bool:
+    """Whether ``name`` (an entry of an output folder) is something ``predict`` writes."""
+    if name in (RESULTS, META):
+        return True
+    stem, ext = os.path.splitext(name)
+    if stem.endswith("_annotated") and ext in (".jpg", ".mp4", ".avi"):
+        return True
+    # its staging files: .predictions.jsonl.partial, .partial_<name>.*, atomic writes' temporaries
+    return name.startswith((f".{RESULTS}", f".{META}", ".partial_")) or (
+        name.startswith(".") and "_annotated." in name and ".tmp" in name)
+
+
+def check_out(out, inputs=(), overwrite: bool = False) -> Path:
+    """``out`` if ``predict`` may write there (see the module doc); else
+    :class:`~pedphone_lib.io.OutputDirError` naming it.  Checked before any work."""
+    from ..io import check_owned_output_dir
+
+    return check_owned_output_dir(out, "--out", written_by_predict, overwrite=overwrite, inputs=inputs,
+                                  what_it_holds="a predict output (predictions.jsonl, annotated copies)")
+
+
+def _remove_staging(out: Path) -> None:
+    """Staging files an interrupted run left (only ours: see :func:`written_by_predict`)."""
+    for f in out.iterdir():
+        if f.is_file() and f.name.startswith(".") and written_by_predict(f.name):
+            f.unlink(missing_ok=True)
+
+
 # ------------------------------------------------------------------------------ running
 def _unique(out: Path, stem: str, suffix: str, used: set) -> Path:
     name, k = f"{stem}_annotated{suffix}", 1
@@ -172,38 +306,73 @@ def _unique(out: Path, stem: str, suffix: str, used: set) -> Path:
 
 
 def predict_image(model, path: Path, boxes, detector) -> tuple[np.ndarray, list[dict]]:
-    """(RGB image, records) of one image file."""
+    """(RGB image, records) of one image file; :class:`InputError` for an image or boxes
+    that cannot be used (checked before the detector and the networks see them)."""
     from ..data.schema import read_image
 
+    if isinstance(boxes, dict):
+        raise InputError(f"{path}: its boxes are given per frame (an object of frames), but it is an image: "
+                         "give a list of [x, y, w, h] boxes")
     img = read_image(path)
+    H, W = img.shape[:2]
     if boxes is None:
+        mw, mh = detector.min_image_size()
+        if W < mw or H < mh:
+            raise InputError(f"{path}: the image is {W} x {H} px, smaller than the {mw} x {mh} px the detector "
+                             f"needs at --min-height {_num(detector.min_height)}; give its person boxes (--boxes)")
         boxes, _ = detector(img)
-    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    boxes = check_boxes(boxes, W, H, str(path))
     det = model.predict_details(img, boxes)
     recs = model.records(det, boxes)
     return img, [{"file": str(path), "frame": None, "track": None, **r} for r in recs]
 
 
 def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Path, tracker_kw: dict,
-                  progress: bool = True, max_frames: int | None = None, timings: dict | None = None):
+                  progress: bool = True, max_frames: int | None = None, timings: dict | None = None,
+                  info: dict | None = None, keep_partial: bool = False):
     """Yields the records of each frame of a video and writes the annotated video; ``boxes``
-    {frame: (N, 4)} replaces the detector; ``timings`` receives the tracker's seconds per stage."""
+    {frame: (N, 4)} replaces the detector; ``timings`` receives the tracker's seconds per stage;
+    ``info`` receives ``frames_decoded``, ``frames_in_header`` (0: the container does not
+    say), ``size`` and ``annotated`` (the video written).  The given boxes and the frame size
+    are checked before the first frame is processed (:class:`InputError`).  If processing
+    fails part-way the annotated video is removed, or kept with ``keep_partial``."""
     from tqdm import tqdm
 
     from ..data.scene import open_video_writer
     from .tracks import MultiPedestrianTracker, result_records
 
+    info = {} if info is None else info
+    if boxes is not None and not isinstance(boxes, dict):
+        raise InputError(f"{path}: the boxes of a video must be given per frame ({{\"frame\": [[x, y, w, h], ...]}})")
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
-        raise PredictError(f"{path}: OpenCV cannot open this video")
-    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
-    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        raise InputError(f"{path}: OpenCV cannot open this video (not a video, or cut short before its index)")
+    fps = cap.get(cv2.CAP_PROP_FPS)
+    fps = fps if np.isfinite(fps) and 0 < fps < 1000 else 30.0
+    n = cap.get(cv2.CAP_PROP_FRAME_COUNT)
+    n = int(n) if np.isfinite(n) and n > 0 else 0
+    info.update(frames_decoded=0, frames_in_header=n)
     ok, frame = cap.read()
     if not ok:
         cap.release()
-        raise PredictError(f"{path}: no frame could be decoded")
+        raise InputError(f"{path}: no frame could be decoded")
     H, W = frame.shape[:2]
+    info["size"] = [int(W), int(H)]
+    try:
+        if boxes is not None:
+            for f in sorted(boxes):
+                check_boxes(boxes[f], W, H, f"{path}: frame {f}")
+        else:
+            mw, mh = detector.min_image_size()
+            if W < mw or H < mh:
+                raise InputError(f"{path}: its frames are {W} x {H} px, smaller than the {mw} x {mh} px the "
+                                 f"detector needs at --min-height {_num(detector.min_height)}; "
+                                 "give the boxes (--boxes)")
+    except InputError:
+        cap.release()
+        raise
     writer, written = open_video_writer(out_video.parent / (".partial_" + out_video.stem), fps, (W, H))
+    final = out_video.with_suffix(written.suffix)
     tracker = MultiPedestrianTracker(model, detector, **tracker_kw)
     bar = tqdm(total=n or None, desc=path.name, disable=not progress, leave=False)
     t = 0
@@ -215,19 +384,25 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
             res = tracker.step(t, rgb, given)
             recs = [{"file": str(path), **r} for r in result_records(res, model)]
             writer.write(cv2.cvtColor(annotate(rgb, recs), cv2.COLOR_RGB2BGR))
+            t += 1
+            info["frames_decoded"] = t
             yield recs
             bar.update(1)
-            t += 1
             ok, frame = cap.read()
+            if ok and frame.shape[:2] != (H, W):
+                raise InputError(f"{path}: frame {t} is {frame.shape[1]} x {frame.shape[0]} px, the first "
+                                 f"was {W} x {H}")
         done = True
     finally:
         tracker.close()
         cap.release()
         writer.release()
         bar.close()
-        if not done:
+        if not done and not keep_partial:
             written.unlink(missing_ok=True)
-    os.replace(written, out_video.with_suffix(written.suffix))
+    if done or keep_partial:
+        os.replace(written, final)
+        info["annotated"] = str(final)
     if timings is not None:
         timings.update(tracker.timings, frames=t)
 
@@ -240,64 +415,151 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
 VIDEO_SCALES = (1.0,)
 
 
+def _reason(e: BaseException) -> str:
+    if isinstance(e, (PredictError, OSError)) or type(e).__name__ in ("DatasetError", "ModelBundleError"):
+        return str(e)
+    return f"{type(e).__name__}: {e}"
+
+
+def exit_code(inputs: list[dict]) -> int:
+    """The run's exit status from its per-input entries (see the module doc)."""
+    if any(e["status"] in ("skipped", "partial") for e in inputs):
+        return EXIT_SKIPPED
+    return EXIT_SHORT if any(e["status"] == "short" for e in inputs) else EXIT_OK
+
+
+def _run_video(model, path, given, detector, dst, tracker_kw, progress, keep_partial, out_file, staging) -> dict:
+    """One video: its records go to ``staging`` first and join ``out_file`` when the video
+    is done (or failed with ``keep_partial``); returns its summary entry."""
+    info: dict = {}
+    n_rec = 0
+    error = None
+    with open(staging, "w") as f:
+        try:
+            for recs in predict_video(model, path, given, detector, dst, tracker_kw, progress, info=info,
+                                      keep_partial=keep_partial):
+                for r in recs:
+                    f.write(json.dumps(r, sort_keys=False) + "\n")
+                n_rec += len(recs)
+        except Exception as e:  # noqa: BLE001 -- one input's failure never costs the others
+            error = e
+    entry = {"records": n_rec, "frames_decoded": info.get("frames_decoded", 0),
+             "frames_in_header": info.get("frames_in_header", 0)}
+    try:
+        if error is None or (keep_partial and entry["frames_decoded"] > 0):
+            with open(staging) as f:
+                for line in f:
+                    out_file.write(line)
+        else:
+            entry["records"] = 0
+    finally:
+        staging.unlink(missing_ok=True)
+    if "annotated" in info:
+        entry["annotated"] = info["annotated"]
+    dec, head = entry["frames_decoded"], entry["frames_in_header"]
+    if error is not None:
+        if not dec:
+            return {**entry, "status": "skipped", "reason": _reason(error)}
+        kept = (f"its {dec} frame(s) of records were kept (--keep-partial)" if keep_partial else
+                f"its {dec} frame(s) of records were dropped (--keep-partial keeps them)")
+        return {**entry, "status": "partial" if keep_partial else "skipped",
+                "reason": f"failed at frame {dec}: {_reason(error)}; {kept}"}
+    if head and dec < head:
+        return {**entry, "status": "short",
+                "reason": f"decoded {dec} of the {head} frames its header announces: the file ends early or is damaged"}
+    return {**entry, "status": "ok"}
+
+
 def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 3, detect_every: int = 10,
                 esvm_every: int = 50, min_height: float = 64.0, detector_lag: int = 5, test_scales=VIDEO_SCALES,
-                progress: bool = True, log=print) -> dict:
-    """Everything ``predict`` does (see the module doc); returns {"ok": [...], "failed": {file: reason},
-    "n_records": int, "files": {...}}."""
+                progress: bool = True, log=print, overwrite: bool = False, keep_partial: bool = False) -> dict:
+    """Everything ``predict`` does (see the module doc).  Returns {"inputs": [per-input
+    entry: file, kind, status, reason, records, frames...], "ok": [...], "failed": {file:
+    reason}, "n_records": int, "files": {input: annotated copy}, "exit_code": int, "seconds"}."""
     from .. import io as pio
     from .detector import HogPedestrianDetector
-    from .model import PedestrianActivityModel, check_output_dir
+    from .model import PedestrianActivityModel
 
-    out = Path(out)
-    check_output_dir(out)
-    items = expand_inputs(inputs)
-    if not items:
+    out = check_out(out, inputs, overwrite)
+    items, unreadable = expand_inputs(inputs)
+    if not items and not unreadable:
         raise PredictError(f"no images or videos in {list(map(str, inputs))}")
     boxes = read_boxes(boxes_file) if boxes_file else None
     model = PedestrianActivityModel.load(model_path, log=log)   # a bad bundle raises ModelBundleError here
     out.mkdir(parents=True, exist_ok=True)
+    _remove_staging(out)
     detector = HogPedestrianDetector(min_height=min_height)
     tracker_kw = {"budget": budget, "detect_every": detect_every, "esvm_every": esvm_every,
                   "detector_lag": detector_lag, "test_scales": test_scales}
-    tmp = out / ".predictions.jsonl.partial"
+    tmp = out / f".{RESULTS}.partial"
     used: set = set()
-    result = {"ok": [], "failed": {}, "n_records": 0, "files": {}}
+    entries = [{"file": k, "kind": "folder", "status": "skipped", "reason": v, "records": 0}
+               for k, v in unreadable.items()]
+    for e in entries:
+        print(f"error: {e['file']}: {e['reason']} (skipped)", file=sys.stderr)
     t0 = time.perf_counter()
     from tqdm import tqdm
 
     with open(tmp, "w") as f:
         for kind, path, extra in tqdm(items, desc="files", disable=not progress or len(items) < 2, leave=False):
+            given = extra.get("boxes") if extra.get("boxes") is not None else _boxes_for(boxes, path)
+            entry = {"file": str(path), "kind": kind}
             try:
-                given = extra.get("boxes") if extra.get("boxes") is not None else _boxes_for(boxes, path)
                 if kind == "image":
                     img, recs = predict_image(model, path, given, detector)
                     dst = _unique(out, path.stem, ".jpg", used)
-                    jpg = cv2.imencode(".jpg", cv2.cvtColor(annotate(img, recs), cv2.COLOR_RGB2BGR))[1]
+                    ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(annotate(img, recs), cv2.COLOR_RGB2BGR))
+                    if not ok:
+                        raise InputError(f"{path}: its annotated copy could not be encoded")
                     pio.write_bytes(dst, jpg.tobytes())
-                    lines = [recs]
-                else:
-                    dst = _unique(out, path.stem, ".mp4", used)
-                    lines = predict_video(model, path, given if isinstance(given, dict) else None, detector, dst,
-                                          tracker_kw, progress)
-                for recs in lines:
                     for r in recs:
                         f.write(json.dumps(r, sort_keys=False) + "\n")
-                    result["n_records"] += len(recs)
-                if kind == "video":
-                    dst = next(out.glob(f"{dst.stem}.*"))
-                result["files"][str(path)] = str(dst)
-                result["ok"].append(str(path))
-            except (OSError, ValueError, cv2.error, RuntimeError) as e:
-                result["failed"][str(path)] = f"{type(e).__name__}: {e}"
-                print(f"error: {path}: {e} (skipped)", file=sys.stderr)
-    os.replace(tmp, out / "predictions.jsonl")
-    result["seconds"] = round(time.perf_counter() - t0, 1)
+                    entry.update(status="ok", records=len(recs), annotated=str(dst))
+                else:
+                    dst = _unique(out, path.stem, ".mp4", used)
+                    entry.update(_run_video(model, path, given, detector, dst, tracker_kw, progress, keep_partial,
+                                            f, out / f".partial_{dst.stem}.jsonl"))
+            except Exception as e:  # noqa: BLE001 -- one input's failure never costs the others
+                entry.update(status="skipped", reason=_reason(e), records=0)
+            if entry["status"] != "ok":
+                said = entry["reason"] if str(path) in entry["reason"] else f"{path}: {entry['reason']}"
+                print(f"{'error' if entry['status'] in ('skipped', 'partial') else 'warning'}: {said} "
+                      f"({entry['status']})", file=sys.stderr)
+            entries.append(entry)
+    result = {"inputs": entries, "n_records": sum(e["records"] for e in entries),
+              "ok": [e["file"] for e in entries if e["status"] in ("ok", "short")],
+              "failed": {e["file"]: e["reason"] for e in entries if e["status"] in ("skipped", "partial")},
+              "files": {e["file"]: e["annotated"] for e in entries if "annotated" in e},
+              "exit_code": exit_code(entries), "seconds": round(time.perf_counter() - t0, 1),
+              "model": str(model_path)}
+    os.replace(tmp, out / RESULTS)
+    pio.write_json(out / META, result)
     return result
 
 
+def summary_lines(res: dict) -> list[str]:
+    """What a run read, one line per input that was not read in full, after a count."""
+    counts: dict[str, int] = {}
+    for e in res["inputs"]:
+        counts[e["status"]] = counts.get(e["status"], 0) + 1
+    head = f"{len(res['inputs'])} input(s): " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    lines = [head]
+    for e in res["inputs"]:
+        if e.get("frames_in_header") or e.get("frames_decoded"):
+            lines.append(f"  {e['file']}: {e['frames_decoded']} frame(s) decoded"
+                         + (f" of {e['frames_in_header']} in its header" if e.get("frames_in_header") else "")
+                         + f", {e['status']}")
+        elif e["status"] != "ok":
+            lines.append(f"  {e['file']}: {e['status']}")
+        if e["status"] != "ok":
+            reason = e["reason"]
+            lines.append(f"    {reason[len(e['file']) + 2:] if reason.startswith(e['file'] + ': ') else reason}")
+    return lines
+
+
 def predict_cli(args) -> int:
-    """Entry point of ``python -m pedphone_lib predict`` (0 all ok, 1 some files failed, 2 bad arguments)."""
+    """Entry point of ``python -m pedphone_lib predict`` (exit status: see :func:`exit_code`)."""
+    from ..io import OutputDirError
     from .model import ModelBundleError
 
     if getattr(args, "threads", None):
@@ -308,14 +570,12 @@ def predict_cli(args) -> int:
     try:
         res = run_predict(args.model, args.inputs, args.out, boxes_file=args.boxes, budget=args.budget,
                           detect_every=args.detect_every, esvm_every=args.esvm_every, min_height=args.min_height,
-                          detector_lag=args.detector_lag, test_scales=args.test_scales, progress=not args.quiet)
-    except (PredictError, ModelBundleError, ValueError) as e:
+                          detector_lag=args.detector_lag, test_scales=args.test_scales, progress=not args.quiet,
+                          overwrite=args.overwrite, keep_partial=args.keep_partial)
+    except (PredictError, ModelBundleError, OutputDirError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"{len(res['ok'])} file(s) -> {res['n_records']} person records in {Path(args.out) / 'predictions.jsonl'} "
-          f"({res['seconds']} s); annotated copies beside it")
-    if res["failed"]:
-        print(f"{len(res['failed'])} file(s) skipped: " + "; ".join(f"{k} ({v})" for k, v in res["failed"].items()),
-              file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_USAGE
+    print(f"{len(res['ok'])} file(s) -> {res['n_records']} person records in {Path(args.out) / RESULTS} "
+          f"({res['seconds']} s); annotated copies and {META} beside it")
+    print("\n".join(summary_lines(res)), file=sys.stderr if res["exit_code"] else sys.stdout)
+    return res["exit_code"]

@@ -47,6 +47,18 @@ HandScores = Union[np.ndarray, Callable[[np.ndarray], np.ndarray]]
 KERNEL_CHOICES = ("rbf", "linear")
 
 
+def _plain_param(v):
+    """An estimator parameter as a JSON value (tuples as lists); other objects are refused."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, (tuple, list)) and all(isinstance(x, str) for x in v):
+        return list(v)
+    raise TypeError(f"parameter value {v!r} ({type(v).__name__}) cannot be stored; "
+                    "use a number, a string, None or a tuple of strings")
+
+
 def cue_columns(cues) -> np.ndarray:
     """Indices into the 9-d score vector of a cue set (a :data:`CUE_SETS` name or terms)."""
     terms = CUE_SETS[cues] if isinstance(cues, str) else tuple(cues)
@@ -414,6 +426,57 @@ class LateFusionSVM(ClassifierMixin, BaseEstimator):
             self.coef_[np.arange(len(self.sv_)), owner] = np.concatenate(coef)
         self.sv_gamma_ = self.gamma_[owner] if len(owner) else np.zeros(0)
         self.sv_sq_ = (self.sv_ ** 2).sum(1)
+
+    # The compiled arrays are the whole fitted model: prediction never calls the SVC objects
+    # for the kernels that can be stored, so a stored model holds numbers only.
+    STATE_ARRAYS = ("classes_", "columns_", "mean_", "scale_", "intercept_", "gamma_", "prob_ab_", "sv_", "coef_",
+                    "sv_gamma_", "sv_sq_")
+    STORABLE_KERNELS = KERNEL_CHOICES
+
+    def state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """(plain-valued meta, arrays) of the fitted model, for a file without pickles."""
+        check_is_fitted(self, "sv_", msg="LateFusionSVM is not fitted: call fit() first")
+        if self.kernel_ not in self.STORABLE_KERNELS:
+            raise ValueError(f"LateFusionSVM: a model with kernel {self.kernel_!r} cannot be stored; "
+                             f"storable kernels are {self.STORABLE_KERNELS}")
+        meta = {"params": {k: _plain_param(v) for k, v in self.get_params(deep=False).items()},
+                "kernel_": self.kernel_, "class_weight_": self.class_weight_,
+                "gamma_value_": float(self.gamma_value_), "notes_": list(self.notes_),
+                "cv_score_": getattr(self, "cv_score_", None)}
+        return meta, {k: np.asarray(getattr(self, k)) for k in self.STATE_ARRAYS}
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict, where: str) -> "LateFusionSVM":
+        """The model of :meth:`state`; ``where`` names the file in errors."""
+        if set(arrays) != set(cls.STATE_ARRAYS):
+            raise ValueError(f"{where}: fusion arrays {sorted(arrays)}, expected {sorted(cls.STATE_ARRAYS)}")
+        params = dict(meta["params"])
+        if isinstance(params.get("cues"), list):
+            params["cues"] = tuple(params["cues"])
+        obj = cls(**params)
+        if meta["kernel_"] not in cls.STORABLE_KERNELS or meta["class_weight_"] not in (None, "balanced"):
+            raise ValueError(f"{where}: fusion kernel {meta['kernel_']!r} / class weight {meta['class_weight_']!r} "
+                             "are not ones this version fits")
+        obj.kernel_, obj.class_weight_ = meta["kernel_"], meta["class_weight_"]
+        obj.gamma_value_ = float(meta["gamma_value_"])
+        obj.notes_ = [str(n) for n in meta["notes_"]]
+        if meta.get("cv_score_") is not None:
+            obj.cv_score_ = {str(k): float(v) for k, v in meta["cv_score_"].items()}
+        for k in cls.STATE_ARRAYS:
+            setattr(obj, k, np.asarray(arrays[k]))
+        obj.svms_ = None    # the compiled arrays above replace them (see decision_function)
+        n_sv, d = obj.sv_.shape if obj.sv_.ndim == 2 else (-1, -1)
+        shapes = {"classes_": (N_CLASSES,), "mean_": (d,), "scale_": (d,), "columns_": (d,), "intercept_": (N_CLASSES,),
+                  "gamma_": (N_CLASSES,), "prob_ab_": (N_CLASSES, 2), "coef_": (n_sv, N_CLASSES),
+                  "sv_gamma_": (n_sv,), "sv_sq_": (n_sv,)}
+        bad = [f"{k} {getattr(obj, k).shape}" for k, s in shapes.items() if getattr(obj, k).shape != s]
+        if n_sv < 0 or bad or not all(np.issubdtype(getattr(obj, k).dtype, np.number) for k in cls.STATE_ARRAYS):
+            raise ValueError(f"{where}: fusion arrays of inconsistent shapes or types "
+                             f"(support vectors {obj.sv_.shape}; {', '.join(bad) or 'non-numeric values'})")
+        width = 3 * N_CLASSES + int(obj.extra_columns)
+        if len(obj.columns_) and (obj.columns_.min() < 0 or obj.columns_.max() >= width):
+            raise ValueError(f"{where}: fusion columns outside the {width} score columns")
+        return obj
 
     def _z(self, S) -> np.ndarray:
         check_is_fitted(self, "sv_", msg="LateFusionSVM is not fitted: call fit() first")

@@ -22,6 +22,7 @@ import math
 import os
 import posixpath
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -488,22 +489,30 @@ class DatasetWriter:
 
         with DatasetWriter(root, kind="singles", manifest={"seed": 0}) as w:
             w.add(record, rgb_image)            # or w.add(record, encoded_bytes)
+
+    An existing ``root`` is replaced only when it is empty or a dataset folder (a manifest,
+    records and images, nothing else); a writer with a ``manifest["generator"]`` (the
+    synthetic corpora, the street scene) replaces only a dataset the same generator wrote,
+    unless ``overwrite``.  Anything else raises :class:`DatasetError` before any work.
     """
 
-    def __init__(self, root: str | Path, kind: str = "singles", manifest: dict | None = None):
+    def __init__(self, root: str | Path, kind: str = "singles", manifest: dict | None = None,
+                 overwrite: bool = False):
         if kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
         self.root = Path(root)
         self.kind = kind
         self.manifest = {"format": FORMAT, "kind": kind, **(manifest or {})}
-        self.stage = self.root.parent / f".{self.root.name}.partial"
+        check_replaceable(self.root, self.manifest.get("generator"), overwrite)
+        self.stage: Path | None = None
         self.lines: list[str] = []
         self._ids: set[str] = set()
 
     def __enter__(self) -> "DatasetWriter":
-        if self.stage.exists():
-            shutil.rmtree(self.stage)
-        (self.stage / "images").mkdir(parents=True)
+        self.root.parent.mkdir(parents=True, exist_ok=True)
+        # a staging folder of our own: nothing that is not ours is ever removed
+        self.stage = Path(tempfile.mkdtemp(prefix=f".{self.root.name}.", suffix=".partial", dir=self.root.parent))
+        (self.stage / "images").mkdir()
         return self
 
     def add(self, record: dict, image: np.ndarray | bytes | None = None, quality: int = 92) -> None:
@@ -535,13 +544,42 @@ class DatasetWriter:
         self.manifest["n_records"] = len(self.lines)
         write_text(self.stage / "records.jsonl", "\n".join(self.lines) + "\n")
         write_json(self.stage / "manifest.json", self.manifest)
-        old = self.root.parent / f".{self.root.name}.old"
-        if old.exists():
-            shutil.rmtree(old)
+        old = None
         if self.root.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{self.root.name}.", suffix=".old", dir=self.root.parent))
             os.replace(self.root, old)
         os.replace(self.stage, self.root)
-        shutil.rmtree(old, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+DATASET_ENTRIES = {"manifest.json", "records.jsonl", "images"}
+
+
+def check_replaceable(root: Path, generator: str | None = None, overwrite: bool = False) -> None:
+    """Raise :class:`DatasetError` unless writing a dataset at ``root`` loses nothing but an
+    earlier dataset: ``root`` is absent or empty, or a dataset folder (only
+    :data:`DATASET_ENTRIES`); with a ``generator``, one whose manifest names the same
+    generator, or any with ``overwrite``."""
+    root = Path(root)
+    if not root.exists():
+        return
+    if not root.is_dir():
+        raise DatasetError(f"{root} is a file, not a dataset folder; nothing was written")
+    names = {p.name for p in root.iterdir()}
+    if not names:
+        return
+    if not names <= DATASET_ENTRIES or "manifest.json" not in names:
+        shown = ", ".join(sorted(names - DATASET_ENTRIES)[:5]) or "no manifest.json"
+        raise DatasetError(f"{root} exists and is not a dataset folder ({shown}); choose a new or empty folder "
+                           "(nothing was written)")
+    try:
+        made_by = json.loads((root / "manifest.json").read_text()).get("generator")
+    except (OSError, ValueError, AttributeError):
+        made_by = None
+    if generator is not None and not overwrite and made_by != generator:
+        raise DatasetError(f"{root} already holds a dataset{f' ({made_by})' if made_by else ''} that this writer "
+                           "did not generate; choose a new folder, or pass overwrite=True to replace it")
 
 
 def iter_records(root: str | Path) -> Iterable[dict]:
