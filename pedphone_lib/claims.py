@@ -47,6 +47,11 @@ TEST_BINOMIAL = "random-effects pooling (within-seed binomial variance, unpaired
 TEST_T = "t interval over seeds"
 
 Z95 = 1.959963984540054
+# How far a side condition's quantity may fall (e.g. a joint's PCK after fine-tuning, mean
+# over the seeds) before the claim fails: three to four test pedestrians' worth of PCK (300
+# of them on the class profile, about 400 on the full), so that a joint at its ceiling losing
+# one person does not decide the claim while the others gain.
+SIDE_MARGIN = 0.01
 
 
 class MissingTable(KeyError):
@@ -335,9 +340,10 @@ def _paper_table5(a: str, b: str) -> str:
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim("finetuning_raises_pck", "fine-tuning raises the PCK of the joints (none falls)", _paper_table2(),
+    Claim("finetuning_raises_pck",
+          f"fine-tuning raises the PCK of the joints (none falls by more than {SIDE_MARGIN:g})", _paper_table2(),
           "mean PCK@0.2 after fine-tuning", _finetuning, test=TEST_BINOMIAL,
-          side="a joint below the ceiling fell after fine-tuning (mean over seeds)"),
+          side=f"a joint below the ceiling fell by more than {SIDE_MARGIN:g} after fine-tuning (mean over seeds)"),
     Claim("hand_windows_small_alpha",
           f"hand-centred windows hold more hands than wrist-centred at alpha = {min(C.ALPHAS)}",
           _paper_table3(), f"hands inside hand-centred windows, alpha = {min(C.ALPHAS)}", _hand_windows_small,
@@ -424,15 +430,16 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
     return out
 
 
-def _side_ok(effects: list[SeedEffect]) -> bool:
+def _side_ok(effects: list[SeedEffect], margin: float | None = None) -> bool:
     """A claim's side condition over the seeds: every margin's mean over the seeds that checked
-    it is >= 0 (True when the seeds give no margins)."""
+    it is >= -``margin`` (default :data:`SIDE_MARGIN`; True when the seeds give no margins)."""
+    margin = SIDE_MARGIN if margin is None else margin
     if any(g.margins is None for g in effects):
         return True
     m = np.array([g.margins for g in effects], float)
     checked = np.isfinite(m).any(axis=0)
     with np.errstate(all="ignore"):
-        return bool((np.nanmean(m[:, checked], axis=0) >= 0).all())
+        return bool((np.nanmean(m[:, checked], axis=0) >= -margin).all())
 
 
 def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = None) -> tuple[Path, Path]:

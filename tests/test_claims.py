@@ -186,9 +186,9 @@ def _table2(root, seed, before, after):
 
 
 def test_a_joint_falling_in_one_seed_only_is_judged_on_its_mean(tmp_path):
-    """No joint may fall after fine-tuning, judged on the mean over seeds: one seed's shoulder
-    losing one pedestrian while the others gain does not fail the claim; a joint that falls on
-    average does."""
+    """No joint may fall after fine-tuning by more than the side margin, judged on the mean over
+    seeds: a shoulder at its ceiling losing a pedestrian while the others gain does not fail
+    the claim; a joint that falls by more than the margin on average does."""
     before = [1.0, 1.0, 0.99, 0.82, 0.67, 0.99, 0.86, 0.70]
     after = [1.0, 1.0, 0.995, 0.95, 0.90, 0.995, 0.96, 0.91]
     one_down = list(after)
@@ -198,6 +198,12 @@ def test_a_joint_falling_in_one_seed_only_is_judged_on_its_mean(tmp_path):
     row = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))["finetuning_raises_pck"]
     assert row["verdict"] == claims.HOLDS
     for s in range(3):
-        _table2(tmp_path, s, before, one_down)             # falls in every seed
+        _table2(tmp_path, s, before, one_down)             # falls by 0.0025 in every seed: within the margin
     row = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))["finetuning_raises_pck"]
-    assert row["verdict"].startswith(claims.FAILS) and "fell" in row["verdict"]
+    assert row["verdict"] == claims.HOLDS
+    far_down = list(after)
+    far_down[5] = 0.99 - claims.SIDE_MARGIN - 0.002        # falls by more than the margin in every seed
+    for s in range(3):
+        _table2(tmp_path, s, before, far_down)
+    row = _by_key(claims.judge_claims(claims.seed_tables(tmp_path)))["finetuning_raises_pck"]
+    assert row["verdict"].startswith(claims.FAILS) and "fell by more than 0.01" in row["verdict"]
