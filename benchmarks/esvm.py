@@ -104,7 +104,7 @@ def main(argv=None) -> int:
               f"(other processes share them: wall times stretch, CPU times do not)")
     torch.set_num_threads(args.threads)
     ds = load_dataset(paths.require(paths.dataset_dir(args.profile, args.seed) / "singles", "00_dataset.ipynb"))
-    est_path = paths.work_dir(args.profile, args.seed, "01_pose") / "estimates_singles.npz"
+    est_path = paths.artefact(args.profile, args.seed, "pose_estimates_singles")
     if est_path.exists():
         est = io.load_npz(est_path)
         pos = {k: i for i, k in enumerate(est["ids"].astype(str))}

@@ -18,7 +18,6 @@ import torch
 
 from pedphone_lib import paths
 from pedphone_lib.pose import PoseEstimator
-from pedphone_lib.pose.stage import stage_dir
 
 
 def _best(fn, reps: int) -> float:
@@ -40,7 +39,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
-    ck = stage_dir(args.profile, args.seed) / "cpm_finetuned.pt"
+    ck = paths.artefact(args.profile, args.seed, "pose_finetuned")
     est = PoseEstimator.load(ck, device="cpu") if ck.is_file() else PoseEstimator(settings=args.profile, device="cpu")
     st = est.settings
     root = paths.dataset_dir(args.profile, args.seed) / "singles"

@@ -35,7 +35,7 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(2)
     p, s = a.profile, a.seed
-    req = lambda stage, name, nb, what: paths.require(paths.work_dir(p, s, stage) / name, stage_notebook(nb), what)
+    req = lambda name, what: paths.require_artefact(p, s, name, what)
     ds = load_dataset(paths.require(paths.dataset_dir(p, s) / "sequences", stage_notebook("00"), "the sequences"))
     seqs = ds.sequences()
     test_ids = [sid for sid, rows in seqs.items() if ds.split[rows[0]] == "test"]
@@ -44,11 +44,11 @@ def main() -> None:
         mask = np.zeros(len(ds), bool)
         mask[keep] = True
         ds = ds.subset(mask)
-    est = io.load_npz(req("01_pose", "estimates_sequences.npz", "01", "pose estimates"))
-    gaze = io.load_npz(req("04_gaze", "features_sequences.npz", "04", "gaze features"))
-    ens = ExemplarSVMEnsemble.load(req("03_esvm", "ensemble.npz", "03", "the ESVM ensemble"))
+    est = io.load_npz(req("pose_estimates_sequences", "pose estimates"))
+    gaze = io.load_npz(req("gaze_features_sequences", "gaze features"))
+    ens = ExemplarSVMEnsemble.load(req("esvm_ensemble", "the ESVM ensemble"))
     clf = load_stage_classifier(p, s, a.K)
-    bank = tm.load_bank(req("07_tracking", "gpdm_bank.npz", "07", "the GPDM bank"))
+    bank = tm.load_bank(req("gpdm_bank", "the GPDM bank"))
     every = tm.measure_every(a.measurement_hz, ds.fps(test_ids[0]))
     n_particles = a.particles or tm.SETTINGS[p]["n_particles"]
     t0 = time.perf_counter()

@@ -78,6 +78,40 @@ def work_dir(profile: str, seed: int, stage: str | None = None) -> Path:
     return root / stage if stage else root
 
 
+# Each stage artefact that another stage or a command reads: name -> (stage folder, file).
+ARTEFACTS = {
+    "pose_pretrained": ("01_pose", "cpm_pretrained.pt"),
+    "pose_finetuned": ("01_pose", "cpm_finetuned.pt"),
+    "pose_estimates_singles": ("01_pose", "estimates_singles.npz"),
+    "pose_estimates_sequences": ("01_pose", "estimates_sequences.npz"),
+    "esvm_ensemble": ("03_esvm", "ensemble.npz"),
+    "esvm_scores": ("03_esvm", "scores_singles.npz"),
+    "esvm_scores_annotated": ("03_esvm", "scores_singles_annotated.npz"),
+    "gaze_net": ("04_gaze", "gaze_net.pt"),
+    "gaze_features_singles": ("04_gaze", "features_singles.npz"),
+    "gaze_features_sequences": ("04_gaze", "features_sequences.npz"),
+    "gpdm_bank": ("07_tracking", "gpdm_bank.npz"),
+}
+
+
+def artefact(profile: str, seed: int, name: str) -> Path:
+    """Where the stage artefact ``name`` (a key of :data:`ARTEFACTS`) of a run lives."""
+    if name not in ARTEFACTS:
+        raise KeyError(f"unknown stage artefact {name!r}: expected one of {sorted(ARTEFACTS)}")
+    stage, file = ARTEFACTS[name]
+    return work_dir(profile, seed, stage) / file
+
+
+def artefact_label(name: str) -> str:
+    """``stage/file`` of an artefact, as messages name it."""
+    return "/".join(ARTEFACTS[name])
+
+
+def require_artefact(profile: str, seed: int, name: str, what: str = "") -> Path:
+    """:func:`artefact`, raising :class:`MissingStageOutput` naming the notebook that writes it."""
+    return require(artefact(profile, seed, name), stage_notebook(ARTEFACTS[name][0][:2]), what)
+
+
 def reports_dir(profile: str = "full") -> Path:
     """Tables, figures and report of ``profile`` (see the module docstring for the rule)."""
     env = os.environ.get("PEDPHONE_REPORTS")

@@ -206,7 +206,7 @@ class PedestrianActivityModel(BaseEstimator):
     def _upstream_bank(self, profile: str, seed: int):
         from ..tracking.models import load_bank
 
-        path = paths.work_dir(profile, seed, "07_tracking") / "gpdm_bank.npz"
+        path = paths.artefact(profile, seed, "gpdm_bank")
         if not path.is_file():
             self.log(f"note: no GPDM bank at {path} (notebooks/07_gpdm_tracking.ipynb makes it); "
                      "videos will be measured by the pose network on every frame")

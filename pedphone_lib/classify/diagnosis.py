@@ -18,23 +18,13 @@ from __future__ import annotations
 import numpy as np
 
 from .. import metrics
+from ..pose.stage import annotated_or_estimated
 from .pipeline import ActivityClassifier
 
 # The three uses of the joints, in the order of the rows' columns.
 CUE_SOURCES = ("pose", "hand", "gaze")
 # The swaps reported: none (the method), each cue alone, all three.
 SWAPS = ((), ("pose",), ("hand",), ("gaze",), ("pose", "hand", "gaze"))
-
-
-def annotated_or_estimated(annotated, estimated) -> tuple[np.ndarray, int]:
-    """``annotated`` joints (N, J, 2) px with every joint that lacks an annotation (a NaN
-    coordinate) taken from ``estimated`` (same shape); and how many joints were filled."""
-    gt = np.asarray(annotated, dtype=np.float64)
-    est = np.asarray(estimated, dtype=np.float64)
-    if gt.shape != est.shape:
-        raise ValueError(f"annotated joints {gt.shape} and estimated joints {est.shape} differ in shape")
-    miss = ~np.isfinite(gt).all(-1)
-    return np.where(miss[..., None], est, gt), int(miss.sum())
 
 
 def annotated_joints(cues: dict) -> tuple[np.ndarray, int]:
@@ -53,10 +43,10 @@ def load_annotated_scores(profile: str, seed: int, ids, made_from: str | None = 
     from ..io import read_npz_cache, stored_key
     from ..paths import join_by_ids
 
-    z = read_npz_cache(paths.work_dir(profile, seed, "03_esvm") / "scores_singles_annotated.npz")
+    z = read_npz_cache(paths.artefact(profile, seed, "esvm_scores_annotated"))
     if z is None or (made_from is not None and stored_key(z, "made_from") != made_from):
         return None
-    return z["p"][join_by_ids(ids, z["ids"], "03_esvm/scores_singles_annotated.npz")]
+    return z["p"][join_by_ids(ids, z["ids"], paths.artefact_label("esvm_scores_annotated"))]
 
 
 def annotated_cues(cues: dict, ensemble, gaze_extractor, p=None) -> dict:

@@ -569,15 +569,17 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
 
     pose = load_estimates(profile, seed, "singles", dataset=ds)    # checked against the dataset
     # each later artefact was made from these estimates and stores their key
-    made = {"made_from": stored_key(pose), "inputs": "pose estimates (01_pose/estimates_singles.npz)"}
-    esvm_dir = paths.work_dir(profile, seed, "03_esvm")
-    ens = paths.load_stage_npz(esvm_dir / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble", **made)
-    sc = paths.load_stage_npz(esvm_dir / "scores_singles.npz", stage_notebook("03"), "ESVM scores", **made)
-    gz = paths.load_stage_npz(paths.work_dir(profile, seed, "04_gaze") / "features_singles.npz",
-                              stage_notebook("04"), "gaze features", **made)
+    made = {"made_from": stored_key(pose),
+            "inputs": f"pose estimates ({paths.artefact_label('pose_estimates_singles')})"}
+    ens = paths.load_stage_npz(paths.artefact(profile, seed, "esvm_ensemble"), stage_notebook("03"),
+                               "the ESVM ensemble", **made)
+    sc = paths.load_stage_npz(paths.artefact(profile, seed, "esvm_scores"), stage_notebook("03"), "ESVM scores",
+                              **made)
+    gz = paths.load_stage_npz(paths.artefact(profile, seed, "gaze_features_singles"), stage_notebook("04"),
+                              "gaze features", **made)
     ids = ds.ids
-    joints = pose["joints"][join_by_ids(ids, pose["ids"], "01_pose/estimates_singles.npz")]
-    p = sc["p"][join_by_ids(ids, sc["ids"], "03_esvm/scores_singles.npz")]
+    joints = pose["joints"][join_by_ids(ids, pose["ids"], paths.artefact_label("pose_estimates_singles"))]
+    p = sc["p"][join_by_ids(ids, sc["ids"], paths.artefact_label("esvm_scores"))]
     gaze = gz["features"][join_by_ids(ids, gz["ids"], "04_gaze/features_singles.npz")]
     exemplars = {k: ens[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted") if k in ens}
     if "exemplar_ids" in ens:  # join exemplars to train pedestrians by id, not by position
@@ -618,16 +620,16 @@ def load_stage_models(profile: str, seed: int = 0,
     if "pose_estimator" in which:
         from ..pose import PoseEstimator
 
-        out["pose_estimator"] = PoseEstimator.load(paths.require(
-            paths.work_dir(profile, seed, "01_pose") / "cpm_finetuned.pt", stage_notebook("01"), "the pose network"))
+        out["pose_estimator"] = PoseEstimator.load(paths.require_artefact(profile, seed, "pose_finetuned",
+                                                                          "the pose network"))
     if "ensemble" in which:
         from ..hands import ExemplarSVMEnsemble
 
-        out["ensemble"] = ExemplarSVMEnsemble.load(paths.require(
-            paths.work_dir(profile, seed, "03_esvm") / "ensemble.npz", stage_notebook("03"), "the ESVM ensemble"))
+        out["ensemble"] = ExemplarSVMEnsemble.load(paths.require_artefact(profile, seed, "esvm_ensemble",
+                                                                          "the ESVM ensemble"))
     if "gaze_extractor" in which:
         from ..gaze import GazeFeatureExtractor
 
-        out["gaze_extractor"] = GazeFeatureExtractor.load(paths.require(
-            paths.work_dir(profile, seed, "04_gaze") / "gaze_net.pt", stage_notebook("04"), "the gaze network"))
+        out["gaze_extractor"] = GazeFeatureExtractor.load(paths.require_artefact(profile, seed, "gaze_net",
+                                                                                 "the gaze network"))
     return out

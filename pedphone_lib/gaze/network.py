@@ -29,15 +29,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..device import default_device
+
 GRID = 13
 N_CELLS = GRID * GRID
-
-
-def default_device(device=None) -> torch.device:
-    """``device`` if given, else CUDA when available, else CPU."""
-    if device is None:
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    return torch.device(device)
 
 
 class GazeNet(nn.Module):

@@ -47,8 +47,7 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     Returns dict: ``p`` (N, 2, E) float32, ``p_annotated`` (N, 2, E), ``train_seconds`` the
     time to score the train rows, ``files`` the paths written.
     """
-    from ..classify.diagnosis import annotated_or_estimated
-    from ..pose.stage import estimates_key
+    from ..pose.stage import annotated_or_estimated, estimates_key
 
     work = stage_dir(profile, seed)
     made_from = np.array(estimates_key(profile, seed, "singles", dataset=ds))   # what later stages check

@@ -13,7 +13,8 @@ from .checkpoint import read_checkpoint, write_checkpoint
 from .cpm import CPM, STRIDE, build, normalise
 from .crops import crop_inputs
 from .heatmaps import compose, crop_to_heatmap, decode_peaks, heatmap_to_image, invert
-from .settings import default_device, model_config, resolve_settings
+from ..device import default_device
+from .settings import model_config, resolve_settings
 from .train import train_cpm
 
 

@@ -1,5 +1,5 @@
 """Pose settings per profile and what is derived from them: the network's configuration,
-the context margin of training crops, the torch device, a stable hash of settings.
+the context margin of training crops, a stable hash of settings.
 
 Nothing here imports the training loop or the estimator, so both can import it.
 """
@@ -10,7 +10,6 @@ import hashlib
 import json
 from typing import Any
 
-import torch
 
 from ..constants import N_JOINTS, SKELETON_EDGES
 from .augment import DEFAULT_AUG
@@ -119,12 +118,6 @@ def model_config(st: dict) -> dict:
     if float(st.get("limb_sigma", 0.0)) > 0:
         cfg["limbs"] = len(SKELETON_EDGES)
     return cfg
-
-
-def default_device(device=None) -> torch.device:
-    if device is None:
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    return torch.device(device)
 
 
 def settings_key(obj) -> str:

@@ -57,6 +57,17 @@ def _key(st: dict, phase: str, data_fp: str, seed: int, init_key: str | None = N
                          "data": data_fp, "seed": int(seed), "init": init_key})
 
 
+def annotated_or_estimated(annotated, estimated) -> tuple[np.ndarray, int]:
+    """``annotated`` joints (N, J, 2) px with every joint that lacks an annotation (a NaN
+    coordinate) taken from ``estimated`` (same shape); and how many joints were filled."""
+    gt = np.asarray(annotated, dtype=np.float64)
+    est = np.asarray(estimated, dtype=np.float64)
+    if gt.shape != est.shape:
+        raise ValueError(f"annotated joints {gt.shape} and estimated joints {est.shape} differ in shape")
+    miss = ~np.isfinite(gt).all(-1)
+    return np.where(miss[..., None], est, gt), int(miss.sum())
+
+
 def with_test_settings(est: PoseEstimator, st: dict) -> PoseEstimator:
     """``est`` predicting with the test-time settings (:data:`TEST_KEYS`) of ``st``."""
     est.settings = {**est.settings, **{k: st[k] for k in TEST_KEYS if k in st}}

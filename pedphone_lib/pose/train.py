@@ -20,7 +20,8 @@ from .checkpoint import read_checkpoint
 from .cpm import CPM, STRIDE, build, normalise
 from .crops import crop_inputs
 from .heatmaps import apply_affine, crop_to_heatmap, render_targets
-from .settings import PHASES, default_device, margin_of, model_config, resolve_settings
+from ..device import default_device
+from .settings import PHASES, margin_of, model_config, resolve_settings
 
 # Bumped whenever a change in this package changes what a training run produces, so that
 # stored checkpoints made by older code are retrained instead of reused.

@@ -40,6 +40,8 @@ from typing import Sequence
 import numpy as np
 import torch
 
+from ..device import default_device
+
 JITTER_START = 1e-8
 JITTER_MAX = 1e-2
 LOG_BOUND = 12.0  # hyperparameters live in [e^-12, e^12] ...
@@ -48,10 +50,6 @@ MAX_INV_NOISE = 1e4  # ... except the inverse noise variances: noise std >= 1 % 
 
 class GPDMError(RuntimeError):
     """Fitting or evaluating a GPDM failed (e.g. a kernel matrix that is not positive definite)."""
-
-
-def default_device() -> str:
-    return "cuda" if torch.cuda.is_available() else "cpu"
 
 
 # ---------------------------------------------------------------------------- kernels
@@ -231,7 +229,7 @@ class GPDM:
     def fit(self, sequences: Sequence[np.ndarray]) -> "GPDM":
         """Learn latent trajectories and hyperparameters from ``sequences`` [(T_s, D)]."""
         seqs = self._prepare(sequences)
-        dev = torch.device(self.device or default_device())
+        dev = default_device(self.device)
         Y = np.concatenate(seqs, axis=0)
         self.mean_ = Y.mean(0)
         std = Y.std(0)
