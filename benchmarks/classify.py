@@ -18,8 +18,7 @@ import time
 import numpy as np
 
 from pedphone_lib import constants
-from pedphone_lib.classify import ActivityClassifier
-from pedphone_lib.classify.pipeline import load_stage_models
+from pedphone_lib.classify.stage import classifier_from_stages, load_stage_models
 from pedphone_lib.classify.timing import time_after_pose
 from pedphone_lib.data import read_image
 
@@ -44,8 +43,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    clf = ActivityClassifier.from_artifacts(a.profile, a.seed, load_models=False, K=a.K, quiet=True)
-    from pedphone_lib.classify.pipeline import load_stage_cues
+    clf = classifier_from_stages(a.profile, a.seed, load_models=False, K=a.K, quiet=True)
+    from pedphone_lib.classify.stage import load_stage_cues
 
     cues = load_stage_cues(a.profile, a.seed)
     models = load_stage_models(a.profile, a.seed, which=("ensemble", "gaze_extractor"))

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from pedphone_lib import io, paths
-from pedphone_lib.classify.pipeline import load_stage_classifier
+from pedphone_lib.classify.stage import load_stage_classifier
 from pedphone_lib.paths import stage_notebook
 from pedphone_lib.data import load_dataset
 from pedphone_lib.hands import ExemplarSVMEnsemble

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pedphone_lib import io, paths
-from pedphone_lib.classify.pipeline import load_stage_cues
+from pedphone_lib.classify.stage import load_stage_cues
 from pedphone_lib.data import DatasetWriter, load_dataset, make_record
 from pedphone_lib.pose import stage
 
@@ -194,7 +194,7 @@ def test_classifier_records_the_estimates_it_was_fitted_on(tmp_path):
 
 def test_stage_classifier_is_refused_when_missing_stale_or_from_another_split(data_root):
     from pedphone_lib.classify import ActivityClassifier
-    from pedphone_lib.classify.pipeline import classifier_path, load_stage_classifier
+    from pedphone_lib.classify.stage import classifier_path, load_stage_classifier
     from pedphone_lib.classify.standin import standin_cues
 
     with pytest.raises(paths.MissingStageOutput, match="K = 10 classifier.*05_pose_neighbours_fusion"):

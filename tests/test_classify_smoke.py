@@ -20,11 +20,11 @@ NEEDED = [("01_pose", "estimates_singles.npz"), ("01_pose", "cpm_finetuned.pt"),
 def check_predict_reproduces_stage_cues():
     missing = [f"{s}/{f}" for s, f in NEEDED if not (paths.work_dir("smoke", 0, s) / f).exists()]
     assert not missing, f"smoke stage files missing: {missing}"
-    from pedphone_lib.classify import ActivityClassifier, load_stage_cues
+    from pedphone_lib.classify import classifier_from_stages, load_stage_cues
 
     cues = load_stage_cues("smoke", 0)
     te = np.flatnonzero(cues["split"] == "test")[:5]
-    clf = ActivityClassifier.from_artifacts("smoke", 0, K=25, quiet=True)  # K cut to the small smoke split
+    clf = classifier_from_stages("smoke", 0, K=25, quiet=True)  # K cut to the small smoke split
     from_images = clf.terms_from_images(list(cues["image_paths"][te]), cues["boxes"][te])
     from_files = clf.cue_terms(cues["joints"][te], cues["boxes"][te], cues["gaze"][te], cues["p"][te])
     np.testing.assert_allclose(from_images["joints"], cues["joints"][te], atol=1e-3)

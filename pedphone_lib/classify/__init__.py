@@ -13,12 +13,13 @@ from .features import ANGLE_TRIPLETS, FEATURE_NAMES, N_FEATURES, joint_angles, p
 from .fusion import (CUE_SET_LABELS, CUE_SETS, SCORE_COLUMNS, ExemplarIndex, LateFusionSVM, NeighbourEvidence,
                      cue_columns, cv_score_vectors, score_vectors, split_scores, stratified_folds)
 from .neighbours import PoseNeighbours
-from .pipeline import ActivityClassifier, ensemble_hand_scores, load_stage_cues
+from .pipeline import ActivityClassifier, ensemble_hand_scores
+from .stage import classifier_from_stages, load_stage_classifier, load_stage_cues, load_stage_models
 
 __all__ = [
     "ANGLE_TRIPLETS", "FEATURE_NAMES", "N_FEATURES", "joint_angles", "pose_features", "PoseNeighbours",
     "gaze_evidence", "gaze_similarity", "hand_evidence", "prior_evidence", "map_decision", "map_posterior",
     "CUE_SET_LABELS", "CUE_SETS", "SCORE_COLUMNS", "ExemplarIndex", "LateFusionSVM", "NeighbourEvidence", "cue_columns",
     "cv_score_vectors", "score_vectors", "split_scores", "stratified_folds", "ActivityClassifier",
-    "ensemble_hand_scores", "load_stage_cues",
+    "ensemble_hand_scores", "load_stage_cues", "classifier_from_stages", "load_stage_classifier", "load_stage_models",
 ]

@@ -7,7 +7,7 @@ neighbours' hands only, on the query's hand windows -> gaze feature -> evidence 
 
 Typical use::
 
-    clf = ActivityClassifier.from_artifacts("full", 0)      # fitted on the train split
+    clf = classifier_from_stages("full", 0)                 # classify.stage: fitted on the train split
     y = clf.predict(images, boxes)                           # images: N RGB arrays
     y = clf.predict_from_cues(joints, boxes, gaze, p)        # when the cues are at hand
 """
@@ -23,7 +23,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 
 from .. import paths
-from ..paths import join_by_ids, stage_notebook
+from ..paths import stage_notebook
 from ..constants import N_CLASSES
 from ..io import StateFileError, load_state, save_state
 from . import evidence as ev
@@ -338,7 +338,7 @@ class ActivityClassifier(BaseEstimator):
 
     def _check_fitted(self):
         check_is_fitted(self, "evidence_", msg="ActivityClassifier is not fitted: call fit(), load() or "
-                                              "from_artifacts() first")
+                                              "classify.stage.classifier_from_stages() first")
 
     # ------------------------------------------------------------------ from cues
     def cue_terms(self, joints, boxes, gaze_features, hand_scores: HandScores | None = None,
@@ -402,7 +402,7 @@ class ActivityClassifier(BaseEstimator):
     def _cues_from_images(self, images: Sequence[np.ndarray], boxes):
         if self.pose_estimator is None or self.gaze_extractor is None or self.ensemble is None:
             raise RuntimeError("predict from images needs pose_estimator, gaze_extractor and ensemble "
-                               "(ActivityClassifier.from_artifacts attaches them)")
+                               "(classify.stage.classifier_from_stages attaches them)")
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         images = as_image_list(images, len(boxes))
         joints = np.asarray(self.pose_estimator.predict(images, boxes)["joints"], float)
@@ -533,103 +533,3 @@ class ActivityClassifier(BaseEstimator):
         hand_scores = cues["p"] if hand_scores is None else hand_scores
         return self.fit(cues["boxes"][tr], cues["activity"][tr], joints=joints[tr], gaze_features=gaze_features[tr],
                         hand_scores=hand_scores[tr], exemplars=cues["exemplars"], ids=cues["ids"][tr])
-
-    # ------------------------------------------------------------------ stage files
-    @classmethod
-    def from_artifacts(cls, profile: str, seed: int = 0, load_models: bool = True, **params) -> "ActivityClassifier":
-        """Fit on the train split of the synthetic singles from the stage files.
-
-        Reads the dataset, ``01_pose/estimates_singles.npz`` (estimated joints),
-        ``03_esvm/ensemble.npz`` + ``scores_singles.npz`` and
-        ``04_gaze/features_singles.npz``, joined by pedestrian id; with ``load_models``
-        also loads the pose network, the ensemble and the gaze network so that
-        :meth:`predict` works from images.  ``params`` go to the constructor.
-        """
-        models = load_stage_models(profile, seed) if load_models else {}
-        return cls(seed=params.pop("seed", seed), **params, **models).fit_stage_cues(load_stage_cues(profile, seed))
-
-
-def load_stage_cues(profile: str, seed: int = 0) -> dict:
-    """The singles' labels and every upstream cue, joined by pedestrian id.
-
-    Returns (N over all singles, in dataset order): ``ids``, ``split``, ``boxes``,
-    ``activity``, ``objects``, ``heights``, ``meta`` (list), ``image_paths``, ``joints``
-    (estimated, (N, 8, 2)), ``gaze`` (N, 169), ``p`` (N, 2, E), ``exemplars`` (dict of
-    the ensemble's per-exemplar arrays, ``exemplar_ped`` re-indexed to the train rows in
-    dataset order), ``dataset`` (the ``PedestrianSet``) and ``estimates_key`` (the key of
-    the pose estimates every cue was made from).  Raises naming the notebook to rerun when
-    an artefact is missing, damaged or made from other estimates than the current ones.
-    """
-    from ..data import load_dataset
-
-    ds = load_dataset(paths.require(paths.dataset_dir(profile, seed) / "singles", stage_notebook("00"),
-                                    "the singles dataset"))
-    from ..io import stored_key
-    from ..pose.stage import load_estimates
-
-    pose = load_estimates(profile, seed, "singles", dataset=ds)    # checked against the dataset
-    # each later artefact was made from these estimates and stores their key
-    made = {"made_from": stored_key(pose),
-            "inputs": f"pose estimates ({paths.artefact_label('pose_estimates_singles')})"}
-    ens = paths.load_stage_npz(paths.artefact(profile, seed, "esvm_ensemble"), stage_notebook("03"),
-                               "the ESVM ensemble", **made)
-    sc = paths.load_stage_npz(paths.artefact(profile, seed, "esvm_scores"), stage_notebook("03"), "ESVM scores",
-                              **made)
-    gz = paths.load_stage_npz(paths.artefact(profile, seed, "gaze_features_singles"), stage_notebook("04"),
-                              "gaze features", **made)
-    ids = ds.ids
-    joints = pose["joints"][join_by_ids(ids, pose["ids"], paths.artefact_label("pose_estimates_singles"))]
-    p = sc["p"][join_by_ids(ids, sc["ids"], paths.artefact_label("esvm_scores"))]
-    gaze = gz["features"][join_by_ids(ids, gz["ids"], "04_gaze/features_singles.npz")]
-    exemplars = {k: ens[k] for k in ("exemplar_ped", "exemplar_hand", "exemplar_object", "muted") if k in ens}
-    if "exemplar_ids" in ens:  # join exemplars to train pedestrians by id, not by position
-        train_ids = ids[ds.split == "train"]
-        exemplars["exemplar_ped"] = join_by_ids(ens["exemplar_ids"], train_ids, "03_esvm/ensemble.npz exemplar_ids "
-                                                "(train split)")
-    if p.shape[2] != len(exemplars["exemplar_ped"]):
-        raise ValueError(f"scores_singles.npz has {p.shape[2]} exemplars, "
-                         f"ensemble.npz {len(exemplars['exemplar_ped'])}: "
-                         f"re-run {stage_notebook('03')}")
-    return {"ids": ids, "split": ds.split, "boxes": ds.boxes, "activity": ds.activity, "objects": ds.objects,
-            "heights": ds.heights, "meta": ds.meta, "image_paths": ds.image_paths, "joints": joints,
-            "gaze": gaze, "p": p, "exemplars": exemplars, "dataset": ds, "estimates_key": stored_key(pose)}
-
-
-def classifier_path(profile: str, seed: int, K: int) -> Path:
-    """Where notebook 05 writes its fitted classifier of ``K`` pose neighbours."""
-    return paths.work_dir(profile, seed, "05_fusion") / f"classifier_K{int(K)}.npz"
-
-
-def load_stage_classifier(profile: str, seed: int, K: int, made_from: str | None = None,
-                          train_ids: np.ndarray | None = None) -> ActivityClassifier:
-    """Notebook 05's fitted classifier of ``K`` neighbours, refused (naming notebook 05) when
-    it is missing, fitted on other pose estimates than ``made_from`` (their key), or fitted on
-    another train split than ``train_ids`` (the pedestrian ids, in order)."""
-    path = paths.require(classifier_path(profile, seed, K), stage_notebook("05"), f"the fitted K = {K} classifier")
-    clf = ActivityClassifier.load(path, made_from=made_from)
-    if train_ids is not None and (clf.train_ids_ is None or not np.array_equal(clf.train_ids_, train_ids)):
-        raise paths.StaleStageOutput(f"{path} was fitted on another train split: re-run {stage_notebook('05')}")
-    return clf
-
-
-def load_stage_models(profile: str, seed: int = 0,
-                      which=("pose_estimator", "ensemble", "gaze_extractor")) -> dict:
-    """The fitted upstream models named in ``which``: ``pose_estimator`` (01),
-    ``ensemble`` (03), ``gaze_extractor`` (04)."""
-    out = {}
-    if "pose_estimator" in which:
-        from ..pose import PoseEstimator
-
-        out["pose_estimator"] = PoseEstimator.load(paths.require_artefact(profile, seed, "pose_finetuned",
-                                                                          "the pose network"))
-    if "ensemble" in which:
-        from ..hands import ExemplarSVMEnsemble
-
-        out["ensemble"] = ExemplarSVMEnsemble.load(paths.require_artefact(profile, seed, "esvm_ensemble",
-                                                                          "the ESVM ensemble"))
-    if "gaze_extractor" in which:
-        from ..gaze import GazeFeatureExtractor
-
-        out["gaze_extractor"] = GazeFeatureExtractor.load(paths.require_artefact(profile, seed, "gaze_net",
-                                                                                 "the gaze network"))
-    return out

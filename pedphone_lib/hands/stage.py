@@ -6,7 +6,7 @@ calibrated best score on each hand window of every single pedestrian, windows fr
 estimated joints) and ``scores_singles_annotated.npz`` (the same on the windows the
 annotated joints place; a diagnostic that notebook 06 reads, not used by the method).
 Each stores ``made_from``, the key of the pose estimates its windows came from, which
-``classify.pipeline.load_stage_cues`` checks.
+``classify.stage.load_stage_cues`` checks.
 """
 from __future__ import annotations
 
