@@ -22,11 +22,11 @@ SEEDS ?= 0 1 2
 
 # Set-up is `python -m pedphone_lib setup` (pedphone_lib/install.py), run by $(PYTHON) if given,
 # else by the environment's own python, else by the first supported candidate. make skips it
-# while the stamp is newer than the lock file and pyproject.toml and TORCH is unchanged.
+# while the stamp is newer than both lock files and pyproject.toml and TORCH is unchanged.
 ifneq ($(shell sed -n 's/^torch=//p' $(STAMP) 2>/dev/null),$(TORCH))
 $(STAMP): FORCE
 endif
-$(STAMP): environment.lock pyproject.toml
+$(STAMP): environment.lock environment-landmarks.lock pyproject.toml
 	@if [ -n "$(PYTHON)" ]; then try="$(PYTHON)"; elif [ -x $(PY) ]; then try=$(PY); \
 	else try="$(PYTHON_CANDIDATES)"; fi; \
 	py=; for p in $$try; do if $$p -c $(PY_OK) >/dev/null 2>&1; then py=$$p; break; fi; done; \

@@ -1,15 +1,17 @@
 """Set-up of the workbook's environment: ``python -m pedphone_lib setup``.
 
 Creates a virtual environment (``.venv/`` in the checkout), installs every package pinned
-in ``environment.lock`` into it, then this package (editable) and the Jupyter kernel
-``pedphone``. ``make setup`` (and so ``make test`` / ``make reports``) calls the same code,
-so there is one set-up whether or not ``make`` is at hand (Windows).
+in ``environment.lock`` into it, then, on the Pythons that have its wheels, the landmark
+models' packages pinned in ``environment-landmarks.lock`` (without their declared
+dependencies), then this package (editable) and the Jupyter kernel ``pedphone``.
+``make setup`` (and so ``make test`` / ``make reports``) calls the same code, so there is
+one set-up whether or not ``make`` is at hand (Windows).
 
 It runs before that environment exists, under whichever supported Python the user has,
 so this module uses the standard library only.
 
 Running it again is cheap: the environment keeps a stamp with a digest of what it was
-made from (checkout, lock file, ``pyproject.toml``, torch build, Python version); when none of them
+made from (checkout, lock files, ``pyproject.toml``, torch build, Python version); when none of them
 changed, nothing is installed.
 """
 from __future__ import annotations
@@ -31,6 +33,11 @@ SUPPORTED_PYTHONS = ((3, 11), (3, 12), (3, 13))
 # Linux wheel is the CUDA build, several GB with its nvidia-* libraries); "cpu" takes it
 # from the CPU build's index (a few hundred MB), for machines without an NVIDIA GPU.
 TORCH_INDEXES = {"default": None, "cpu": "https://download.pytorch.org/whl/cpu"}
+
+# mediapipe 0.10.14, the last release whose wheel carries the legacy pose and hand models,
+# has wheels for these Pythons only; on the others the real-photo pipeline keeps its CPM path.
+LANDMARK_LOCK = "environment-landmarks.lock"
+LANDMARK_PYTHONS = ((3, 11), (3, 12))
 
 KERNEL_NAME = "pedphone"
 KERNEL_DISPLAY_NAME = "Python (pedphone)"
@@ -93,13 +100,31 @@ def _normalise(name: str) -> str:
     return name.strip().lower().replace("_", "-").replace(".", "-")
 
 
+def landmarks_supported(version: Sequence[int] = sys.version_info) -> bool:
+    """Whether the landmark models' packages (``environment-landmarks.lock``) have wheels for
+    Python ``version`` (major, minor, ...)."""
+    return tuple(version[:2]) in LANDMARK_PYTHONS
+
+
+def landmarks_note(version: Sequence[int]) -> str:
+    """What set-up says where the landmark models cannot be installed."""
+    found = ".".join(str(v) for v in version[:2])
+    return (f"note: the landmark models (mediapipe, {LANDMARK_LOCK}) are not available on Python {found} "
+            f"(wheels for {_versions_text(LANDMARK_PYTHONS)} only); the real-photo pipeline uses its CPM path "
+            f"and the landmark tests are skipped")
+
+
 def install_commands(python: Path | str, root: Path, torch: str = "default",
-                     platform: str = sys.platform) -> list[list[str]]:
-    """The commands that fill the environment of ``python``, in order.
+                     platform: str = sys.platform,
+                     python_version: Sequence[int] = sys.version_info) -> list[list[str]]:
+    """The commands that fill the environment of ``python`` (a Python ``python_version``), in order.
 
     With ``torch="cpu"``, torch is installed first, alone, from the CPU build's index;
     the lock file then finds its pin satisfied (``2.13.0+cpu`` matches ``==2.13.0``) and
     installs the rest, torch's own requirements included, at their pinned versions.
+    On Python 3.11 and 3.12 the landmark lock follows with ``--no-deps``: every package it
+    needs is pinned in one of the two files, and mediapipe's declared
+    ``opencv-contrib-python`` would shadow the lock's headless ``cv2``.
     """
     if torch not in TORCH_INDEXES:
         raise SetupError(f"torch build {torch!r} is not one of {sorted(TORCH_INDEXES)}")
@@ -115,6 +140,8 @@ def install_commands(python: Path | str, root: Path, torch: str = "default",
         spec = f"torch=={version}" if platform == "darwin" else f"torch=={version}+cpu"
         commands.append([py, *PIP, "--no-deps", "--index-url", TORCH_INDEXES[torch], spec])
     commands.append([py, *PIP, "-r", str(lock)])
+    if landmarks_supported(python_version):
+        commands.append([py, *PIP, "--no-deps", "-r", str(root / LANDMARK_LOCK)])
     commands.append([py, *PIP, "--no-deps", "--no-build-isolation", "-e", str(root)])
     commands.append([py, "-m", "ipykernel", "install", "--sys-prefix", "--name", KERNEL_NAME,
                      "--display-name", KERNEL_DISPLAY_NAME])
@@ -127,7 +154,7 @@ def setup_digest(root: Path, torch: str, python_version: Sequence[int]) -> str:
     The checkout's path counts too: the package is installed editable, pointing at it.
     """
     h = hashlib.sha256(str(Path(root).resolve()).encode() + b"\0")
-    for name in ("environment.lock", "pyproject.toml"):
+    for name in ("environment.lock", LANDMARK_LOCK, "pyproject.toml"):
         h.update(name.encode() + b"\0" + (Path(root) / name).read_bytes() + b"\0")
     h.update(f"torch={torch}\0python={'.'.join(map(str, python_version[:2]))}".encode())
     return h.hexdigest()
@@ -160,18 +187,18 @@ def setup(root: Path | str = REPO_ROOT, venv: Path | str | None = None, torch: s
           log: Callable[[str], None] = print) -> Path:
     """Create or update the environment ``venv`` (default ``root/.venv``); return its python.
 
-    Nothing is installed when the stamp in ``venv`` records the same lock file,
+    Nothing is installed when the stamp in ``venv`` records the same lock files,
     ``pyproject.toml``, torch build and Python version. An existing environment is kept,
     even if made by another supported Python (delete it to rebuild with this one).
     """
     root = Path(root).resolve()
-    if not (root / "environment.lock").is_file() or not (root / "pyproject.toml").is_file():
-        raise SetupError(f"{root} is not a pedphone checkout (no environment.lock / pyproject.toml)")
+    if not all((root / name).is_file() for name in ("environment.lock", LANDMARK_LOCK, "pyproject.toml")):
+        raise SetupError(f"{root} is not a pedphone checkout (no environment.lock / {LANDMARK_LOCK} / "
+                         f"pyproject.toml)")
     venv = Path(venv) if venv is not None else root / ".venv"
     if not venv.is_absolute():
         venv = root / venv
     python = venv_python(venv)
-    commands = install_commands(python, root, torch)
 
     existing = venv_version(venv) if python.exists() else None
     if existing is not None:
@@ -187,6 +214,8 @@ def setup(root: Path | str = REPO_ROOT, venv: Path | str | None = None, torch: s
     else:
         check_python()
         version = tuple(sys.version_info[:3])
+    commands = install_commands(python, root, torch, python_version=version)
+    landmarks = landmarks_supported(version)
 
     stamp = venv / STAMP_NAME
     digest = setup_digest(root, torch, version)
@@ -196,6 +225,8 @@ def setup(root: Path | str = REPO_ROOT, venv: Path | str | None = None, torch: s
             log(f"{sys.executable} -m venv {venv}")
         for cmd in commands:
             log(" ".join(_quote(c) for c in cmd))
+        if not landmarks:
+            log(landmarks_note(version))
         return python
     if stamp.is_file() and stamp.read_text(encoding="utf-8") == stamp_text:
         _write_stamp(stamp, stamp_text)  # newer than the lock file again, for make
@@ -209,8 +240,11 @@ def setup(root: Path | str = REPO_ROOT, venv: Path | str | None = None, torch: s
             log("note: on Linux, torch's default wheel is the CUDA build (several GB with its "
                 "libraries); without an NVIDIA GPU, `--torch cpu` (make: TORCH=cpu) installs "
                 "the CPU build instead")
-    log(f"installing environment.lock, pedphone_lib and the Jupyter kernel '{KERNEL_NAME}' into {venv}"
+    log(f"installing environment.lock{f', {LANDMARK_LOCK}' if landmarks else ''}, pedphone_lib and the "
+        f"Jupyter kernel '{KERNEL_NAME}' into {venv}"
         + (f" (torch from {TORCH_INDEXES[torch]})" if TORCH_INDEXES[torch] else ""))
+    if not landmarks:
+        log(landmarks_note(version))
     for cmd in commands:
         run(cmd)
     _write_stamp(stamp, stamp_text)

@@ -14,7 +14,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _pip_commands(commands):
-    return [c for c in commands if c[1:4] == ["-m", "pip", "install"]]
+    """The pip commands, the landmark lock's aside (it has its own tests)."""
+    return [c for c in commands if c[1:4] == ["-m", "pip", "install"] and not _is_landmark_step(c)]
+
+
+def _is_landmark_step(cmd):
+    return cmd[-1].endswith(install.LANDMARK_LOCK)
 
 
 def test_default_build_never_names_the_cpu_index():
@@ -87,7 +92,7 @@ def test_venv_python_and_version(tmp_path):
 def _checkout(tmp_path):
     root = tmp_path / "checkout"
     root.mkdir(parents=True)
-    for name in ("environment.lock", "pyproject.toml"):
+    for name in ("environment.lock", install.LANDMARK_LOCK, "pyproject.toml"):
         shutil.copy(ROOT / name, root / name)
     return root
 
@@ -164,3 +169,62 @@ def test_make_passes_torch_to_the_same_setup_command(tmp_path):
         cwd=ROOT, capture_output=True, text=True, check=True,
     ).stdout
     assert f"-m pedphone_lib setup --venv {tmp_path / 'env'} --torch cpu" in out
+
+
+@pytest.mark.parametrize("version", [(3, 11, 7), (3, 12, 1)])
+def test_landmark_lock_follows_the_main_lock_without_dependencies_on_311_and_312(version):
+    for torch in ("default", "cpu"):
+        commands = install.install_commands("/v/bin/python", ROOT, torch=torch, platform="linux",
+                                            python_version=version)
+        steps = [i for i, c in enumerate(commands) if _is_landmark_step(c)]
+        assert len(steps) == 1
+        i = steps[0]
+        main = next(j for j, c in enumerate(commands) if c[-1] == str(ROOT / "environment.lock"))
+        editable = next(j for j, c in enumerate(commands) if c[-2:] == ["-e", str(ROOT)])
+        assert main < i < editable
+        assert "--no-deps" in commands[i] and commands[i][-2:] == ["-r", str(ROOT / install.LANDMARK_LOCK)]
+        assert "--index-url" not in commands[i]
+
+
+def test_no_landmark_step_on_313_and_setup_says_why(tmp_path):
+    commands = install.install_commands("/v/bin/python", ROOT, python_version=(3, 13, 0))
+    assert not any(_is_landmark_step(c) for c in commands)
+    said = []
+    root = _checkout(tmp_path)
+    venv = root / ".venv"
+    _fake_venv(venv)
+    (venv / "pyvenv.cfg").write_text("version = 3.13.0\n")
+    install.setup(root, dry_run=True, log=said.append)
+    assert not any(install.LANDMARK_LOCK in s and "pip install" in s for s in said)
+    assert any("landmark models" in s and "not available on Python 3.13" in s for s in said)
+
+
+def test_landmark_lock_pins_exactly_and_never_names_opencv_contrib():
+    lock = ROOT / install.LANDMARK_LOCK
+    text = lock.read_text()
+    assert install.pinned_version(lock, "mediapipe") == "0.10.14"
+    pins = [line.split("#", 1)[0].strip() for line in text.splitlines()]
+    pins = [p for p in pins if p]
+    assert pins and all("==" in p.split(";")[0] for p in pins)
+    names = {p.split("==")[0].strip().lower() for p in pins}
+    assert names == {"mediapipe", "absl-py", "flatbuffers", "protobuf"}
+    assert int(install.pinned_version(lock, "protobuf").split(".")[0]) < 5
+    assert "opencv-contrib-python" not in names
+    # what the landmark lock installs is not pinned twice
+    main = {line.split("==")[0].strip().lower() for line in (ROOT / "environment.lock").read_text().splitlines()}
+    assert not names & main
+
+
+def test_a_changed_landmark_lock_means_reinstall(tmp_path):
+    root = _checkout(tmp_path)
+    before = install.setup_digest(root, "cpu", (3, 11))
+    with open(root / install.LANDMARK_LOCK, "a") as f:
+        f.write("# changed\n")
+    assert install.setup_digest(root, "cpu", (3, 11)) != before
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+def test_make_redoes_setup_when_the_landmark_lock_changes():
+    rule = next(line for line in (ROOT / "Makefile").read_text().splitlines() if line.startswith("$(STAMP):")
+                and "FORCE" not in line)
+    assert install.LANDMARK_LOCK in rule.split()

@@ -9,6 +9,10 @@
   whose scores the fusion may read beside the paper's cues.
 - :mod:`.other_classes` the photos of the classes outside the phone question as more variety
   of "none" in training, with held-out joints.
+- :mod:`.landmarks` beyond the paper: MediaPipe's body and hand landmarks on every person box
+  (the only module that imports mediapipe, lazily; :func:`.landmarks.available` says whether it can);
+- :mod:`.landmark_cues` their features and a classifier trained on the source classes, whose
+  scores the fusion may read (``RealPhotoPipeline(landmark_cues=True)``, off by default).
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame

@@ -9,8 +9,7 @@ import numpy as np
 from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
 from ..metrics import accuracy_summary, cue_auc
-from .hand_object import extended_fusion
-from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects
+from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects, extended_fusion
 
 
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
@@ -38,6 +37,9 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     "fusion/pose_hands_gaze+<name>", "fusion/pose_only+<name>" and "fusion/<name>_only": the
     fusion SVMs of the same kind with those columns beside the paper's.
 
+    With ``pipe.landmark_cues`` the landmark cue's cross-fitted scores join ``extra`` as
+    ``"landmarks"`` (the predictions "fusion/pose_hands_gaze+landmarks", ...).
+
     ``train_only`` (N,) bool marks rows that join every fold's training set and are never
     scored (their ``folds`` entry is -1 and their predictions stay -1): e.g. photos of other
     classes added as more variety of "none".  The folds are drawn over the other rows alone,
@@ -53,11 +55,16 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     n = len(ds)
     if train_only is not None and extra:
         raise ValueError("cross_validate: extra cue scores cover the scored rows only; give extra or train_only")
+    if getattr(pipe, "landmark_cues", False) and train_only is not None:
+        raise ValueError("cross_validate: the landmark cue's scores cover the scored rows only; "
+                         "turn landmark_cues off or give no train_only")
     scored = np.ones(n, bool) if train_only is None else ~np.asarray(train_only, bool)
     if scored.shape != (n,):
         raise ValueError(f"cross_validate: train_only has shape {np.shape(train_only)}, expected ({n},)")
     folds = np.full(n, -1, np.int64)
     folds[scored] = folds_by_label(np.asarray(strat)[scored], n_folds, pipe.seed)
+    if getattr(pipe, "landmark_cues", False):    # beyond the paper: 3 more fusion columns (see RealPhotoPipeline)
+        extra = {**(extra or {}), "landmarks": pipe.landmark_scores_cv(ds, images, folds)}
     cues = pipe.compute_cues(images, boxes, joints, training=True)
     objects = derived_objects(ds, joints)
     pred = {f"{m}/{c}": np.full(n, -1) for m in methods for c in cue_sets}

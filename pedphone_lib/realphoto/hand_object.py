@@ -28,8 +28,6 @@ from typing import Sequence
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from ..constants import N_CLASSES
-
 # Per-hand object labels; index 0 is every hand without one of the listed objects.
 HAND_OBJECT_LABELS = ("other", "phone", "cup", "cigarette", "book", "camera", "umbrella", "leash")
 CLASS_HAND_OBJECT = {
@@ -234,20 +232,6 @@ def fusion_columns(scores: dict, labels: Sequence[str] = FUSION_LABELS) -> dict:
     cols = [HAND_OBJECT_LABELS.index(k) for k in labels]
     return {"test": np.asarray(scores["test"])[:, cols],
             "train": {f: np.asarray(v)[:, cols] for f, v in scores["train"].items()}}
-
-
-def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True):
-    """A fusion SVM of the fitted ``clf``'s kind (kernel, C) on its cross-validated train score
-    vectors with the columns ``extra_train`` (N_train, k) appended (class-balanced rows when
-    ``balance``, as :func:`~pedphone_lib.realphoto.balance_fusion`)."""
-    from ..classify.fusion import LateFusionSVM
-    from .pipeline import balanced_rows
-
-    S = np.hstack([clf.train_scores_, np.asarray(extra_train, float)])
-    rows = balanced_rows(clf.y_) if balance else np.arange(len(clf.y_))
-    kernel = "linear" if clf.kernel == "cv" else clf.kernel
-    return LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed, probability=False,
-                         extra_columns=S.shape[1] - 3 * N_CLASSES).fit(S[rows], clf.y_[rows])
 
 
 def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_message", "reading"),

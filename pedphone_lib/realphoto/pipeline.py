@@ -187,6 +187,12 @@ class RealPhotoPipeline:
             training score vectors), "rbf" or "linear"; None = :data:`SETTINGS`.
         balance: class-balanced fusion SVMs (:func:`balance_fusion`).
         cues, method: as :class:`~pedphone_lib.classify.ActivityClassifier`.
+        landmark_cues: beyond the paper, off by default: the landmark cue of
+            :mod:`.landmark_cues` (MediaPipe's body and hand landmarks, a classifier trained on
+            the source classes) as 3 more fusion columns beside the paper's cues
+            (:meth:`fit` / :meth:`predict_set`, and :func:`~.crossval.cross_validate`); needs
+            the landmark models (:func:`.landmarks.available`).
+        landmark_cache: a folder for the landmark caches (None: not cached).
         device: torch device (None: CUDA when available, else CPU).
         log: a print-like function for progress messages.
     """
@@ -207,6 +213,8 @@ class RealPhotoPipeline:
     balance: bool = True
     cues: str = "pose_hands_gaze"
     method: str = "fusion"
+    landmark_cues: bool = False
+    landmark_cache: str | Path | None = None
     device: str | None = None
     log: object = print
     timings: dict = field(default_factory=dict)
@@ -428,7 +436,46 @@ class RealPhotoPipeline:
         cues = self.compute_cues(images, boxes, joints, training=True)
         self.ensemble_, self.classifier_ = self.fit_classifier(boxes, train.activity, derived_objects(train, joints),
                                                                cues)
+        if self.landmark_cues:
+            self.fit_landmark_cue(train, images, boxes)
         return self
+
+    # ------------------------------------------------------------------ the landmark cue (beyond the paper)
+    def _landmark_cache(self, role: str) -> Path | None:
+        return None if self.landmark_cache is None else Path(self.landmark_cache) / f"landmarks_{role}.npz"
+
+    def fit_landmark_cue(self, train: PedestrianSet, images: Sequence[np.ndarray], boxes: np.ndarray):
+        """The landmark classifier on every training photo (``landmark_classifier_``) and a
+        fusion SVM of the fitted classifier's kind on the paper's cross-validated training
+        score vectors with the landmark cue's cross-fitted probabilities beside them
+        (``landmark_fusion_``)."""
+        from ..stanford40 import folds_by_label
+        from . import landmark_cues as lc
+        from .landmarks import require
+
+        require()
+        st = lc.SETTINGS[self.profile]
+        t0 = time.perf_counter()
+        X, _ = lc.photo_features(images, boxes, cache=self._landmark_cache("fit"), log=self.log)
+        src, y = lc.source_labels(train), np.asarray(train.activity, int)
+        folds = folds_by_label(src, lc.fold_count(src, st["folds"]), self.seed)
+        held = lc.cross_validated(X, src, y, folds, seed=self.seed, **st["classifier"])["proba"]
+        self.landmark_classifier_ = lc.LandmarkCueClassifier(seed=self.seed, **st["classifier"]).fit(X, src, y)
+        self.landmark_fusion_ = extended_fusion(self.classifier_, held, self.cues, self.balance)
+        self.timings["landmarks_fit"] = time.perf_counter() - t0
+        return self
+
+    def landmark_scores_cv(self, ds: PedestrianSet, images: Sequence[np.ndarray], folds: np.ndarray) -> dict:
+        """The landmark cue's cross-fitted probabilities for the evaluation's ``folds``, as
+        :func:`~.crossval.cross_validate` reads extra fusion columns (:func:`.landmark_cues.nested_scores`)."""
+        from . import landmark_cues as lc
+        from .landmarks import require
+
+        require()
+        X, _ = lc.photo_features(images, np.asarray(ds.boxes, float), cache=self._landmark_cache("cv"), log=self.log)
+        st = lc.SETTINGS[self.profile]
+        return lc.nested_scores(X, lc.source_labels(ds), np.asarray(ds.activity, int), folds, seed=self.seed,
+                                **st["classifier"])
 
     def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
         """Evidence terms (gaze, hand, prior, scores, idx, ...) of query cues."""
@@ -437,7 +484,9 @@ class RealPhotoPipeline:
 
     def predict_set(self, test: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> dict:
         """Predictions for a test set from its pixels and boxes only: dict with ``pred`` (N,),
-        ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``."""
+        ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``; with
+        ``landmark_cues``, ``pred`` is the fusion's with the landmark columns, ``pred_paper``
+        the paper's cues' alone and ``landmark_proba`` (N, 3) the landmark cue."""
         if not hasattr(self, "classifier_"):
             raise RuntimeError("RealPhotoPipeline is not fitted: call fit() first")
         images = read_set_images(test) if images is None else list(images)
@@ -445,8 +494,30 @@ class RealPhotoPipeline:
         joints = self.pose_.predict(images, boxes)["joints"]
         cues = self.compute_cues(images, boxes, joints)
         t = self.terms(self.classifier_, self.ensemble_, cues, boxes)
-        return {"pred": self.classifier_.decide(t), "proba": self.classifier_.decide_proba(t),
-                "joints": joints, "terms": t, "cues": cues}
+        out = {"pred": self.classifier_.decide(t), "proba": self.classifier_.decide_proba(t),
+               "joints": joints, "terms": t, "cues": cues}
+        if self.landmark_cues:
+            # the fusion with the landmark columns decides; the paper's fusion stays beside it
+            from .landmark_cues import photo_features
+
+            X, _ = photo_features(images, boxes, cache=self._landmark_cache("predict"), log=self.log)
+            score = self.landmark_classifier_.predict_proba(X)
+            out.update(pred_paper=out["pred"], landmark_proba=score,
+                       pred=self.landmark_fusion_.predict(np.hstack([t["scores"], score])))
+        return out
+
+
+def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True):
+    """A fusion SVM of the fitted ``clf``'s kind (kernel, C) on its cross-validated train score
+    vectors with the columns ``extra_train`` (N_train, k) appended (class-balanced rows when
+    ``balance``, as :func:`balance_fusion`): the paper's cues with a cue beyond them."""
+    from ..classify.fusion import LateFusionSVM
+
+    S = np.hstack([clf.train_scores_, np.asarray(extra_train, float)])
+    rows = balanced_rows(clf.y_) if balance else np.arange(len(clf.y_))
+    kernel = "linear" if clf.kernel == "cv" else clf.kernel
+    return LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed, probability=False,
+                         extra_columns=S.shape[1] - 3 * N_CLASSES).fit(S[rows], clf.y_[rows])
 
 
 def classifier_variant(clf, cues: str, method: str, balance: bool = True, probability: bool = False):
