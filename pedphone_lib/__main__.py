@@ -50,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--max-others", type=int, default=None,
                    help="at most this many training photos of classes outside the test set (a seeded choice "
                         "spread over their classes; default all)")
+    e.add_argument("--landmarks", dest="landmarks", action="store_true", default=None,
+                   help="the landmark cue beside the paper's (beyond the paper; default: on where installed)")
+    e.add_argument("--no-landmarks", dest="landmarks", action="store_false",
+                   help="the paper's cues only")
     e.add_argument("--out", default=None)
     e.add_argument("--seed", type=int, default=0)
 

@@ -136,7 +136,8 @@ def format_results(result: dict) -> str:
 # ------------------------------------------------------------------------- the command
 def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = None,
              out: str | Path | None = None, seed: int = 0, profile: str | None = None,
-             log=print, test_classes: Sequence[str] | None = None, max_others: int | None = None) -> dict:
+             log=print, test_classes: Sequence[str] | None = None, max_others: int | None = None,
+             landmarks: bool | None = None) -> dict:
     """Train the multi-cue pipeline and the baseline on ``train_spec``, score both on
     ``test_spec``, write the results under ``out`` and return them (see the module doc).
 
@@ -147,9 +148,17 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     Training photos of classes that the test set does not hold train the classifier only
     (their joints from networks pre-trained without their keypoints,
     :func:`~pedphone_lib.realphoto.other_classes.held_out_joints`); ``max_others`` caps how
-    many (a seeded choice spread over their classes; None = all)."""
+    many (a seeded choice spread over their classes; None = all).
+
+    ``landmarks`` (beyond the paper): the landmark cue of MediaPipe's body and hand landmarks
+    as more fusion columns (``RealPhotoPipeline(landmark_cues=True)``); None = on where the
+    landmark models are installed.  With it the results hold ``multi_cue_fusion`` (the
+    paper's cues and the landmark cue), ``paper_fusion`` (the paper's cues alone) and
+    ``landmark_cue`` (the cue alone); for a Stanford 40 test set, ``phone_share_by_class``
+    gives per method and source class the share of photos sent to a phone class."""
     from .baseline import HogSvmBaseline
     from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
+    from .realphoto.landmarks import available as landmarks_available
 
     t0 = time.perf_counter()
     if out is None:
@@ -171,6 +180,12 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if len(np.unique(train.activity)) < 2:
         raise EvaluateError(f"{train_spec}: the training set has a single activity "
                             f"({ACTIVITIES[int(train.activity[0])]}); choose --classes with at least two")
+    have, why = landmarks_available()
+    if landmarks and not have:
+        raise EvaluateError(f"--landmarks: {why}")
+    use_landmarks = have if landmarks is None else bool(landmarks)
+    if landmarks is None and not have:
+        log(f"note: {why}; the landmark cue is left out")
     # read (and check against their records) every photo before the networks are loaded
     tr_img, te_img = read_set_images(train), read_set_images(test)
     pipe = RealPhotoPipeline(profile=profile or "full", seed=seed, log=log)
@@ -178,6 +193,9 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if profile is None and pipe.upstream_["profile"] != "full":
         pipe = RealPhotoPipeline(profile=pipe.upstream_["profile"], seed=seed, log=log)
         pipe.load_upstream()
+    if use_landmarks:
+        pipe.landmark_cues = True
+        pipe.landmark_cache = paths.work_dir(pipe.profile, seed, "10_real") / "landmarks"
     log(f"upstream networks: {pipe.upstream_['pose']}, {pipe.upstream_['gaze']}")
     work = paths.work_dir(pipe.profile, seed, "10_real")
     # Training photos of classes the test set does not hold (``--classes all``) train the
@@ -223,23 +241,33 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     # on the same cross-validated training score vectors, applied to the same test terms).
     pose_only = classifier_variant(pipe.classifier_, "pose_only", "fusion", pipe.balance)
     pred_pose = pose_only.decide(res["terms"])
-    methods = {"multi_cue_fusion": accuracy_summary(test.activity, res["pred"]),
-               "pose_only_fusion": accuracy_summary(test.activity, pred_pose),
-               "baseline_hog_svm": accuracy_summary(test.activity, pred_base)}
+    preds = {"multi_cue_fusion": res["pred"]}
+    if use_landmarks:
+        preds.update(paper_fusion=res["pred_paper"], landmark_cue=np.asarray(res["landmark_proba"]).argmax(1))
+    preds.update(pose_only_fusion=pred_pose, baseline_hog_svm=pred_base)
+    methods = {m: accuracy_summary(test.activity, p) for m, p in preds.items()}
     result = {"train": train_spec, "test": test_spec, "n_train": len(train), "n_test": len(test),
               "n_other_class_photos": n_others,
               "classes": train.manifest.get("activity_map") if hasattr(train, "class_names") else None,
               "overlap": overlap, "seed": int(seed), "profile": pipe.profile, "upstream": pipe.upstream_,
               "pose_pretrained": pretrained, "methods": methods, "baseline_C": base.C_,
+              "landmark_cues": use_landmarks,
               "seconds": round(time.perf_counter() - t0, 1),
               "timings": {k: round(v, 2) for k, v in pipe.timings.items()}}
-    preds = {"multi_cue_fusion": res["pred"], "pose_only_fusion": pred_pose, "baseline_hog_svm": pred_base}
     extra = {"class": list(test.class_names)} if hasattr(test, "class_names") else None
+    if extra is not None:
+        result["phone_share_by_class"] = {m: phone_shares(test.class_names, p) for m, p in preds.items()}
     files = write_results(Path(out), result, preds, test.ids, test.activity, extra)
     result["files"] = {k: str(v) for k, v in files.items()}
     log(format_results(result))
     log(f"\nwrote {Path(out) / 'evaluate.json'} and the CSV tables beside it")
     return result
+
+
+def phone_shares(class_names, pred) -> dict[str, float]:
+    """Per source class (sorted), the share of its photos predicted texting or phone call."""
+    names, pred = np.asarray(class_names).astype(str), np.asarray(pred)
+    return {c: round(float(np.isin(pred[names == c], (1, 2)).mean()), 4) for c in sorted(set(names.tolist()))}
 
 
 def _other_joints(pipe, train, test, others, work: Path, log) -> np.ndarray:
@@ -257,7 +285,8 @@ def evaluate_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib evaluate`` (exit status 0 ok, 2 bad input)."""
     try:
         evaluate(args.train, args.test, classes=args.classes, out=args.out, seed=args.seed,
-                 test_classes=getattr(args, "test_classes", None), max_others=getattr(args, "max_others", None))
+                 test_classes=getattr(args, "test_classes", None), max_others=getattr(args, "max_others", None),
+                 landmarks=getattr(args, "landmarks", None))
     except (DatasetError, EvaluateError, paths.MissingStageOutput, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -200,9 +200,16 @@ def check_whole_pipeline(root, out):
         assert res["pose_pretrained"]["classes"] == extra and res["pose_pretrained"]["n_photos"] > 0
     else:
         assert res["pose_pretrained"] is None
-    assert set(res["methods"]) == {"multi_cue_fusion", "pose_only_fusion", "baseline_hog_svm"}
+    from pedphone_lib.realphoto.landmarks import available
+
+    paper = {"multi_cue_fusion", "pose_only_fusion", "baseline_hog_svm"}
+    assert res["landmark_cues"] == available()[0]
+    assert set(res["methods"]) == (paper | {"paper_fusion", "landmark_cue"} if res["landmark_cues"] else paper)
     for s in res["methods"].values():
         assert np.sum(s["confusion"]) == 12
+    assert set(res["phone_share_by_class"]) == set(res["methods"])
+    shares = res["phone_share_by_class"]["multi_cue_fusion"]
+    assert shares and set(shares) <= set(DEFAULT_CLASSES) and all(0 <= v <= 1 for v in shares.values())
     cols, rows = read_table(out / "predictions.csv")
     assert len(rows) == 12 and cols[-1] == "class"
     assert {"pred_multi_cue_fusion", "pred_pose_only_fusion", "pred_baseline_hog_svm"} <= set(cols)
@@ -319,3 +326,12 @@ def test_other_classes_train_the_classifier(fake, tmp_path):
 @SKIP_NO_UPSTREAM
 def test_cross_validation_keeps_each_fold_out(fake):
     check_cross_validation_keeps_each_fold_out(fake)
+
+
+def test_phone_shares_count_the_photos_sent_to_a_phone_class():
+    from pedphone_lib.evaluate import phone_shares
+
+    names = ["drinking", "drinking", "drinking", "drinking", "reading", "phoning"]
+    pred = [0, 1, 2, 0, 0, 2]
+    assert phone_shares(names, pred) == {"drinking": 0.5, "phoning": 1.0, "reading": 0.0}
+
