@@ -40,6 +40,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from .. import __version__, paths
 from ..constants import ACTIVITIES, N_CLASSES
+from ..keys import dataset_key
 
 BUNDLE_FORMAT = "pedphone-model/2"
 FILES = ("pose.pt", "gaze.pt", "ensemble.npz", "classifier.npz")
@@ -67,29 +68,11 @@ def sha256_file(path: Path | str, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
-def _canonical(a, decimals: int = 3) -> bytes:
-    """Bytes of a float array that equal arrays share: rounded, NaN as one fixed value plus its mask."""
-    a = np.round(np.asarray(a, np.float64), decimals)
-    missing = np.isnan(a)
-    return np.where(missing, 0.0, a).tobytes() + np.packbits(missing).tobytes()
-
-
 def training_data_hash(ds) -> str:
-    """sha256 over what the model saw of each training row: id, box, annotated joints and
-    their visibility, hands, objects, activity, and the bytes of every image."""
-    h = hashlib.sha256()
-    seen: set[str] = set()
-    for i in range(len(ds)):
-        h.update(str(ds.ids[i]).encode() + b"\0")
-        for a in (ds.boxes[i], ds.joints[i], ds.hands[i]):
-            h.update(_canonical(a))
-        for a in (ds.joint_vis[i], ds.hand_vis[i], ds.objects[i], ds.activity[i]):
-            h.update(np.asarray(a, np.int64).tobytes())
-        p = str(ds.image_paths[i])
-        if p not in seen:
-            seen.add(p)
-            h.update(sha256_file(p).encode())
-    return h.hexdigest()
+    """sha256 (:func:`~pedphone_lib.keys.dataset_key`) over what the model saw of each training
+    row: id, box, annotated joints and their visibility, hands, objects, activity, and the
+    bytes of every image."""
+    return dataset_key(ds, ("boxes", "joints", "joint_vis", "hands", "hand_vis", "objects", "activity"), length=64)
 
 
 def _cue_record(terms: dict, i: int) -> dict:

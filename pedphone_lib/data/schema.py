@@ -16,7 +16,6 @@ Joints are in the paper's order (:data:`pedphone_lib.constants.JOINTS`), each
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -30,6 +29,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ..constants import ACTIVITIES, HANDS, JOINTS, N_JOINTS, OBJECT_ID, OBJECTS
+from ..keys import dataset_key
 from ..io import write_json, write_text
 
 FORMAT = "pedphone/1"
@@ -160,30 +160,13 @@ def check_image_size(img: np.ndarray, ds: "PedestrianSet", i: int) -> np.ndarray
 
 
 def content_key(ps: "PedestrianSet") -> str:
-    """Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes (16 hex).
+    """Key of a PedestrianSet's ids, boxes, joints, visibility and image file bytes (16 hex;
+    :func:`~pedphone_lib.keys.dataset_key`).
 
     What an artefact made from these pedestrians stores, so a reader can tell a dataset
     regenerated with the same ids from the one the artefact was made from.
     """
-    h = hashlib.sha256()
-    h.update("\n".join(np.asarray(ps.ids).astype(str)).encode())
-    for a in (ps.boxes, np.nan_to_num(ps.joints, nan=-1e9), ps.joint_vis):
-        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-    for p in dict.fromkeys(np.asarray(ps.image_paths).astype(str)):
-        with open(p, "rb") as f:
-            h.update(hashlib.sha256(f.read()).digest())
-    return h.hexdigest()[:16]
-
-
-def images_key(images: Sequence[np.ndarray]) -> str:
-    """Hash of decoded images (their shapes and pixels), 16 hex: the content key of what a
-    cache was computed from when only the arrays are at hand."""
-    h = hashlib.sha256()
-    for im in images:
-        a = np.ascontiguousarray(im)
-        h.update(f"{a.shape}{a.dtype}".encode())
-        h.update(hashlib.sha256(a.tobytes()).digest())
-    return h.hexdigest()[:16]
+    return dataset_key(ps, ("boxes", "joints", "joint_vis"))
 
 
 def encode_image(rgb: np.ndarray, ext: str = ".jpg", quality: int = 92) -> bytes:

@@ -18,7 +18,6 @@ so generation runs in parallel processes and the same seed gives the same bytes.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import multiprocessing as mp
 import os
@@ -32,6 +31,7 @@ import numpy as np
 from .. import paths
 from ..constants import ACTIVITIES
 from ..io import check_output_dir
+from ..keys import json_key
 from .body import FWD, UP, landmark, sample_body, sample_look, unit
 from .gait import sample_gait
 from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_effects, draw_parts, draw_prim,
@@ -75,9 +75,8 @@ def item_rng(seed: int, corpus: str, index: int) -> np.random.Generator:
 
 def settings_hash(settings: dict) -> str:
     # the scenario weights are part of what a corpus is: a changed mix regenerates it
-    blob = json.dumps({"version": GENERATOR_VERSION, "settings": settings, "none_variants": NONE_VARIANTS,
-                       "carry": CARRY_P}, sort_keys=True, default=list)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return json_key({"version": GENERATOR_VERSION, "settings": settings, "none_variants": NONE_VARIANTS,
+                     "carry": CARRY_P})
 
 
 # ------------------------------------------------------------------------ illumination

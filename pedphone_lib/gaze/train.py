@@ -19,9 +19,6 @@ settings, the seed and the training data; an unchanged key reuses it.
 """
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from ..io import save_torch
+from ..keys import dataset_key, json_key
 from .heads import (HEAD, NECK, HeadGeometry, cell_index, crop_heads, gaze_frames, head_boxes,
                     target_maps, to_frame_uv, uv_to_cell)
 from .network import GRID, N_CELLS, GazeNet, crops_to_tensor, default_device
@@ -136,23 +134,13 @@ def prepare_examples(dataset, index, geometry: HeadGeometry, views: int = 1, joi
 
 
 def data_hash(dataset, index=None) -> str:
-    """SHA-256 over what training reads: ids, boxes, joints, gaze targets, image sizes and
-    the image files' names and byte sizes (cheap; a regenerated corpus changes its records)."""
-    idx = np.arange(len(dataset.ids)) if index is None else np.asarray(index)
-    h = hashlib.sha256()
-    for name in ("ids", "boxes", "joints", "gaze_target", "image_size", "split"):
-        a = np.asarray(getattr(dataset, name))[idx]
-        h.update(name.encode())
-        h.update(a.astype(str).tobytes() if a.dtype.kind in "OUS" else np.ascontiguousarray(a, np.float64).tobytes())
-    for p in np.asarray(dataset.image_paths)[idx]:
-        h.update(os.path.basename(str(p)).encode())
-        h.update(str(os.path.getsize(p) if os.path.exists(p) else -1).encode())
-    return h.hexdigest()
+    """Key of what training reads (:func:`~pedphone_lib.keys.dataset_key`): ids, boxes, joints,
+    gaze targets, image sizes, splits and the image files' bytes of the rows ``index``."""
+    return dataset_key(dataset, ("boxes", "joints", "gaze_target", "image_size", "split"), rows=index, length=64)
 
 
 def run_key(settings: dict, seed: int, dhash: str) -> str:
-    blob = json.dumps({"settings": settings, "seed": int(seed), "data": dhash}, sort_keys=True, default=list)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return json_key({"settings": settings, "seed": int(seed), "data": dhash}, length=64)
 
 
 # ----------------------------------------------------------------------------- training

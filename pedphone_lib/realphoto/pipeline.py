@@ -302,7 +302,7 @@ class RealPhotoPipeline:
         """
         import json
 
-        from ..data.schema import images_key
+        from ..keys import images_key
         from ..io import read_npz_cache, save_npz
         from ..pose.settings import settings_key
         from ..stanford40 import folds_by_label
