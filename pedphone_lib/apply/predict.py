@@ -407,11 +407,10 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
         timings.update(tracker.timings, frames=t)
 
 
-# A video's pose measurements: one framing each (the filter averages over frames), three
-# pose-network runs per frame.  Measured (benchmarks/apply_video.py, full profile, 1 to 32
-# pedestrians, 80 frames): the network's three framings cost twice as much per measurement for
-# no accuracy (scheduler 0.465 against 0.474 with one framing at budget 3); budget 2 lost 0.065
-# of the full pipeline's per-frame accuracy, budget 3 0.004.
+# A video's pose measurements: one framing each, since the particle filter already averages
+# over frames and the network's three framings cost twice as much for no accuracy; three
+# pose-network runs per frame lose almost nothing against measuring everyone, two clearly
+# more.  The measurements: docs/results.md, "Video".
 VIDEO_SCALES = (1.0,)
 
 

@@ -62,10 +62,10 @@ SETTINGS: dict[str, dict[str, Any]] = {
                       aug=dict(flip=0.0)),
     ),
     # a lab session: the narrow network of earlier versions at the full input size (at the
-    # smoke profile's 64 x 32 the wrists fell outside the small hand windows: Table III's
-    # hand-centred windows at alpha 0.05 held 0.02 of the hands), one test framing and two
-    # thirds of the full profile's fine-tuning epochs with its losses (16 epochs left the
-    # right wrist at PCK 0.57 and every fusion at the majority baseline, 0.60)
+    # smoke profile's smaller input the wrists fell outside the small hand windows), one test
+    # framing and two thirds of the full profile's fine-tuning epochs with its losses (half of
+    # them left the right wrist poor and every fusion at the majority baseline); the
+    # measurements: notebook 01, "Why these settings"
     "class": _overlaid(_FULL, width=16, feat=32, stage_width=32, test_scales=(1.0,),
                        pretrain=dict(lr=2e-3), finetune=dict(epochs=32)),
     "full": _FULL,

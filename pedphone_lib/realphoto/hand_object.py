@@ -36,17 +36,11 @@ CLASS_HAND_OBJECT = {
     "walking_the_dog": "leash",
 }
 # Window side as a fraction of the box height: larger than the paper's alpha = 0.10, since an
-# object reaches beyond the hand (a phone at the ear, a book held in both hands).  Measured on
-# the 800 eight-class photos (seed 0, 5-fold CV, the 3,092 other photos' hands as "other"):
-# the held-out AUC of phone minus the confuser's own object is 0.58 / 0.58 / 0.48 / 0.46
-# (texting against reading / taking photos, a call against drinking / smoking) at 0.2, 0.59 /
-# 0.60 / 0.59 / 0.52 at 0.3, and with the windows placed by the automatic keypoints instead of
-# the estimated joints near chance too (0.55 / 0.52 / 0.54 / 0.51 for the phone score at 0.2); a
-# window over the head (side 0.35 h) 0.47 / 0.53 / 0.47 / 0.45.  The fusion with the phone
-# column beside the paper's 9: balanced 0.543 at 0.2 (0.540 at 0.3) against 0.534 without,
-# bootstrap difference +0.009 (95 % interval -0.018 to +0.036); with all 8 label columns 0.479
-# (-0.054, interval -0.095 to -0.014: the noisy columns cost the linear SVMs more than they
-# tell), so only :data:`FUSION_LABELS` go to the fusion.
+# object reaches beyond the hand (a phone at the ear, a book held in both hands); 0.2 and 0.3
+# separate the objects about equally (barely), a window over the head no better.  Only
+# :data:`FUSION_LABELS` go to the fusion: the phone column moves it within noise, while all
+# the label columns together lower it (noisy columns cost the linear SVMs more than they
+# tell).  The measurements behind both: notebook 10, "Why these settings".
 # One setting for every profile (the classifier is cheap); a profile may override it here.
 SETTINGS = {profile: {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100}
             for profile in ("smoke", "class", "full")}

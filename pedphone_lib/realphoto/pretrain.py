@@ -34,33 +34,17 @@ from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 
 # Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
 # used (a seeded choice; None = all); ``synthetic_share`` adds that many synthetic crops
-# per real one from the pose pre-training corpus (0 = real people only).  Measured on the
-# 800 eight-class photos of the workbook's cross-validation (seed 0, pre-training on the
-# 3,092 plausible skeletons of the 3,200 other photos, then the usual cross-fitted
-# fine-tuning; held-out PCK@0.2 against the keypoints, fusion of the 5-fold CV), without ->
-# with 8 epochs of real people: PCK mean 0.853 -> 0.880, right wrist 0.706 -> 0.777, left
-# wrist 0.660 -> 0.714 (the pre-trained network alone, before seeing any of the 800
-# photos' keypoints: 0.862); fusion balanced accuracy 0.466 -> 0.534, texting recall
-# 0.54 -> 0.77, call 0.41 -> 0.42; pose only 0.471 -> 0.529.  The 8 epochs (1,544
-# iterations) took 530 s on a loaded 2-core machine, about 3 minutes on an idle one.
-# Mixing in half as many synthetic people (synthetic_share 0.5, 1,546 crops of the pose
-# pre-training corpus, same 8 epochs, 1.5 times the iterations) did worse on every count:
-# PCK mean 0.864 (wrists 0.734 / 0.668; pre-trained alone 0.823), fusion 0.477 (texting
-# 0.68, call 0.31), so the real people are pre-trained on alone.
-#
-# ``input_size`` (None: the starting network's 96 x 48) gives the photo network a larger
-# input, the synthetic network's weights carried over (every layer is a convolution or a
-# global pooling); ``flip`` > 0 mirrors that share of the photo crops in training (joints
-# swapped right <-> left) and averages each prediction with its mirror image.  Measured on
-# the same 800 photos (seed 0, two torch threads, one draw each; held-out PCK@0.2 mean,
-# right / left wrist, PCK@0.1 mean, fusion balanced): 96 x 48 without flips 0.873, 0.75 /
-# 0.69, 0.69, 0.488 (the committed run, one thread); with flips 0.875, 0.70 / 0.73, 0.70, 0.512;
-# 96 x 64 with flips 0.881, 0.71 / 0.74, 0.72, 0.500; 128 x 96 with flips 0.888, 0.75 /
-# 0.74, 0.76, 0.468, at 2.7 times the pose cost (the full profile's run would pass its 25
-# minutes).  A larger input localises the joints better (PCK@0.1 +0.06) but hardly moves
-# PCK@0.2 or the fusion, so the default stays.  Notebook 10's pose table says what does hold
-# the wrists: on the half each fine-tuned network trained on they reach 0.83 / 0.75 against
-# 0.75 / 0.69 held out (the right wrist fits, the left does not even there).
+# per real one from the pose pre-training corpus (0 = real people only); ``input_size``
+# (None: the starting network's 96 x 48) gives the photo network a larger input, the
+# synthetic network's weights carried over (every layer is a convolution or a global
+# pooling); ``flip`` > 0 mirrors that share of the photo crops in training (joints swapped
+# right <-> left) and averages each prediction with its mirror image.
+# Why the full profile's values: 8 epochs on real people raise the held-out joints and the
+# fusion, and mixing synthetic people in did worse on every count at more cost, so real
+# people alone; a larger input or flips sharpen the joints but hardly move PCK@0.2 or the
+# fusion, and a larger input would take the full profile past its time, so the defaults keep
+# the synthetic network's input, unmirrored.  The measurements behind each choice: notebook
+# 10, "Why these settings".
 PRETRAIN_SETTINGS = {
     "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0,
               "input_size": None, "flip": 0.0},
