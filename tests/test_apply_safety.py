@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from pedphone_lib.apply import ModelBundleError, PedestrianActivityModel
-from pedphone_lib.apply.model import fit_cli, sha256_file, training_data_hash
+from pedphone_lib.apply.bundle import sha256_file
+from pedphone_lib.apply.model import fit_cli, training_data_hash
 from pedphone_lib.apply.predict import EXIT_OK, EXIT_SHORT, EXIT_SKIPPED, PredictError, read_boxes, run_predict
 from pedphone_lib.io import OutputDirError
 from payloads import Payload, swap_npz_member
@@ -351,6 +352,6 @@ def test_the_detector_never_hands_opencv_an_image_smaller_than_its_window():
 
 
 def test_every_stored_setting_has_a_check():
-    from pedphone_lib.apply.model import _setting_checks
+    from pedphone_lib.apply.bundle import setting_checks
 
-    assert set(_setting_checks()) == {"profile", "seed", *PedestrianActivityModel.PIPELINE_PARAMS}
+    assert set(setting_checks()) == {"profile", "seed", *PedestrianActivityModel.PIPELINE_PARAMS}
