@@ -6,8 +6,6 @@ Nothing here imports the training loop or the estimator, so both can import it.
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 from typing import Any
 
 
@@ -118,11 +116,5 @@ def model_config(st: dict) -> dict:
     if float(st.get("limb_sigma", 0.0)) > 0:
         cfg["limbs"] = len(SKELETON_EDGES)
     return cfg
-
-
-def settings_key(obj) -> str:
-    """Stable short hash of a JSON-able object (settings, fingerprints)."""
-    txt = json.dumps(obj, sort_keys=True, default=lambda o: list(o) if isinstance(o, tuple) else str(o))
-    return hashlib.sha256(txt.encode()).hexdigest()[:16]
 
 

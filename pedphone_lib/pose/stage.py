@@ -29,10 +29,11 @@ import numpy as np
 from .. import paths
 from ..data import load_dataset
 from ..data.schema import content_key
+from ..keys import json_key
 from ..display import short_path
 from ..io import read_npz_cache, save_npz, stored_key
 from .estimator import PoseEstimator
-from .settings import model_config, resolve_settings, settings_key
+from .settings import model_config, resolve_settings
 from .train import TRAIN_VERSION
 
 STAGE = "01_pose"
@@ -48,11 +49,10 @@ def stage_dir(profile: str, seed: int) -> Path:
 
 
 # Hash of a PedestrianSet's ids, boxes, joints, visibility and image file bytes.
-fingerprint = content_key
 
 
 def _key(st: dict, phase: str, data_fp: str, seed: int, init_key: str | None = None) -> str:
-    return settings_key({"version": TRAIN_VERSION, "phase": phase, "model": model_config(st),
+    return json_key({"version": TRAIN_VERSION, "phase": phase, "model": model_config(st),
                          "training": {k: st[k] for k in TRAINING_KEYS}, "schedule": st[phase],
                          "data": data_fp, "seed": int(seed), "init": init_key})
 
@@ -106,7 +106,7 @@ def pretrain(profile: str, seed: int = 0, settings=None, force: bool = False, pr
     """Pre-train the CPM on ``pose_pretrain`` (or reuse ``cpm_pretrained.pt``)."""
     st = resolve_settings(settings if settings is not None else profile)
     ds = _pretrain_rows(load_dataset(paths.dataset_dir(profile, seed) / "pose_pretrain"))
-    key = _key(st, "pretrain", fingerprint(ds), seed)
+    key = _key(st, "pretrain", content_key(ds), seed)
 
     def train():
         log(f"pre-training on {len(ds)} pose_pretrain people")
@@ -127,7 +127,7 @@ def finetune(profile: str, seed: int = 0, pre: PoseEstimator | None = None, sett
     ds = load_dataset(paths.dataset_dir(profile, seed) / "singles").where("train")
     if len(ds) == 0:
         raise ValueError(f"{paths.dataset_dir(profile, seed) / 'singles'} has no train split to fine-tune on")
-    key = _key(st, "finetune", fingerprint(ds), seed, init_key=pre.key)
+    key = _key(st, "finetune", content_key(ds), seed, init_key=pre.key)
 
     def train():
         log(f"fine-tuning on {len(ds)} train pedestrians")
@@ -147,8 +147,8 @@ def write_estimates(profile: str, seed: int, fin: PoseEstimator, pre: PoseEstima
     out = {}
     for which in ("singles", "sequences"):
         ds = load_dataset(root / which)
-        data_key = fingerprint(ds)
-        key = settings_key({"fin": fin.key, "pre": pre.key if which == "singles" else None,
+        data_key = content_key(ds)
+        key = json_key({"fin": fin.key, "pre": pre.key if which == "singles" else None,
                             "data": data_key, "settings": fin.settings})
         path = stage_dir(profile, seed) / f"estimates_{which}.npz"
         out[which] = path
@@ -200,4 +200,4 @@ def estimates_key(profile: str, seed: int, which: str = "singles", dataset=None)
 def _check_data_key(path, data_key, profile, seed, which, dataset) -> None:
     if dataset is None:
         dataset = load_dataset(paths.dataset_dir(profile, seed) / which)
-    paths.require_made_from(data_key, fingerprint(dataset), path, NOTEBOOK, f"pedestrians (dataset {which})")
+    paths.require_made_from(data_key, content_key(dataset), path, NOTEBOOK, f"pedestrians (dataset {which})")

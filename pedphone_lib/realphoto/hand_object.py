@@ -248,13 +248,6 @@ def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_
     return out
 
 
-def _array_key(a) -> str:
-    import hashlib
-
-    a = np.ascontiguousarray(np.nan_to_num(np.asarray(a, float), nan=-1e9))
-    return hashlib.sha256(a.tobytes()).hexdigest()[:16]
-
-
 def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, others_joints: np.ndarray | None = None,
                     profile: str = "full", seed: int = 0, cache=None, log=print) -> dict:
     """The whole step for a cross-validation: hand-window features of the evaluated photos
@@ -269,16 +262,16 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
     """
     from ..data.schema import content_key
     from ..io import read_npz_cache, save_npz
-    from ..pose.settings import settings_key
+    from ..keys import array_key, json_key
 
     st = SETTINGS[profile]
     folds = np.asarray(folds)
     key = None
     if cache is not None:
-        key = settings_key({"what": "hand-object scores", "labels": HAND_OBJECT_LABELS, "settings": st,
-                            "seed": int(seed), "photos": content_key(ds), "joints": _array_key(joints),
+        key = json_key({"what": "hand-object scores", "labels": HAND_OBJECT_LABELS, "settings": st,
+                            "seed": int(seed), "photos": content_key(ds), "joints": array_key(joints),
                             "folds": folds.tolist(), "others": None if others is None else content_key(others),
-                            "others_joints": None if others is None else _array_key(others_joints)})
+                            "others_joints": None if others is None else array_key(others_joints)})
         z = read_npz_cache(cache, key)
         if z is not None:
             log(f"hand-object scores: photos, joints and settings unchanged; reusing {Path(cache).name}")

@@ -17,8 +17,6 @@ or heavy model) is refused.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 import warnings
 from dataclasses import dataclass, fields
@@ -27,6 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .. import keys
 from ..constants import J, N_JOINTS
 
 # Bump when what a cached row holds or how it is computed changes: old caches are then rebuilt.
@@ -299,32 +298,20 @@ def assign_hands(hand_wrists: np.ndarray, labels: Sequence[str], pose_wrists: np
 
 
 def photo_key(image: np.ndarray | str | Path) -> str:
-    """Content key of a photo (16 hex): sha256 of the file's bytes for a path, of the shape,
-    dtype and pixels for an array."""
-    h = hashlib.sha256()
-    if isinstance(image, (str, Path)):
-        path = Path(image)
-        if not path.is_file():
-            raise LandmarkError(f"image {path} does not exist")
-        h.update(b"file\0" + path.read_bytes())
-    else:
-        a = np.ascontiguousarray(image)
-        h.update(f"array{a.shape}{a.dtype}\0".encode() + a.tobytes())
-    return h.hexdigest()[:16]
+    """Content key of a photo (16 hex, :func:`~pedphone_lib.keys.photo_key`): its file's bytes
+    for a path, its shape, dtype and pixels for an array."""
+    try:
+        return keys.photo_key(image)
+    except FileNotFoundError as e:
+        raise LandmarkError(str(e)) from None
 
 
 def row_key(photo: str, box: Sequence[float], settings: dict) -> str:
     """Cache key of one box's landmarks: the photo's content key, the box (to 0.01 px), the
     settings, mediapipe's version and this module's :data:`LANDMARKS_VERSION`."""
-    return _hash({"what": "mediapipe landmarks", "version": LANDMARKS_VERSION, "mediapipe": MEDIAPIPE_VERSION,
+    return keys.json_key({"what": "mediapipe landmarks", "version": LANDMARKS_VERSION, "mediapipe": MEDIAPIPE_VERSION,
                   "photo": photo, "box": [round(float(v), 2) for v in box],
                   "settings": {k: settings[k] for k in sorted(settings)}})
-
-
-def _hash(obj) -> str:
-    # pose.settings.settings_key's recipe (sorted JSON, sha256, 16 hex), without importing the
-    # pose package and torch with it: the landmark step needs neither
-    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def crop_region(box: Sequence[float], image_shape: Sequence[int], margin: float) -> tuple[int, int, int, int]:

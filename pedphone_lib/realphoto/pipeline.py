@@ -304,7 +304,7 @@ class RealPhotoPipeline:
 
         from ..keys import images_key
         from ..io import read_npz_cache, save_npz
-        from ..pose.settings import settings_key
+        from ..keys import json_key
         from ..stanford40 import folds_by_label
 
         self._need_upstream()
@@ -313,7 +313,7 @@ class RealPhotoPipeline:
         targets, usable = pose_targets(ds)
         key = None
         if cache is not None and not final:
-            key = settings_key({"ids": list(np.asarray(ds.ids).astype(str)), "images": images_key(images),
+            key = json_key({"ids": list(np.asarray(ds.ids).astype(str)), "images": images_key(images),
                                 "boxes": boxes.round(2).tolist(),
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
                                 "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,

@@ -28,8 +28,9 @@ from typing import Sequence
 import numpy as np
 
 from ..pose.estimator import PoseEstimator
-from ..pose.stage import fingerprint, train_or_load
-from ..pose.settings import settings_key
+from ..data.schema import content_key
+from ..keys import json_key
+from ..pose.stage import train_or_load
 from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
 
 # Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
@@ -124,7 +125,7 @@ def photo_network(init: PoseEstimator, input_size: Sequence[int] | None = None, 
     st["flip_test"] = bool(st.get("flip_test", False) or flip > 0)
     model = build(model_config(st))
     model.load_state_dict(init.model.state_dict())     # same layers: only the maps' size changes
-    key = None if init.key is None else settings_key({"photo network of": init.key, "input_size": list(size),
+    key = None if init.key is None else json_key({"photo network of": init.key, "input_size": list(size),
                                                       "flip": float(flip)})
     return PoseEstimator(model, settings=st, device=init.device, key=key)
 
@@ -159,13 +160,13 @@ def concat_samples(parts: Sequence[PoseSamples]) -> PoseSamples:
 
 def pretrain_key(ds, st: dict, init_key: str | None, seed: int, trim: float, synthetic_fp: str | None) -> str:
     """Content hash of a pre-training run: photo bytes, ids, boxes, keypoints (via
-    :func:`pose.stage.fingerprint`), the usable mask, the synthetic rows, the settings that
+    :func:`~pedphone_lib.data.schema.content_key`), the usable mask, the synthetic rows, the settings that
     shape training, the seed, the starting network and the training code's version."""
     _, usable = pretraining_targets(ds)
     training = {k: st.get(k) for k in ("sigma", "limb_sigma", "pad", "upper", "context", "batch_size", "aug",
                                        "finetune", "input_size", "stages", "width", "feat", "stage_width")}
-    return settings_key({"what": "real-people pose pre-training", "version": TRAIN_VERSION,
-                         "photos": fingerprint(ds), "usable": np.flatnonzero(usable).tolist(),
+    return json_key({"what": "real-people pose pre-training", "version": TRAIN_VERSION,
+                         "photos": content_key(ds), "usable": np.flatnonzero(usable).tolist(),
                          "synthetic": synthetic_fp, "settings": training, "trim": float(trim),
                          "seed": int(seed), "init": init_key})
 
@@ -206,7 +207,7 @@ def pretrain_on_photos(init: PoseEstimator, ds, *, epochs: int, lr: float, trim:
     syn = None
     if synthetic is not None and synthetic_share > 0:
         syn = synthetic_rows(synthetic, int(round(synthetic_share * len(rows))), seed)
-    key = pretrain_key(ds, st, init.key, seed, trim, fingerprint(syn) if syn is not None else None)
+    key = pretrain_key(ds, st, init.key, seed, trim, content_key(syn) if syn is not None else None)
 
     def train() -> PoseEstimator:
         t0 = time.perf_counter()
