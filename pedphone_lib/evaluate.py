@@ -2,7 +2,7 @@
 
 ``python -m pedphone_lib evaluate --train SPEC --test SPEC [--classes ...] [--test-classes ...]
 [--out DIR] [--seed N]`` where SPEC is ``stanford40:ROOT`` (the official Stanford 40 layout, see
-:mod:`pedphone_lib.stanford40`) or ``pedphone:DIR`` (a dataset folder in the project's
+:mod:`pedphone_lib.data.stanford40`) or ``pedphone:DIR`` (a dataset folder in the project's
 format).  A Stanford 40 training root is read from its ``*_train.txt`` lists, a test root
 from its ``*_test.txt`` lists (each falling back to the other list when a class has only
 one).  Both the multi-cue method and the no-pose baseline (:mod:`pedphone_lib.baseline`)
@@ -60,7 +60,7 @@ def load_spec(spec: str, role: str = "train", classes: Sequence[str] | None = No
         raise ValueError(f"role must be 'train' or 'test', got {role!r}")
     kind, path = parse_spec(spec)
     if kind == "stanford40":
-        from .stanford40 import load_stanford40
+        from .data.stanford40 import load_stanford40
 
         other = "test" if role == "train" else "train"
         return load_stanford40(path, classes=classes, split=role, fallback_split=other,
@@ -232,7 +232,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     res = pipe.predict_set(test, te_img)
     n_others = 0 if others is None else len(others[0])
     if n_others:   # the baseline trains on the same photos as the method
-        from .stanford40 import concat_sets
+        from .data.stanford40 import concat_sets
 
         train, tr_img = concat_sets(train, others[0]), tr_img + others[1]
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)

@@ -16,7 +16,7 @@ from pedphone_lib.evaluate import EvaluateError, evaluate_cli, load_spec, parse_
 from pedphone_lib.metrics import accuracy_summary
 from pedphone_lib.realphoto import balance_fusion, balanced_rows, read_set_images, upstream_files
 from pedphone_lib.io import read_table
-from pedphone_lib.stanford40 import DEFAULT_CLASSES, load_stanford40, write_fake_stanford40
+from pedphone_lib.data.stanford40 import DEFAULT_CLASSES, load_stanford40, write_fake_stanford40
 
 
 @pytest.fixture(scope="module")

@@ -76,7 +76,7 @@ def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
 LAYERS = [
     ("constants", "device", "keys", "io", "paths", "display"),
     ("data", "metrics", "plotting"),
-    ("pose", "hands", "gaze", "stanford40", "baseline"),
+    ("pose", "hands", "gaze", "baseline"),
     ("classify", "tracking"),
     ("realphoto", "tracking.stage", "hands.stage"),
     ("evaluate", "apply", "claims", "interpret", "exercises", "report"),

@@ -71,7 +71,7 @@ def test_smoke_run_of_every_notebook(isolated_dirs):
     from test_evaluate import (check_cross_validation_keeps_each_fold_out, check_other_classes_train_the_classifier,
                                check_whole_pipeline)
 
-    from pedphone_lib.stanford40 import write_fake_stanford40
+    from pedphone_lib.data.stanford40 import write_fake_stanford40
 
     layout = write_fake_stanford40(data / "drawn_stanford40", n_train=8, n_test=4, seed=2,
                                    classes=("texting_message", "phoning", "drinking", "applauding"))

@@ -8,7 +8,7 @@ import pytest
 
 from pedphone_lib.classify.fusion import LateFusionSVM
 from pedphone_lib.realphoto import hand_object as ho
-from pedphone_lib.stanford40 import folds_by_label, load_stanford40, write_fake_stanford40
+from pedphone_lib.data.stanford40 import folds_by_label, load_stanford40, write_fake_stanford40
 
 PHONE = ho.HAND_OBJECT_LABELS.index("phone")
 

@@ -193,7 +193,7 @@ STANFORD = paths.stanford40_dir()
 @needs_mediapipe
 @pytest.mark.skipif(not (STANFORD / "JPEGImages").is_dir(), reason="Stanford 40 photos not present")
 def test_models_on_real_photos_are_deterministic_and_cached(tmp_path):
-    from pedphone_lib.stanford40 import load_stanford40
+    from pedphone_lib.data.stanford40 import load_stanford40
 
     ds = load_stanford40(STANFORD, classes=["phoning", "texting_message"], check_images=False, max_per_class=2)
     lm = L.detect(list(ds.image_paths), ds.boxes, cache=tmp_path / "lm.npz", log=lambda s: None)
@@ -297,7 +297,7 @@ def test_classifier_refuses_a_source_class_of_two_activities_and_bad_settings():
 
 
 def test_cross_validation_scores_every_fold_row_once_and_never_the_train_only_rows():
-    from pedphone_lib.stanford40 import folds_by_label
+    from pedphone_lib.data.stanford40 import folds_by_label
 
     X, source, y = _toy(per_class=10)
     folds = folds_by_label(source, 5, 0)
@@ -312,7 +312,7 @@ def test_cross_validation_scores_every_fold_row_once_and_never_the_train_only_ro
 
 
 def test_nested_scores_are_held_out_at_both_levels():
-    from pedphone_lib.stanford40 import folds_by_label
+    from pedphone_lib.data.stanford40 import folds_by_label
 
     X, source, y = _toy(per_class=10)
     folds = folds_by_label(source, 3, 0)
@@ -339,7 +339,7 @@ def tiny_pipeline(tmp_path, monkeypatch):
     from pedphone_lib.gaze.train import save_checkpoint
     from pedphone_lib.pose import PoseEstimator
     from pedphone_lib.realphoto import pipeline as rp
-    from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
+    from pedphone_lib.data.stanford40 import load_stanford40, write_fake_stanford40
 
     torch.manual_seed(0)
     pose = PoseEstimator(settings="smoke", device="cpu").save(tmp_path / "pose.pt")

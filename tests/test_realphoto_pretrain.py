@@ -11,7 +11,7 @@ from pedphone_lib.pose import PoseEstimator
 from pedphone_lib.pose.train import PoseSamples
 from pedphone_lib.realphoto.pretrain import (PretrainError, concat_samples, pretrain_key, pretrain_on_photos,
                                              pretraining_photos, pretraining_targets, photo_settings)
-from pedphone_lib.stanford40 import load_stanford40, write_fake_stanford40
+from pedphone_lib.data.stanford40 import load_stanford40, write_fake_stanford40
 
 CLASSES = ("texting_message", "phoning", "drinking", "smoking")
 

@@ -11,7 +11,7 @@ import pytest
 
 from pedphone_lib import paths
 from pedphone_lib.constants import ACTIVITY_ID, J, OBJECT_ID
-from pedphone_lib.stanford40 import (DEFAULT_CLASSES, Stanford40Error, Stanford40Set, available_classes,
+from pedphone_lib.data.stanford40 import (DEFAULT_CLASSES, Stanford40Error, Stanford40Set, available_classes,
                                      coco_to_paper, derive_gaze_targets, derive_objects, load_keypoints,
                                      load_stanford40, parse_classes, skeleton_plausibility, folds_by_label,
                                      write_fake_stanford40)

@@ -27,7 +27,8 @@ from pedphone_lib.metrics import accuracy_summary, bootstrap_balanced_difference
 from pedphone_lib.realphoto import landmark_cues as cues
 from pedphone_lib.realphoto import landmarks
 from pedphone_lib.realphoto.pipeline import pose_targets
-from pedphone_lib.stanford40 import DEFAULT_CLASSES, available_classes, concat_sets, folds_by_label, load_stanford40
+from pedphone_lib.data.stanford40 import (DEFAULT_CLASSES, available_classes, concat_sets, folds_by_label,
+                                           load_stanford40)
 
 CONFUSERS = ("drinking", "smoking", "reading", "taking_photos")
 VARIANTS = (("hgb", "source"), ("hgb", "activity"), ("logreg", "source"), ("logreg", "activity"))

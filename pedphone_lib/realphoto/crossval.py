@@ -46,7 +46,7 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     so the scored rows fall into the same folds with and without them.
     """
     from ..classify.fusion import CUE_SETS
-    from ..stanford40 import folds_by_label
+    from ..data.stanford40 import folds_by_label
 
     cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
     y = np.asarray(ds.activity, int)
@@ -144,7 +144,7 @@ def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np
     """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
     fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
     cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
-    from ..stanford40 import folds_by_label
+    from ..data.stanford40 import folds_by_label
 
     y = np.asarray(ds.activity, int)
     strat = ds.class_names if hasattr(ds, "class_names") else y

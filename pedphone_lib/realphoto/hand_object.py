@@ -10,7 +10,7 @@ classifier of the object in a hand window:
 - features: HOG of the window (the exemplars' descriptor) and a hue-saturation colour
   histogram (a phone's dark glass, a cup's or cigarette's white, skin);
 - labels: the object the photo's class implies for the hand that holds it
-  (:data:`CLASS_HAND_OBJECT`, hands from :func:`~pedphone_lib.stanford40.derive_objects`),
+  (:data:`CLASS_HAND_OBJECT`, hands from :func:`~pedphone_lib.data.stanford40.derive_objects`),
   "other" for every other hand, including both hands of the classes not evaluated (people
   brushing teeth, applauding, fixing a bike: the variety of what else a hand does);
 - scores: for each label the largest probability over a photo's two hands.
@@ -51,9 +51,9 @@ FUSION_LABELS = ("phone",)
 
 def hand_labels(joints: np.ndarray, class_names: Sequence[str]) -> np.ndarray:
     """Object label (N, 2) int, [right, left] hand, indices into :data:`HAND_OBJECT_LABELS`:
-    the class's object in the hand(s) that :func:`~pedphone_lib.stanford40.derive_objects`
+    the class's object in the hand(s) that :func:`~pedphone_lib.data.stanford40.derive_objects`
     says hold it (from ``joints`` (N, 8, 2) px), 0 ("other") elsewhere."""
-    from ..stanford40 import derive_objects
+    from ..data.stanford40 import derive_objects
 
     names = np.asarray(class_names).astype(str)
     holder = derive_objects(np.asarray(joints, float), names)[1]

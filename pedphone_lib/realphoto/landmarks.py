@@ -58,7 +58,7 @@ FINGER_BASES = (1, 5, 9, 13, 17)
 # The palm: the wrist point and the four finger bases; their mean is the hand's centre.
 PALM_POINTS = (0, 5, 9, 13, 17)
 # The face points averaged into the workbook's head joint: COCO's five (nose, eyes, ears),
-# the same ones :func:`~pedphone_lib.stanford40.coco_to_paper` averages for the keypoints.
+# the same ones :func:`~pedphone_lib.data.stanford40.coco_to_paper` averages for the keypoints.
 HEAD_POINTS = ("nose", "left_eye", "right_eye", "left_ear", "right_ear")
 # The workbook's joints taken directly from one BlazePose point.
 DIRECT_POINTS = {"r_shoulder": "right_shoulder", "r_elbow": "right_elbow", "r_wrist": "right_wrist",
@@ -223,7 +223,7 @@ def to_paper_joints(pose: np.ndarray, vis: np.ndarray, min_visibility: float | N
 
     Shoulders, elbows and wrists are BlazePose's own points (the person's sides, as the
     workbook's).  The head is the mean of the nose, eyes and ears whose visibility reaches
-    ``min_visibility`` (COCO's five face points, as :func:`~pedphone_lib.stanford40.coco_to_paper`
+    ``min_visibility`` (COCO's five face points, as :func:`~pedphone_lib.data.stanford40.coco_to_paper`
     makes the keypoints' head); the neck is the midpoint of the two shoulders (both needed).
 
     Args:

@@ -79,7 +79,7 @@ def held_out_joints(pipe, root: str | Path, photos, images: Sequence[np.ndarray]
 def other_class_photos(root: str | Path, ds):
     """The photos of ``root``'s classes that ``ds`` (the evaluated set) does not hold: not its
     own classes' unscored photos, which carry their classes' labels, not "none"."""
-    from ..stanford40 import available_classes
+    from ..data.stanford40 import available_classes
 
     evaluated = set(np.asarray(ds.class_names).astype(str).tolist())
     return pretraining_photos(root, exclude_ids=ds.ids,
@@ -101,7 +101,7 @@ def cross_validate_with_others(pipe, ds, images: Sequence[np.ndarray], joints: n
     Returns dict: ``pred`` {"fusion/pose_only", "fusion/pose_hands_gaze"[, "baseline"]: (N,)}
     for the rows of ``ds``; ``folds`` (N,); ``n_others``; ``classes`` of the added photos.
     """
-    from ..stanford40 import concat_sets
+    from ..data.stanford40 import concat_sets
     from .crossval import cross_validate
     from .pipeline import read_set_images
 

@@ -105,7 +105,7 @@ def derived_objects(ds: PedestrianSet, joints: np.ndarray) -> np.ndarray:
     """Object in each hand (N, 2): derived from the class and ``joints`` for a Stanford 40 set
     (the photos carry no per-hand label), the dataset's own labels otherwise."""
     if hasattr(ds, "class_names"):
-        from ..stanford40 import derive_objects
+        from ..data.stanford40 import derive_objects
 
         return derive_objects(joints, ds.class_names)[0]
     return np.asarray(ds.objects, np.int64)
@@ -305,7 +305,7 @@ class RealPhotoPipeline:
         from ..keys import images_key
         from ..io import read_npz_cache, save_npz
         from ..keys import json_key
-        from ..stanford40 import folds_by_label
+        from ..data.stanford40 import folds_by_label
 
         self._need_upstream()
         t0 = time.perf_counter()
@@ -428,7 +428,7 @@ class RealPhotoPipeline:
         images = read_set_images(train) if images is None else list(images)
         joints, boxes = self.estimate_joints(train, images)["joints"], np.asarray(train.boxes, float)
         if others is not None:
-            from ..stanford40 import concat_sets
+            from ..data.stanford40 import concat_sets
 
             o_set, o_images, o_joints = others
             train, images = concat_sets(train, o_set), images + list(o_images)
@@ -449,7 +449,7 @@ class RealPhotoPipeline:
         fusion SVM of the fitted classifier's kind on the paper's cross-validated training
         score vectors with the landmark cue's cross-fitted probabilities beside them
         (``landmark_fusion_``)."""
-        from ..stanford40 import folds_by_label
+        from ..data.stanford40 import folds_by_label
         from . import landmark_cues as lc
         from .landmarks import require
 

@@ -5,7 +5,7 @@ pedestrians.  Ours starts from synthetic people; this module gives it real ones 
 people of every Stanford 40 photo that the evaluation does not score (for the workbook's
 cross-validation over the 8 phone-question classes, the 3,200 photos of the 32 other
 classes), with their automatic COCO-17 keypoints mapped to the paper's joints by
-:func:`~pedphone_lib.stanford40.coco_to_paper` as targets.  No evaluated photo's keypoints
+:func:`~pedphone_lib.data.stanford40.coco_to_paper` as targets.  No evaluated photo's keypoints
 reach this network, so the per-fold, cross-fitted fine-tuning that follows keeps every
 evaluated estimate held-out.
 
@@ -71,9 +71,9 @@ def pretraining_photos(root: str | Path, exclude_ids: Sequence[str] = (), classe
         split: which lists to read.
         max_photos: keep at most this many (a seeded choice, stratified by nothing: uniform).
     Returns:
-        a :class:`~pedphone_lib.stanford40.Stanford40Set` of the remaining photos.
+        a :class:`~pedphone_lib.data.stanford40.Stanford40Set` of the remaining photos.
     """
-    from ..stanford40 import available_classes, load_stanford40
+    from ..data.stanford40 import available_classes, load_stanford40
 
     names = list(classes) if classes is not None else available_classes(root, split)
     ds = load_stanford40(root, classes=names, split=split, check_images=False)
