@@ -574,7 +574,8 @@ def test_refit_fusion_equals_a_clone_fitted_from_scratch():
 def test_classifier_file_holds_exactly_its_parameters_and_fitted_attributes(tmp_path):
     import zipfile
 
-    from pedphone_lib.classify.pipeline import CLASSIFIER_FORMAT, FITTED_ATTRIBUTES
+    from pedphone_lib.classify.pipeline import FITTED_ATTRIBUTES
+    from pedphone_lib.classify.storage import CLASSIFIER_FORMAT
     from pedphone_lib.io import load_state, save_state
 
     clf, d, te = _fit_standin(n=200, n_test=60, K=20, cues="pose_hands")

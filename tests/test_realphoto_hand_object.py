@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pedphone_lib.classify.fusion import LateFusionSVM
+from pedphone_lib.classify.late_fusion import LateFusionSVM
 from pedphone_lib.realphoto import hand_object as ho
 from pedphone_lib.data.stanford40 import folds_by_label, load_stanford40, write_fake_stanford40
 

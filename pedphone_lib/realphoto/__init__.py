@@ -2,6 +2,8 @@
 
 - :mod:`.pipeline` :class:`RealPhotoPipeline` (pose fine-tuning with a trimmed loss and
   cross-fitted estimates, hands, gaze, classifier) and its ``SETTINGS`` per profile;
+- :mod:`.fusion_variants` the fusion refit on the same training score vectors: balanced rows,
+  other cue sets, extra columns;
 - :mod:`.crossval` k-fold cross-validated predictions over photos and one-fold cue AUCs;
 - :mod:`.figures` photos with their cues, confusion panels;
 - :mod:`.pretrain` pose pre-training on the real people of the photos that are not evaluated.
@@ -16,8 +18,9 @@
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame
-from .pipeline import (SETTINGS, Cues, RealPhotoError, RealPhotoPipeline, balance_fusion, balanced_rows,
-                       classifier_variant, derived_objects, pose_targets, read_set_images, upstream_files)
+from .fusion_variants import balance_fusion, balanced_rows, classifier_variant
+from .pipeline import (SETTINGS, Cues, RealPhotoError, RealPhotoPipeline, derived_objects, pose_targets,
+                       read_set_images, upstream_files)
 
 __all__ = ["Cues", "RealPhotoError", "RealPhotoPipeline", "SETTINGS", "balance_fusion", "balanced_rows",
            "classifier_variant", "cross_validate", "derived_objects", "fold_cue_auc", "keypoint_joints",

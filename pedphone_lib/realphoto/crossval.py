@@ -9,7 +9,8 @@ import numpy as np
 from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
 from ..metrics import accuracy_summary, cue_auc
-from .pipeline import RealPhotoPipeline, classifier_variant, derived_objects, extended_fusion
+from .fusion_variants import classifier_variant, extended_fusion
+from .pipeline import RealPhotoPipeline, derived_objects
 
 
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],

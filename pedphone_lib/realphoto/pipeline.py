@@ -23,11 +23,10 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import clone
 
 from .. import paths
-from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
+from .fusion_variants import balance_fusion, extended_fusion
 
 # Per-profile settings of the real-photo pipeline.  Why the full profile's values: 16
 # fine-tuning epochs at lr 3e-3 (the synthetic fine-tuning's rate) fit the photos that 4 at
@@ -109,43 +108,6 @@ def derived_objects(ds: PedestrianSet, joints: np.ndarray) -> np.ndarray:
 
         return derive_objects(joints, ds.class_names)[0]
     return np.asarray(ds.objects, np.int64)
-
-
-def balanced_rows(y: np.ndarray) -> np.ndarray:
-    """Row indices repeating each class's rows (whole copies plus a seeded remainder)
-    until every present class has as many rows as the largest one."""
-    y = np.asarray(y, int)
-    counts = np.bincount(y, minlength=N_CLASSES)
-    top = counts.max()
-    rng = np.random.default_rng(0)
-    out = []
-    for c in np.flatnonzero(counts):
-        rows = np.flatnonzero(y == c)
-        reps, rem = divmod(top, len(rows))
-        out.append(np.tile(rows, reps))
-        if rem:
-            out.append(np.sort(rng.choice(rows, rem, replace=False)))
-    return np.sort(np.concatenate(out))
-
-
-def balance_fusion(clf, cues=None, probability: bool = True):
-    """Refit ``clf``'s fusion SVMs on class-balanced copies of its cross-validated train
-    score vectors (the SVC equivalent of class weights inversely proportional to frequency).
-    ``probability`` False skips the Platt fits (``decide`` only, no ``decide_proba``)."""
-    from ..classify.fusion import LateFusionSVM
-
-    cues = clf.cues if cues is None else cues
-    kernel, quiet = clf.kernel, getattr(clf, "quiet", False)
-    if kernel == "cv":
-        # repeated rows would fall on both sides of the kernel choice's CV splits and reward
-        # memorising them: choose on the distinct rows, class-weighted, by balanced accuracy
-        kernel = LateFusionSVM(cues=cues, C=clf.C, kernel="cv", gamma=clf.gamma, class_weight="balanced",
-                               seed=clf.seed, probability=False, cv_scoring="balanced", quiet=quiet
-                               ).fit(clf.train_scores_, clf.y_).kernel_
-    rows = balanced_rows(clf.y_)
-    clf.fusion_ = LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed,
-                                probability=probability, quiet=quiet).fit(clf.train_scores_[rows], clf.y_[rows])
-    return clf
 
 
 @dataclass
@@ -505,28 +467,3 @@ class RealPhotoPipeline:
             out.update(pred_paper=out["pred"], landmark_proba=score,
                        pred=self.landmark_fusion_.predict(np.hstack([t["scores"], score])))
         return out
-
-
-def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True):
-    """A fusion SVM of the fitted ``clf``'s kind (kernel, C) on its cross-validated train score
-    vectors with the columns ``extra_train`` (N_train, k) appended (class-balanced rows when
-    ``balance``, as :func:`balance_fusion`): the paper's cues with a cue beyond them."""
-    from ..classify.fusion import LateFusionSVM
-
-    S = np.hstack([clf.train_scores_, np.asarray(extra_train, float)])
-    rows = balanced_rows(clf.y_) if balance else np.arange(len(clf.y_))
-    kernel = "linear" if clf.kernel == "cv" else clf.kernel
-    return LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed, probability=False,
-                         extra_columns=S.shape[1] - 3 * N_CLASSES).fit(S[rows], clf.y_[rows])
-
-
-def classifier_variant(clf, cues: str, method: str, balance: bool = True, probability: bool = False):
-    """``clf`` (fitted) deciding by ``method`` ("fusion"/"map") from the cue set ``cues``:
-    ``clone(clf).set_params(...)`` on the same cross-validated train score vectors (see
-    ``ActivityClassifier.refit_fusion``), its fusion SVMs fitted on class-balanced rows
-    when ``balance`` (:func:`balance_fusion`), with Platt probabilities only when
-    ``probability``."""
-    if method != "fusion" or not balance:
-        return clf.refit_fusion(cues=cues, method=method, probability=probability)
-    other = clone(clf).set_params(cues=cues, method=method, probability=probability).with_evidence_of(clf)
-    return balance_fusion(other, cues, probability)
