@@ -23,6 +23,9 @@ which are the data's.
 
 ``judge_claims(tables_by_seed)`` returns plain dicts (one per claim);
 ``write_claims`` writes them as ``claims.csv|md``; ``claim_sentences`` says each in words.
+
+One module, past 500 lines, because the claims are one concept: each claim's measurement
+from a seed's tables, the pooling over seeds and the verdict are read together, claim by claim.
 """
 from __future__ import annotations
 

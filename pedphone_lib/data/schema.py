@@ -13,6 +13,10 @@ right and y down; boxes are ``[x, y, w, h]`` with ``(x, y)`` the top-left corner
 Joints are in the paper's order (:data:`pedphone_lib.constants.JOINTS`), each
 ``[x, y, v]`` with ``v`` = 0 not labelled (x, y may be null), 1 labelled but occluded,
 2 visible.  Hands are ``[right, left]``, each ``[x, y, v]`` likewise.
+
+One module, past 500 lines, because the format is one concept: the record's fields, their
+validation with file, record and field named, the loaded arrays and the atomic writer must
+agree line by line; the content keys are in :mod:`pedphone_lib.keys`.
 """
 from __future__ import annotations
 

@@ -15,6 +15,10 @@ under :func:`pedphone_lib.paths.dataset_dir`:
 
 Every item is rendered from its own random generator seeded by ``(seed, corpus, index)``,
 so generation runs in parallel processes and the same seed gives the same bytes.
+
+One module, past 500 lines, because it is one concept: the plan of each corpus (who is drawn
+doing what, where, from which camera) and the loop that renders and writes it; the drawing
+itself lives in :mod:`.render`, the bodies in :mod:`.body`, the scenarios in :mod:`.scenarios`.
 """
 from __future__ import annotations
 

@@ -30,6 +30,10 @@ learns them too (with their 1/a priors).  The pose dimensions are standardised b
 fitting (a fixed per-dimension scale, in place of the learned scale ``W`` of the original
 model).  The latent points start from PCA and all parameters are optimised jointly with
 L-BFGS in float64.
+
+One module, past 500 lines, because the model is one concept: its kernels, the joint
+objective, the fit and the mapping and dynamics predictions share the fitted hyperparameters
+and latent points.
 """
 from __future__ import annotations
 

@@ -26,6 +26,10 @@ when the pedestrian's activity or heading changes.
 The box: the pose network is run on a pedestrian box, so at a measurement frame the box
 is known; between measurements it is extrapolated at constant velocity from the last
 two measured boxes (:class:`BoxTracker`).
+
+One module, past 500 lines, because the filter is one concept: propagation, the measurement
+weights, resampling and re-seeding share the particle state and are read as one algorithm
+(eqs. 12 and 13); the GPDMs it runs on are in :mod:`.gpdm`, the model bank in :mod:`.models`.
 """
 from __future__ import annotations
 
