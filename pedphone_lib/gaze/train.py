@@ -25,7 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..io import save_torch
+from .. import checkpoints
 from ..keys import dataset_key, json_key
 from .heads import (HEAD, NECK, HeadGeometry, cell_index, crop_heads, gaze_frames, head_boxes,
                     target_maps, to_frame_uv, uv_to_cell)
@@ -264,27 +264,24 @@ def train_gaze(dataset, settings: dict, seed: int = 0, device=None, progress: bo
     return net, info
 
 
+GAZE_FORMAT = "pedphone-gaze/1"
+
+
 def save_checkpoint(path, net: GazeNet, info: dict, settings: dict, seed: int, key: str) -> Path:
-    obj = {"format": "pedphone-gaze/1", "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
+    """Write the gaze network with its geometry, settings, seed, key and history
+    (:func:`pedphone_lib.checkpoints.write`)."""
+    obj = {"format": GAZE_FORMAT, "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
            "net": net.config(), "geometry": info["geometry"], "settings": {k: (list(v) if isinstance(v, tuple) else v)
                                                                            for k, v in settings.items()},
            "seed": int(seed), "key": key, "data_hash": info["data_hash"], "history": info["history"],
            "train_index": info["train_index"], "held_index": info["held_index"],
            "n_train_examples": info["n_train_examples"]}
-    return save_torch(path, obj)
+    return checkpoints.write(path, obj)
 
 
 def load_checkpoint(path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"gaze checkpoint {path} does not exist")
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - any unpickling failure is a corrupt file
-        raise ValueError(f"gaze checkpoint {path} is unreadable ({type(e).__name__}: {e})") from None
-    if not isinstance(ck, dict) or ck.get("format") != "pedphone-gaze/1":
-        raise ValueError(f"{path} is not a pedphone gaze checkpoint")
-    return ck
+    """The checkpoint dict of :func:`save_checkpoint` (:func:`pedphone_lib.checkpoints.read`)."""
+    return checkpoints.read(path, GAZE_FORMAT, "gaze checkpoint")
 
 
 def net_from_checkpoint(ck: dict, device=None) -> GazeNet:
@@ -300,21 +297,19 @@ def fit_or_load(path, dataset, settings: dict, seed: int = 0, device=None, progr
     was made with the same settings, seed and data.  Returns (net, checkpoint dict, reused)."""
     train_index, held_index = holdout_split(dataset, settings.get("holdout_fraction", 0.2), seed)
     key = run_key(settings, seed, data_hash(dataset, train_index))
-    path = Path(path)
-    if path.is_file() and not force:
-        try:
-            ck = load_checkpoint(path)
-        except ValueError as e:
-            log(f"{e}; training a new one")
-            ck = None
-        if ck is not None and ck.get("key") == key:
-            log(f"{path.name}: settings, seed and data unchanged; reusing it")
-            return net_from_checkpoint(ck, device), ck, True
-        if ck is not None:
-            log(f"{path.name}: settings, seed or data changed since it was trained; retraining")
-    net, info = train_gaze(dataset, settings, seed, device, progress, train_index, held_index)
-    save_checkpoint(path, net, info, settings, seed, key)
-    return net, load_checkpoint(path), False
+
+    def train():
+        net, info = train_gaze(dataset, settings, seed, device, progress, train_index, held_index)
+        return net, info
+
+    def save(model, p):
+        save_checkpoint(p, *model, settings, seed, key)
+
+    ck, reused = checkpoints.train_or_load(path, key, load_checkpoint, lambda c: c.get("key") if isinstance(c, dict)
+                                           else None, train, save, force=force, log=log)
+    if reused:
+        return net_from_checkpoint(ck, device), ck, True
+    return ck[0], load_checkpoint(path), False
 
 
 # --------------------------------------------------------------------------- evaluation

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paths
+from .. import checkpoints, paths
 from ..data import load_dataset
 from ..data.schema import content_key
 from ..keys import json_key
@@ -75,23 +75,14 @@ def with_test_settings(est: PoseEstimator, st: dict) -> PoseEstimator:
 
 
 def train_or_load(path: Path, key: str, train, device=None, force: bool = False, log=print) -> PoseEstimator:
-    """Load the checkpoint at ``path`` if its key equals ``key``; otherwise call ``train()``
-    (which returns a fitted PoseEstimator), store the key and save atomically."""
-    path = Path(path)
-    if path.is_file() and not force:
-        try:
-            est = PoseEstimator.load(path, device=device)
-        except ValueError as e:
-            log(f"{path.name}: {e}; retraining")
-        else:
-            if est.key == key:
-                log(f"{path.name}: inputs and settings unchanged, reusing it "
-                    f"(trained in {est.history.get('seconds', float('nan')):.1f} s)")
-                return est
-            log(f"{path.name}: data or settings changed since it was trained; retraining")
-    est = train()
-    est.key = key
-    est.save(path)
+    """The checkpoint at ``path`` if its key equals ``key``; otherwise ``train()``'s fitted
+    PoseEstimator, with the key stored, saved atomically (:func:`pedphone_lib.checkpoints.train_or_load`)."""
+    def save(est, p):
+        est.key = key
+        est.save(p)
+
+    est, _ = checkpoints.train_or_load(path, key, lambda p: PoseEstimator.load(p, device=device),
+                                       lambda e: e.key, train, save, force=force, log=log)
     return est
 
 
