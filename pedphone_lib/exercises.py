@@ -161,10 +161,9 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("08.esvm_every", "08", "Set `esvm_every = 300`: run the exemplar SVMs only once per sequence.",
              {"esvm_every": 300}, {"esvm_every": 50},
              Metric("sequence_accuracy", {"sequence": "all"}, "tracked, ESVM every ", tol=0.06, numbered=True),
-             "the sequential column (now 'ESVM every 300') moves by a few hundredths only: where the hand "
-             "evidence is weak, as on the class profile, how often it is refreshed matters little, while the "
-             "cost table shows the ESVM share of frames falling to 1/300; look at Fig. 9 just after an activity "
-             "change, where the stale hand term lags"),
+             "compare the sequential column (now 'ESVM every 300') with 'ESVM every frame' and with the default "
+             "run's, and the cost table's ESVM share of frames; the reading under section 3 says how much of the "
+             "gap to per-frame classification is stale hand evidence; look at Fig. 9 just after an activity change"),
     Exercise("08.K25", "08", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
              {"K": 25}, {"K": 100},
              Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),

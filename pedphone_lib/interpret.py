@@ -70,6 +70,172 @@ def _mcnemar_vs_majority(acc: dict, counts: dict) -> dict:
     return {**mcnemar_exact(y, np.asarray(pred), np.full(len(y), top)), "majority": top}
 
 
+def _activity(a: str) -> str:
+    return a.replace("_", " ")
+
+
+def _majority_share(t: SeedTables) -> tuple[str, float, int]:
+    """The test split's most common activity, its share (what always answering it scores) and
+    the number of test pedestrians, from ``fig2_activity_counts``."""
+    counts = t.row("fig2_activity_counts", split="test")
+    n = int(counts["total"])
+    top = max(C.ACTIVITIES, key=lambda a: counts[a])
+    return top, counts[top] / max(n, 1), n
+
+
+def _never_recognised(row: dict, activities=C.ACTIVITIES) -> list[str]:
+    """The activities a row of per-class accuracies (recalls) gets right for no test pedestrian."""
+    return [_activity(a) for a in activities if isinstance(row.get(a), float) and row[a] == 0.0]
+
+
+def _degenerate(row: dict, majority: str, unit: str = "test pedestrian") -> str | None:
+    """What is degenerate about a decision with per-class accuracies (recalls) ``row``: it gets only
+    the ``unit``s of the majority class right, or no ``unit`` of some class; None when neither."""
+    never = _never_recognised(row)
+    if not never:
+        return None
+    others = [_activity(a) for a in C.ACTIVITIES if a != majority]
+    if sorted(never) == sorted(others) and row.get(majority) == 1.0:
+        return f"gets only the \"{_activity(majority)}\" {unit}s right"
+    return f"recognises no {' and no '.join(never)} {unit.split()[-1]}"
+
+
+def _degenerate_sentence(named_rows: list[tuple[str, dict]], majority: str, what: str,
+                         unit: str = "test pedestrian") -> list[str]:
+    """One sentence naming the degenerate decisions among ``named_rows``, grouped by what is wrong
+    with them ("every <what>" when all share it); no sentence when none is."""
+    groups: dict[str, list[str]] = {}
+    for name, row in named_rows:
+        flaw = _degenerate(row, majority, unit)
+        if flaw:
+            groups.setdefault(flaw, []).append(name)
+    if not groups:
+        return []
+    parts = [(f"every {what}" if len(names) == len(named_rows) else
+              f"each of {', '.join(names[:-1])} and {names[-1]}" if len(names) > 1 else names[0]) + f" {flaw}"
+             for flaw, names in groups.items()]
+    one_class = any(flaw.startswith("gets only") for flaw in groups)
+    return [_upper("; ".join(parts)) + (": such a decision scores no more than always answering that class, "
+                                        "whatever the cues know." if one_class else ".")]
+
+
+def _upper(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
+def k_sweep_vs_majority(t: SeedTables) -> list[str]:
+    """The K sweep (MAP and fusion at every K) against always answering the most common activity,
+    with the degenerate decisions named: a class never recognised, a decision at or below the
+    baseline."""
+    top, share, n = _majority_share(t)
+    _, rows = t.table("k_sweep")
+    recs = [t.row("k_sweep", K=r[0], method=r[1]) for r in rows]
+    label = {"map": "MAP", "fusion": "fusion"}
+    name = lambda r: f"{label.get(r['method'], r['method'])} at K = {int(r['K'])}"
+    best = max(recs, key=lambda r: r["overall"])
+    out = [f"Always answering \"{_activity(top)}\" scores {_f(share)} on these {n} test pedestrians (the dashed line "
+           f"of the K sweep). The best decision of the sweep is {name(best)} with {_f(best['overall'])}, "
+           f"{best['overall'] - share:+.3f} against that line."]
+    low = [r for r in recs if r["overall"] - share < SAME_WITHIN]
+    if len(low) == len(recs):
+        out.append(f"No decision of the sweep rises {SAME_WITHIN} above the baseline: in this run the cues carry no "
+                   "evidence the classifier can use beyond the class counts.")
+    elif low:
+        out.append(f"At or below the baseline (less than {SAME_WITHIN} above it): "
+                   + ", ".join(f"{name(r)} ({_f(r['overall'])})" for r in low) + ".")
+    bad = _degenerate_sentence([(name(r), r) for r in recs], top, "decision of the sweep")
+    return out + (bad or ["Every decision of the sweep recognises some pedestrians of every class."])
+
+
+def _height_upper(label: str) -> float:
+    label = str(label)
+    return float("inf") if label.startswith(">=") else float(label.split("-")[1])
+
+
+def errors_by_height(t: SeedTables, small_px: float = 200.0) -> list[str]:
+    """Where the errors are by pedestrian height (notebook 06's ``errors_by_height``): the best and
+    the worst height bin with their Wilson intervals, and the pedestrians up to ``small_px`` tall
+    (the paper: most mistakes there) against the taller ones."""
+    from .metrics import wilson_interval
+
+    _, rows = t.table("errors_by_height")
+    recs = [t.row("errors_by_height", height_px=r[0]) for r in rows]
+    for r in recs:
+        r["height_px"] = str(r["height_px"]).replace(".0", "")
+    best, worst = max(recs, key=lambda r: r["accuracy"]), min(recs, key=lambda r: r["accuracy"])
+
+    def bin_text(r):
+        lo, hi = wilson_interval(round(r["accuracy"] * r["n"]), int(r["n"]))
+        return f"{r['height_px']} px ({_f(r['accuracy'])} of {int(r['n'])}, interval {lo:.2f} to {hi:.2f})"
+
+    (b_lo, b_hi), (w_lo, w_hi) = (wilson_interval(round(r["accuracy"] * r["n"]), int(r["n"])) for r in (best, worst))
+    out = [f"By height the best bin is {bin_text(best)}, the worst {bin_text(worst)}: "
+           + ("their 95 % intervals overlap, so this test split cannot rank the heights." if w_hi >= b_lo else
+              "their 95 % intervals do not overlap.")]
+    small = [r for r in recs if _height_upper(r["height_px"]) <= small_px]
+    large = [r for r in recs if _height_upper(r["height_px"]) > small_px]
+    if not small or not large:
+        return out
+    n_all, e_all = sum(r["n"] for r in recs), sum(r["errors"] for r in recs)
+    n_s, e_s = sum(r["n"] for r in small), sum(r["errors"] for r in small)
+    n_l, e_l = sum(r["n"] for r in large), sum(r["errors"] for r in large)
+    acc_s, acc_l = 1 - e_s / max(n_s, 1), 1 - e_l / max(n_l, 1)
+    (s_lo, s_hi), (l_lo, l_hi) = wilson_interval(n_s - e_s, n_s), wilson_interval(n_l - e_l, n_l)
+    out.append(f"Pedestrians up to {small_px:.0f} px tall are {n_s / max(n_all, 1):.0%} of the test split and make "
+               f"{e_s / max(e_all, 1):.0%} of its errors (accuracy {_f(acc_s)} against {_f(acc_l)} above).")
+    overlap = s_hi >= l_lo and l_hi >= s_lo
+    chance = (f" Their 95 % intervals overlap ({s_lo:.2f} to {s_hi:.2f} against {l_lo:.2f} to {l_hi:.2f}): "
+              "on this test split the difference may be chance.") if overlap else ""
+    if acc_s < acc_l - SAME_WITHIN:
+        out.append(("So the small pedestrians fare worse here, in the paper's direction" if overlap else
+                    "So, as in the paper, the small pedestrians are the harder ones here")
+                   + (" and make most of the errors." if e_s > e_all / 2 else
+                      ", though the taller ones, being more, still make most of the errors.") + chance)
+    elif acc_s > acc_l + SAME_WITHIN:
+        out.append("So, unlike the paper, the small pedestrians are not the harder ones in this run: height does "
+                   f"not explain its errors (the worst bin is {worst['height_px']} px)." + chance)
+    else:
+        out.append("Small and tall pedestrians are level in this run: height does not explain its errors.")
+    return out
+
+
+def _real_baselines(t: SeedTables) -> list[str]:
+    """Real-photo fusion against the HOG baseline and against always answering "none", with the
+    decisions that answer one class for every photo named."""
+    try:
+        rows = {m: t.row("real_vs_baseline", method=m) for m in
+                ("multi-cue fusion (pose+hands+gaze)", "pose only (fusion)", "MAP (pose+hands+gaze)",
+                 "baseline: person HOG + linear SVM")}
+    except MissingTable:
+        return []
+    fu, hog = rows["multi-cue fusion (pose+hands+gaze)"], rows["baseline: person HOG + linear SVM"]
+    chance = 1 / len(C.ACTIVITIES)
+    d = fu["balanced"] - hog["balanced"]
+    try:
+        _, photos = t.table("real_dataset")
+        counts = [t.row("real_dataset", **{"class": r[0]}) for r in photos]
+        none_share = sum(r["photos"] for r in counts if r["activity"] == "none") / sum(r["photos"] for r in counts)
+        overall = f", overall {_f(none_share)}"
+    except (MissingTable, KeyError, ZeroDivisionError):
+        overall = ""
+    out = [f"Against the baselines: fusion's balanced accuracy {_f(fu['balanced'])}, the no-pose HOG baseline's "
+           f"{_f(hog['balanced'])}, always answering \"none\" {_f(chance)} (balanced{overall}). Fusion is "
+           + ("level with the HOG baseline" if abs(d) < SAME_WITHIN else
+              "above the HOG baseline" if d > 0 else "below the HOG baseline")
+           + f" ({d:+.3f})"
+           + ("; no better than answering \"none\" for every photo." if fu["balanced"] - chance < SAME_WITHIN else ".")]
+    try:
+        s = t.row("real_significance", comparison="fusion - HOG baseline")
+        if s["ci low"] <= 0 <= s["ci high"]:
+            out[-1] += (f" The bootstrap interval of that difference ({s['ci low']:+.3f} to {s['ci high']:+.3f}) "
+                        "holds zero: these photos cannot tell the two apart.")
+    except MissingTable:
+        pass
+    short = {"multi-cue fusion (pose+hands+gaze)": "fusion", "pose only (fusion)": "pose only",
+             "MAP (pose+hands+gaze)": "MAP", "baseline: person HOG + linear SVM": "the HOG baseline"}
+    return out + _degenerate_sentence([(short[m], r) for m, r in rows.items()], "none", "method", unit="photo")
+
+
 def table4_vs_paper(t: SeedTables) -> list[str]:
     """All cues' accuracy against the paper's, split into what the pose estimate costs (the
     annotated-joint ceiling) and what the data's own difficulty costs."""
@@ -93,6 +259,9 @@ def table4_vs_paper(t: SeedTables) -> list[str]:
                       "(with so few or so poorly estimated joints, see the ceiling below)."))
     except MissingTable:
         pass
+    _, rows = t.table("table4_cue_ablation")
+    out += _degenerate_sentence([(r[0].replace("_only", " alone").replace("_", " + "),
+                                  t.row("table4_cue_ablation", cues=r[0])) for r in rows], "none", "cue set")
     try:
         ceil = t.row("table4_cue_ablation_annotated", cues="pose_hands_gaze")["overall"]
     except MissingTable:
@@ -221,6 +390,7 @@ def real_photos(t: SeedTables) -> list[str]:
            + ("level with pose alone, the interval straddles zero; in the paper the hand and gaze cues add "
               f"{C.PAPER_TABLE4['pose_hands_gaze'][3] - C.PAPER_TABLE4['pose_only'][3]:.3f}." if level else
               ("above pose alone." if lo > 0 else "below pose alone."))]
+    out += _real_baselines(t)
     try:
         auc = {term: t.row("real_cue_auc", term=term) for term in ("prior", "hand", "gaze")}
         out.append("The reason is in the cue AUCs of notebook 10 (0.5 is chance): for texting the pose prior "
@@ -229,7 +399,9 @@ def real_photos(t: SeedTables) -> list[str]:
                    f"{_f(auc['hand']['phone_call'])} and {_f(auc['gaze']['phone_call'])}. "
                    + ("Hand and gaze terms near chance carry little the pose prior does not, so fusion cannot "
                       "rise much above it." if max(auc['hand']['phone_call'], auc['gaze']['phone_call']) < 0.6
-                      else "The hand or gaze term separates calls on its own, so fusion has something to add."))
+                      else "The hand or gaze term separates calls on its own, so fusion has something to add"
+                      + ("." if lo > 0 else ", yet in this run fusion does not rise above pose alone: what the term "
+                         "knows, the fusion SVM trained on these photos does not turn into accuracy.")))
     except MissingTable:
         pass
     try:   # the ceiling: the detector's keypoints as every photo's joints (notebook 10, keypoints_all_folds)
@@ -295,6 +467,8 @@ TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "hand_windows": hand_windows,
     "real_photos": real_photos,
     "other_classes": other_classes,
+    "k_sweep": k_sweep_vs_majority,
+    "errors_by_height": errors_by_height,
 }
 
 
@@ -315,5 +489,6 @@ def show(topic: str, tables_dir: Path | str) -> None:
     show_markdown("\n\n".join(explain(topic, tables_dir)))
 
 
-__all__ = ["SIGNIFICANT_P", "TOPICS", "explain", "fusion_vs_map", "hand_windows", "other_classes", "real_photos",
-           "sequential_vs_single", "show", "table4_vs_paper", "texting_with_hands"]
+__all__ = ["SIGNIFICANT_P", "TOPICS", "errors_by_height", "explain", "fusion_vs_map", "hand_windows",
+           "k_sweep_vs_majority", "other_classes", "real_photos", "sequential_vs_single", "show", "table4_vs_paper",
+           "texting_with_hands"]

@@ -112,6 +112,10 @@ def test_real_photos_level_or_above(tmp_path):
                 ["term", "none", "texting", "phone_call"], tmp_path)
     text = " ".join(interpret.explain("real_photos", tmp_path))
     assert "level with pose alone" in text and "near chance" in text
+    write_table("real_cue_auc", [["gaze", 0.47, 0.60, 0.52], ["hand", 0.56, 0.68, 0.65], ["prior", 0.66, 0.78, 0.55]],
+                ["term", "none", "texting", "phone_call"], tmp_path)
+    text = " ".join(interpret.explain("real_photos", tmp_path))     # a cue that knows, a fusion that does not gain
+    assert "has something to add, yet in this run fusion does not rise above pose alone" in text
     write_table("real_significance", [["fusion - pose only", 0.08, 0.03, 0.12, 0.0]], cols, tmp_path)
     write_table("real_cue_auc", [["gaze", 0.47, 0.60, 0.72], ["hand", 0.56, 0.68, 0.75], ["prior", 0.66, 0.78, 0.55]],
                 ["term", "none", "texting", "phone_call"], tmp_path)
@@ -191,3 +195,91 @@ def test_hand_windows_says_whose_misses_they_are(tmp_path):
     _table3(tmp_path, est=0.99, gt=1.0)
     text = " ".join(interpret.explain("hand_windows", tmp_path))
     assert "costs" not in text and "too weak" not in text
+
+
+def _sweep(d, rows, counts=(180, 60, 60)):
+    write_table("k_sweep", rows, ["K", "method", "none", "texting", "phone_call", "overall"], d)
+    write_table("fig2_activity_counts", [["test", *counts, sum(counts)]],
+                ["split", "none", "texting", "phone_call", "total"], d)
+    return " ".join(interpret.explain("k_sweep", d))
+
+
+def test_k_sweep_reads_against_the_majority_and_names_degenerate_decisions(tmp_path):
+    text = _sweep(tmp_path, [[25, "map", 0.85, 0.38, 0.33, 0.653], [25, "fusion", 0.84, 0.30, 0.37, 0.637],
+                             [200, "map", 0.92, 0.18, 0.0, 0.590], [200, "fusion", 0.87, 0.23, 0.33, 0.637]])
+    assert "scores 0.600 on these 300 test pedestrians" in text and "MAP at K = 25 with 0.653, +0.053" in text
+    assert "At or below the baseline" in text and "MAP at K = 200 (0.590)" in text
+    assert "MAP at K = 200 recognises no phone call pedestrian" in text and "gets only" not in text
+    text = _sweep(tmp_path, [[25, "map", 0.9, 0.5, 0.5, 0.74], [25, "fusion", 0.9, 0.6, 0.5, 0.76]])
+    assert "At or below" not in text and "recognises some pedestrians of every class" in text
+    # a sweep that says "none" for everyone: every decision at the baseline and named as such
+    text = _sweep(tmp_path, [[25, "map", 1.0, 0.0, 0.0, 0.6], [25, "fusion", 1.0, 0.0, 0.0, 0.6]])
+    assert "No decision of the sweep rises" in text
+    assert "Every decision of the sweep gets only the \"none\" test pedestrians right" in text
+    # one decision degenerate in one way, another in the other: named one by one
+    text = _sweep(tmp_path, [[25, "map", 1.0, 0.0, 0.0, 0.6], [25, "fusion", 0.9, 0.0, 0.6, 0.66]])
+    assert "MAP at K = 25 gets only the \"none\" test pedestrians right" in text
+    assert "fusion at K = 25 recognises no texting pedestrian" in text
+
+
+def _heights(d, acc, n=(69, 66, 49, 77, 39)):
+    rows = [[label, k, a, round(k * (1 - a)), 0.2] for label, k, a in
+            zip(["0-120", "120-160", "160-200", "200-300", ">=300"], n, acc)]
+    write_table("errors_by_height", rows, ["height_px", "n", "accuracy", "errors", "share_of_errors"], d)
+    return " ".join(interpret.explain("errors_by_height", d))
+
+
+def test_errors_by_height_says_where_the_errors_are(tmp_path):
+    # the class run: the smallest bin is the best one, small and tall level
+    text = _heights(tmp_path, (0.725, 0.682, 0.510, 0.662, 0.641))
+    assert "the best bin is 0-120 px (0.725 of 69" in text and "the worst 160-200 px (0.510 of 49" in text
+    assert "intervals overlap, so this test split cannot rank" in text
+    assert "are level in this run" in text and "as in the paper" not in text
+    # small pedestrians clearly worse, as in the paper
+    text = _heights(tmp_path, (0.30, 0.35, 0.40, 0.90, 0.95), n=(100, 100, 100, 100, 100))
+    assert "do not overlap" in text and "as in the paper, the small pedestrians are the harder ones" in text
+    assert "make most of the errors" in text and "may be chance" not in text
+    # small pedestrians better: unlike the paper, with the worst bin named
+    text = _heights(tmp_path, (0.90, 0.90, 0.90, 0.60, 0.50), n=(100, 100, 100, 100, 100))
+    assert "unlike the paper" in text and "the worst bin is >=300 px" in text
+    # a difference in the paper's direction on few pedestrians is flagged as possibly chance
+    text = _heights(tmp_path, (0.50, 0.55, 0.60, 0.65, 0.70), n=(8, 9, 3, 13, 5))
+    assert "in the paper's direction" in text and "as in the paper" not in text and "may be chance" in text
+
+
+def test_table4_names_degenerate_cue_sets(tmp_path):
+    _ablation(tmp_path)
+    assert "gets only" not in " ".join(interpret.explain("table4", tmp_path))
+    write_table("table4_cue_ablation", [["hand_only", 1.0, 0.0, 0.0, 0.6], ["pose_only", 0.9, 0.0, 0.5, 0.64],
+                                        ["pose_hands", 1.0, 0.0, 0.0, 0.6],
+                                        ["pose_hands_gaze", 1.0, 0.0, 0.0, 0.6]], CUES, tmp_path)
+    text = " ".join(interpret.explain("table4", tmp_path))
+    assert ("Each of hand alone, pose + hands and pose + hands + gaze gets only the \"none\" test pedestrians "
+            "right") in text
+    assert "pose alone recognises no texting pedestrian" in text
+
+
+def test_real_photos_reads_the_baselines(tmp_path):
+    write_table("real_significance", [["fusion - pose only", -0.04, -0.15, 0.06, 0.8],
+                                      ["fusion - HOG baseline", -0.035, -0.15, 0.08, 0.7]],
+                ["comparison", "balanced difference", "ci low", "ci high", "share not better"], tmp_path)
+    acc = ["method", "none", "texting", "phone_call", "overall", "balanced"]
+    write_table("real_vs_baseline", [["multi-cue fusion (pose+hands+gaze)", 0.34, 0.54, 0.33, 0.36, 0.405],
+                                     ["pose only (fusion)", 0.22, 0.58, 0.54, 0.30, 0.447],
+                                     ["MAP (pose+hands+gaze)", 1.0, 0.0, 0.0, 0.75, 0.333],
+                                     ["baseline: person HOG + linear SVM", 0.82, 0.29, 0.21, 0.68, 0.440]],
+                acc, tmp_path)
+    text = " ".join(interpret.explain("real_photos", tmp_path))
+    assert "below the HOG baseline (-0.035)" in text and "cannot tell the two apart" in text
+    assert "MAP gets only the \"none\" photos right" in text and "(balanced)" in text
+    write_table("real_dataset", [["texting_message", "texting", 24], ["phoning", "phone_call", 24],
+                                 ["drinking", "none", 72], ["reading", "none", 72]],
+                ["class", "activity", "photos"], tmp_path)
+    write_table("real_vs_baseline", [["multi-cue fusion (pose+hands+gaze)", 0.6, 0.6, 0.6, 0.6, 0.6],
+                                     ["pose only (fusion)", 0.22, 0.58, 0.54, 0.30, 0.447],
+                                     ["MAP (pose+hands+gaze)", 0.9, 0.0, 0.3, 0.7, 0.4],
+                                     ["baseline: person HOG + linear SVM", 0.82, 0.29, 0.21, 0.68, 0.440]],
+                acc, tmp_path)
+    text = " ".join(interpret.explain("real_photos", tmp_path))
+    assert "above the HOG baseline (+0.160)" in text and "(balanced, overall 0.750)" in text
+    assert "MAP recognises no texting photo" in text and "gets only" not in text

@@ -97,3 +97,61 @@ def k_decision_figure(image, box, joints, y_true: int, y_neighbours, terms: dict
     ax.set_title(f"K = {K}: MAP -> {ACTIVITY_LABELS[int(map_pred)]}, fusion -> {ACTIVITY_LABELS[int(fusion_pred)]} "
                  f"(truth: {ACTIVITY_LABELS[y_true]})", fontsize=9)
     return fig
+
+
+def majority_baseline(y_true) -> tuple[str, float]:
+    """The most common activity of ``y_true`` and its share: the accuracy of always answering it."""
+    y = np.asarray(y_true, int)
+    counts = np.bincount(y, minlength=len(ACTIVITY_LABELS))
+    top = int(counts.argmax())
+    return ACTIVITY_LABELS[top], float(counts[top] / max(len(y), 1))
+
+
+def baseline_line(ax, value: float, label: str, span: tuple[float, float] | None = None,
+                  colour: str = "black", text: bool = False) -> None:
+    """A dashed horizontal line at ``value`` (a baseline accuracy), across the axes or over ``span``
+    (x from, x to, data coordinates) only, labelled "<label>: <value>" for the axes' legend (call
+    ``ax.legend`` after it), or with ``text`` written just above its right end instead."""
+    name = f"{label}: {value:.3f}"
+    kw = {"color": colour, "ls": "--", "lw": 1.2, "zorder": 3, "label": None if text else name}
+    if span is None:
+        ax.axhline(value, **kw)
+        x, trans = 0.995, ax.get_yaxis_transform()
+    else:
+        ax.plot(span, [value, value], **kw)
+        x, trans = span[1], ax.transData
+    if text:
+        ax.text(x, value, name, transform=trans, ha="right", va="bottom", fontsize=7, color=colour, zorder=4,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1})
+
+
+def k_sweep_figure(rows, y_true, K_used: dict | None = None):
+    """Overall test accuracy of MAP and fusion against K (rows of the ``k_sweep`` table: K, method,
+    three per-class accuracies, overall), with always answering the test split's most common
+    activity (``y_true``) as a dashed line.  A decision that recognises no pedestrian of some
+    class is drawn as a hollow marker.  Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.2), layout="constrained")
+    name, share = majority_baseline(y_true)
+    for method, colour, marker, ms, label in (("map", "tab:purple", "s", 10, "MAP (eq. 10)"),
+                                               ("fusion", "tab:green", "o", 6, "SVM late fusion")):
+        rs = [r for r in rows if r[1] == method]    # MAP's markers larger: the two may coincide
+        ks, acc = [r[0] for r in rs], [r[5] for r in rs]
+        ax.plot(ks, acc, "-", color=colour, label=label, lw=2.5 if method == "map" else 1.5)
+        for k, r in zip(ks, rs):
+            blind = min(r[2:5]) == 0
+            ax.plot(k, r[5], marker, color=colour, mfc="white" if blind else colour, ms=ms, mew=1.5)
+    ax.plot([], [], "o", color="grey", mfc="white", label="hollow: recognises no pedestrian of some class")
+    baseline_line(ax, share, f'always "{name}"')
+    ks = sorted({r[0] for r in rows})
+    ax.set_xscale("log")
+    ax.minorticks_off()
+    ax.set_xticks(ks, [f"{k}" + (f"\n(={K_used[k]})" if K_used and K_used.get(k, k) != k else "") for k in ks])
+    ax.set_xlabel("K (pose neighbours)")
+    ax.set_ylabel("overall test accuracy")
+    lo = min([share] + [r[5] for r in rows])
+    ax.set_ylim(max(0.0, lo - 0.1), 1.0)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(f"K sweep: overall accuracy of MAP and fusion against always answering \"{name}\"", fontsize=9)
+    return fig

@@ -1,4 +1,4 @@
-"""Figures of the real-photo method: photos with their cues, confusion matrices."""
+"""Figures of the real-photo method: photos with their cues, confusion matrices, accuracies against the baselines."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -8,7 +8,7 @@ import numpy as np
 from ..classify.viz import pedestrian_crop
 from ..constants import N_CLASSES
 from ..data.schema import PedestrianSet
-from ..metrics import confusion_matrix, overall_accuracy
+from ..metrics import balanced_accuracy, confusion_matrix, overall_accuracy
 
 
 def show_in_image_frame(ax, image, box, pad: float = 0.08):
@@ -84,24 +84,63 @@ def plot_examples(ds: PedestrianSet, images: Sequence[np.ndarray], rows: Sequenc
 
 
 def plot_confusions(y_true, preds: dict[str, np.ndarray], titles: dict[str, str] | None = None):
-    """One confusion-matrix panel per method (rows true, columns predicted, counts)."""
+    """One confusion-matrix panel per method (rows true, columns predicted, counts), each titled
+    with its overall and balanced accuracy; the figure's title gives both for always answering the
+    most common activity, the baseline every panel is read against."""
     import matplotlib.pyplot as plt
 
-    from ..classify.viz import confusion_panel
+    from ..classify.viz import confusion_panel, majority_baseline
 
-    fig, axes = plt.subplots(1, len(preds), figsize=(2.6 * len(preds), 2.7), squeeze=False)
+    fig, axes = plt.subplots(1, len(preds), figsize=(2.6 * len(preds), 3.0), squeeze=False, layout="constrained")
     for ax, (name, p) in zip(axes[0], preds.items()):
         cm = confusion_matrix(y_true, p, N_CLASSES)
-        acc = overall_accuracy(y_true, p)
-        confusion_panel(ax, cm, f"{(titles or {}).get(name, name)}\noverall {acc:.3f}")
-    fig.tight_layout()
+        acc, bal = overall_accuracy(y_true, p), balanced_accuracy(y_true, p)
+        confusion_panel(ax, cm, f"{(titles or {}).get(name, name)}\noverall {acc:.3f}, balanced {bal:.3f}")
+    top, share = majority_baseline(y_true)
+    fig.suptitle(f"always answering \"{top}\" would score overall {share:.3f}, balanced {1 / N_CLASSES:.3f}",
+                 fontsize=9)
     return fig
 
 
-def plot_learning_curve(points: np.ndarray):
+def plot_balanced_accuracy(summaries: dict[str, dict], baseline: str | None = None):
+    """Balanced accuracy of each method (``summaries``: name -> :func:`~pedphone_lib.metrics.accuracy_summary`),
+    one horizontal bar each, against always answering one class (1 / classes, dashed) and, when
+    ``baseline`` names one of the methods, that method's value (dotted).  A method that recognises
+    no photo of some class is hatched.  Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    names = list(summaries)
+    bal = [summaries[n]["balanced_accuracy"] for n in names]
+    fig, ax = plt.subplots(figsize=(7.0, 0.42 * len(names) + 1.6), layout="constrained")
+    for i, n in enumerate(names):
+        blind = min(summaries[n]["per_class_accuracy"].values()) == 0
+        ax.barh(i, bal[i], color="tab:grey" if n == baseline else "tab:blue", hatch="//" if blind else None,
+                edgecolor="white")
+        ax.text(bal[i] + 0.01, i, f"{bal[i]:.3f}" + ("  (a class never recognised)" if blind else ""),
+                va="center", fontsize=7, zorder=4,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})
+    chance = 1 / N_CLASSES
+    ax.axvline(chance, color="black", ls="--", lw=1.2, label=f'always "none": {chance:.3f}')
+    if baseline in summaries:
+        v = summaries[baseline]["balanced_accuracy"]
+        ax.axvline(v, color="tab:red", ls=":", lw=1.4, label=f"{baseline}: {v:.3f}")
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1)
+    fig.legend(fontsize=7, loc="outside lower center", ncol=2, title="baselines", title_fontsize=7)
+    ax.set_xlabel("balanced accuracy (mean recall over the three activities), cross-validated")
+    ax.set_title("balanced accuracy of each method against the baselines", fontsize=9)
+    return fig
+
+
+def plot_learning_curve(points: np.ndarray, baselines: dict[str, float] | None = None):
     """Held-out PCK and fusion balanced accuracy against the number of real people in the pose
     pre-training: every draw (dots) and the mean per size (line), from the (P, 6) rows of
-    :func:`~pedphone_lib.realphoto.pretrain.learning_curve`.  Returns the figure."""
+    :func:`~pedphone_lib.realphoto.pretrain.learning_curve`; the accuracy panel carries always
+    answering one class (1 / classes) and each of ``baselines`` (label -> balanced accuracy) as
+    labelled dashed lines.  Returns the figure."""
+    from ..classify.viz import baseline_line
+
     import matplotlib.pyplot as plt
 
     sizes = np.unique(points[:, 0])
@@ -114,5 +153,9 @@ def plot_learning_curve(points: np.ndarray):
         ax.set_xticks(sizes, [f"{int(n):,}" for n in sizes])
         ax.set_xlabel("real people in pose pre-training")
         ax.set_ylabel(label)
+    baseline_line(axes[1], 1 / N_CLASSES, 'always "none"')
+    for (name, v), colour in zip((baselines or {}).items(), ("tab:red", "tab:purple", "tab:brown")):
+        baseline_line(axes[1], v, name, colour=colour)
+    axes[1].legend(fontsize=7)
     fig.tight_layout()
     return fig
