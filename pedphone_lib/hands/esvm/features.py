@@ -18,7 +18,6 @@ def image_getter(images):
     return lambda i: images[i]
 
 
-
 @dataclass
 class HandFeatures:
     """HOG of the windows around each pedestrian's two hands.
@@ -49,19 +48,10 @@ class HandFeatures:
                             pick(self.pos_windows), pick(self.bg_windows))
 
 
-
 def hand_features(ens, images, joints, boxes, training: bool = False, rows=None,
                   progress=None) -> "HandFeatures":
-    """HOG of every hand's scanned sub-windows (and, with ``training``, of its
-    jittered positives and of background windows) for pedestrians ``rows``.
-
-    Args:
-        images: a ``PedestrianSet`` (its ``.image(i)``), a callable ``i -> image`` or
-            a sequence of (H, W, 3) uint8 arrays, indexed like ``joints``.
-        joints: (N, 8, 2) px (estimated or annotated; NaN = missing).
-        boxes: (N, 4) pedestrian boxes [x, y, w, h] px.
-        rows: indices into ``images``/``joints`` to process (default all).
-    """
+    """:meth:`~.ensemble.ExemplarSVMEnsemble.features` with the windows, HOG and jitter of the
+    ensemble ``ens`` (its arguments are described there)."""
     joints = np.asarray(joints, dtype=np.float64)
     boxes = np.asarray(boxes, dtype=np.float64)
     if joints.ndim != 3 or joints.shape[1:] != (8, 2):
