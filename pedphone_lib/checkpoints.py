@@ -12,27 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
-from .io import save_torch
-
-
-def plain(obj):
-    """``obj`` with numpy values and paths turned into Python ones (tuples stay tuples:
-    settings compare with them)."""
-    if isinstance(obj, dict):
-        return {plain(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return type(obj)(plain(v) for v in obj)
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, (set, frozenset)):
-        return sorted(plain(v) for v in obj)
-    return obj
+from .io import plain, save_torch
 
 
 def write(path: str | Path, obj: dict) -> Path:

@@ -7,30 +7,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 from . import paths
-from .io import markdown_table, save_figure
-
-
-def plain(obj, digits: int | None = None):
-    """``obj`` with numpy scalars and arrays turned into Python numbers and lists.
-
-    Dicts, lists and tuples are converted item by item (a printed dict then reads
-    ``{'none': 0.91}``, not ``{'none': np.float64(0.91)}``); floats are rounded to
-    ``digits`` when given.
-    """
-    if isinstance(obj, dict):
-        return {plain(k): plain(v, digits) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return type(obj)(plain(v, digits) for v in obj)
-    if isinstance(obj, np.ndarray):
-        return plain(obj.tolist(), digits)
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if digits is not None and isinstance(obj, float):
-        return round(obj, digits)
-    return obj
+from .io import markdown_table, plain, save_figure
 
 
 def short_path(path: Path | str) -> str:

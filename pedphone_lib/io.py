@@ -62,6 +62,32 @@ def _json_default(o):
     raise TypeError(f"cannot write {type(o).__name__} as JSON")
 
 
+def plain(obj, digits: int | None = None):
+    """``obj`` with numpy scalars and arrays turned into Python numbers and lists, paths into
+    text and sets into sorted lists: what a file of plain values (JSON, a weights-only
+    checkpoint) can hold, and how a notebook prints a result.
+
+    Dicts, lists and tuples are converted item by item (tuples stay tuples; a printed dict
+    then reads ``{'none': 0.91}``, not ``{'none': np.float64(0.91)}``); floats are rounded to
+    ``digits`` when given.
+    """
+    if isinstance(obj, dict):
+        return {plain(k): plain(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(plain(v, digits) for v in obj)
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist(), digits)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(plain(v, digits) for v in obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if digits is not None and isinstance(obj, float):
+        return round(obj, digits)
+    return obj
+
+
 def save_npz(path: Path | str, **arrays) -> Path:
     """Save arrays as a compressed .npz, byte-for-byte deterministic.
 

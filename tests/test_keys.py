@@ -37,9 +37,10 @@ def test_dataset_key_covers_ids_fields_rows_and_image_bytes(tmp_path):
     other = SimpleNamespace(**{**vars(ds), "joints": np.zeros((2, 8, 2))})
     assert keys.dataset_key(other) != base
     assert keys.dataset_key(other, fields=("boxes",)) == keys.dataset_key(ds, fields=("boxes",))
+    no_images = keys.dataset_key(ds, images=False)
     (tmp_path / "1.jpg").write_bytes(b"changed")
     assert keys.dataset_key(ds) != base
-    assert keys.dataset_key(ds, images=False) == keys.dataset_key(SimpleNamespace(**vars(ds)), images=False)
+    assert keys.dataset_key(ds, images=False) == no_images        # images=False reads no file
 
 
 def test_photo_and_images_keys(tmp_path):

@@ -8,7 +8,6 @@ which records the format, library version, settings and every file's sha256.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__, paths
+from ..keys import file_digest
 
 BUNDLE_FORMAT = "pedphone-model/2"
 FILES = ("pose.pt", "gaze.pt", "ensemble.npz", "classifier.npz")
@@ -29,15 +29,9 @@ class ModelBundleError(ValueError):
     """A model bundle is missing, damaged or made by another library version."""
 
 
-def sha256_file(path: Path | str, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while True:
-            b = f.read(chunk)
-            if not b:
-                break
-            h.update(b)
-    return h.hexdigest()
+def sha256_file(path: Path | str) -> str:
+    """sha256 of a file's bytes, hex (:func:`pedphone_lib.keys.file_digest`)."""
+    return file_digest(path).hex()
 
 
 def move_bundle_in(stage: Path, path: Path) -> None:

@@ -25,6 +25,7 @@ what makes a bundle from elsewhere safe to load is that none of its formats exec
 """
 from __future__ import annotations
 
+import inspect
 import os
 import shutil
 import tempfile
@@ -38,13 +39,14 @@ from sklearn.utils.validation import check_is_fitted
 
 from .. import __version__, paths
 from ..constants import ACTIVITIES, N_CLASSES
+from ..classify.pipeline import ActivityClassifier
 from ..keys import dataset_key
 from .bundle import (BUNDLE_FORMAT, MANIFEST, ModelBundleError, check_bundle, check_model_out,
                      move_bundle_in, sha256_file)
 
 # The fewest training pedestrians of each activity present: the classifier's train score
-# vectors come from stratified 5-fold cross-validation (ActivityClassifier's n_folds).
-MIN_PER_CLASS = 5
+# vectors come from stratified cross-validation over its n_folds folds.
+MIN_PER_CLASS = int(inspect.signature(ActivityClassifier).parameters["n_folds"].default)
 
 
 def training_data_hash(ds) -> str:
@@ -289,7 +291,6 @@ class PedestrianActivityModel(BaseEstimator):
         """Read a bundle written by :meth:`save`, checking format, version, settings and
         checksums (:func:`check_bundle`); every file is read by a reader that cannot run
         code, and one that cannot be read as its format raises :class:`ModelBundleError`."""
-        from ..classify import ActivityClassifier
         from ..gaze import GazeFeatureExtractor
         from ..hands import ExemplarSVMEnsemble
         from ..pose import PoseEstimator

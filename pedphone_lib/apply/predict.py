@@ -45,6 +45,8 @@ import cv2
 import numpy as np
 
 from ..constants import ACTIVITIES, SKELETON_EDGES
+from ..data.schema import DatasetError
+from .bundle import ModelBundleError
 from .inputs import (InputError, PredictError, boxes_for, check_boxes, expand_inputs, plain_number,
                      read_boxes)
 
@@ -235,7 +237,8 @@ VIDEO_SCALES = (1.0,)
 
 
 def _reason(e: BaseException) -> str:
-    if isinstance(e, (PredictError, OSError)) or type(e).__name__ in ("DatasetError", "ModelBundleError"):
+    """A skipped input's reason: our own errors as they are (they name the file), others with their type."""
+    if isinstance(e, (PredictError, OSError, DatasetError, ModelBundleError)):
         return str(e)
     return f"{type(e).__name__}: {e}"
 
@@ -379,7 +382,6 @@ def summary_lines(res: dict) -> list[str]:
 def predict_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib predict`` (exit status: see :func:`exit_code`)."""
     from ..io import OutputDirError
-    from .model import ModelBundleError
 
     if getattr(args, "threads", None):
         import torch

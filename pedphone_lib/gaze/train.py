@@ -305,8 +305,8 @@ def fit_or_load(path, dataset, settings: dict, seed: int = 0, device=None, progr
     def save(model, p):
         save_checkpoint(p, *model, settings, seed, key)
 
-    ck, reused = checkpoints.train_or_load(path, key, load_checkpoint, lambda c: c.get("key") if isinstance(c, dict)
-                                           else None, train, save, force=force, log=log)
+    ck, reused = checkpoints.train_or_load(path, key, load_checkpoint, lambda c: c.get("key"), train, save,
+                                           force=force, log=log)
     if reused:
         return net_from_checkpoint(ck, device), ck, True
     return ck[0], load_checkpoint(path), False
