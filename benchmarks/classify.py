@@ -68,6 +68,12 @@ def main(argv=None) -> int:
           "loop / batched >= 10x": r["loop_vs_batched"] >= 10}
     for k, v in ok.items():
         print(f"target {k} (wall clock): {'met' if v else 'NOT met'}")
+    # the after-pose targets as ratios measured / target (<= 1 is met)
+    for label, value, target in (("after pose, one at a time", r["total_single"], 0.8),
+                                 ("after pose, batched", r["total_batched"], 0.5),
+                                 ("hand features, batched", r["hand_features_batched"], 0.3)):
+        print(f"target {label} <= {target} ms: {value:.3f} ms, ratio {value / target:.2f} "
+              f"({'met' if value <= target else 'NOT met'})")
     print(f"(CPU time of this process: classify batched {r['cpu_classify_batched']:.3f} ms, "
           f"single {r['cpu_classify_single']:.3f} ms; load average {_load()})")
     return 0

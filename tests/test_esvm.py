@@ -249,3 +249,24 @@ def test_ensemble_file_holds_exactly_the_fitted_attributes(trained, tmp_path):
     np.savez(tmp_path / "short.npz", **z)
     with pytest.raises(ESVMError, match=r"short\.npz.*missing \['platt_b'\]"):
         ExemplarSVMEnsemble.load(tmp_path / "short.npz")
+
+
+def test_features_do_not_depend_on_how_pedestrians_are_grouped(trained, monkeypatch):
+    """The windows of a chunk of pedestrians are placed together; the features must be those of
+    each pedestrian alone, whatever the chunk size (training windows and jitters included)."""
+    from pedphone_lib.hands.esvm import features as feat_mod
+
+    ens, (imgs, J, B, _) = trained
+    J = J.copy()
+    J[3, 7] = np.nan                                 # a missing wrist inside a chunk
+    J[4] += 500                                      # joints far outside the image
+    whole = ens.features(imgs[:9], J[:9], B[:9], training=True)
+    monkeypatch.setattr(feat_mod, "_GEOMETRY_CHUNK", 2)
+    chunked = ens.features(imgs[:9], J[:9], B[:9], training=True)
+    for name in ("cand", "cand_valid", "windows", "pos", "bg", "bg_valid", "pos_windows", "bg_windows"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name), err_msg=name)
+    # one pedestrian per call (the training jitters are seeded by the row, so test-time features)
+    singles = [ens.features(imgs[i:i + 1], J[i:i + 1], B[i:i + 1]) for i in range(9)]
+    for name in ("cand", "cand_valid", "windows"):
+        np.testing.assert_array_equal(np.concatenate([getattr(s, name) for s in singles]), getattr(whole, name),
+                                      err_msg=name)

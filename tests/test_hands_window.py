@@ -75,3 +75,19 @@ def test_crop_patches_resamples_exactly_and_handles_bad_windows():
     assert edge.shape == (1, 8, 8, 3) and edge[0, 0, 0, 0] == 0
     with pytest.raises(ValueError, match="uint8"):
         crop_patches(img.astype(float), np.zeros((1, 4)), 8)
+
+
+def _gathered_crop(img, x0, y0, x1, y1):
+    """Reference for the border-replicating crop: an index gather with clipped indices."""
+    rows = np.clip(np.arange(y0, y1), 0, img.shape[0] - 1)
+    cols = np.clip(np.arange(x0, x1), 0, img.shape[1] - 1)
+    return img[rows[:, None], cols[None, :]]
+
+
+def test_replicated_crop_equals_an_index_gather():
+    from pedphone_lib.hands.window import _replicated_crop
+
+    img = np.random.default_rng(0).integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    for x0, y0, x1, y1 in [(5, 5, 20, 25), (-6, -3, 12, 9), (30, 20, 52, 41), (-10, -10, 60, 50),
+                           (-20, -20, -5, -8), (45, 35, 50, 39), (0, 0, 40, 30)]:
+        np.testing.assert_array_equal(_replicated_crop(img, x0, y0, x1, y1), _gathered_crop(img, x0, y0, x1, y1))

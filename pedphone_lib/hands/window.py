@@ -15,6 +15,8 @@ out-of-image joints.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..constants import HAND_ARM, HAND_RATIO_R, WINDOW_ALPHA
@@ -140,6 +142,24 @@ def box_iou(a, b) -> np.ndarray:
     return np.where(np.isfinite(iou), iou, 0.0)
 
 
+def _replicated_crop(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    """Pixels [y0, y1) x [x0, x1) of ``img``, rows and columns outside it repeating the
+    nearest border pixel (a slice plus ``copyMakeBorder`` instead of an index gather)."""
+    import cv2
+
+    H, W = img.shape[:2]
+    cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
+    if cx1 <= cx0 or cy1 <= cy0:      # wholly outside: every pixel repeats a border pixel
+        rows = np.clip(np.arange(y0, y1), 0, H - 1)
+        cols = np.clip(np.arange(x0, x1), 0, W - 1)
+        return np.ascontiguousarray(img[rows[:, None], cols[None, :]])
+    part = img[cy0:cy1, cx0:cx1]
+    pad = (cy0 - y0, y1 - cy1, cx0 - x0, x1 - cx1)
+    if not any(pad):
+        return part
+    return cv2.copyMakeBorder(part, *pad, cv2.BORDER_REPLICATE)
+
+
 def crop_patches(image: np.ndarray, windows, size: int) -> np.ndarray:
     """Cut windows out of an image and resample each to ``size x size`` pixels.
 
@@ -164,16 +184,14 @@ def crop_patches(image: np.ndarray, windows, size: int) -> np.ndarray:
     out = np.zeros((len(win), size, size, 3), dtype=np.uint8)
     ok = np.isfinite(win).all(1) & (win[:, 2] > 0) & (win[:, 3] > 0)
     for k in np.flatnonzero(ok):
-        x, y, w, h = (float(v) for v in win[k])
+        x, y, w, h = win[k].tolist()
         src, sx, sy, ox, oy = img, size / w, size / h, x, y
         shrink = 1.0 / min(sx, sy)
         if shrink > 1.5:
             # area-average a generous integer crop (border pixels repeated) to ~1 px per output px
-            m = int(np.ceil(shrink)) + 1
-            x0, y0 = int(np.floor(x)) - m, int(np.floor(y)) - m
-            rows = np.clip(np.arange(y0, int(np.ceil(y + h)) + m), 0, img.shape[0] - 1)
-            cols = np.clip(np.arange(x0, int(np.ceil(x + w)) + m), 0, img.shape[1] - 1)
-            crop = np.ascontiguousarray(img[rows[:, None], cols[None, :]])
+            m = math.ceil(shrink) + 1
+            x0, y0 = math.floor(x) - m, math.floor(y) - m
+            crop = _replicated_crop(img, x0, y0, math.ceil(x + w) + m, math.ceil(y + h) + m)
             tw = max(int(round(crop.shape[1] / shrink)), 1)
             th = max(int(round(crop.shape[0] / shrink)), 1)
             src = cv2.resize(crop, (tw, th), interpolation=cv2.INTER_AREA)
@@ -182,8 +200,8 @@ def crop_patches(image: np.ndarray, windows, size: int) -> np.ndarray:
             sx, sy = size / (w * fx), size / (h * fy)
         # forward map source -> patch with pixel centres at integers: u = s * X + s * (0.5 - o) - 0.5
         M = np.array([[sx, 0.0, sx * (0.5 - ox) - 0.5], [0.0, sy, sy * (0.5 - oy) - 0.5]])
-        out[k] = cv2.warpAffine(src, M, (size, size), flags=cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_REPLICATE)
+        cv2.warpAffine(src, M, (size, size), dst=out[k], flags=cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_REPLICATE)
     return out
 
 

@@ -18,7 +18,7 @@ from .calibration import calibrate_exemplars
 from .errors import MUTE_REASONS, ESVMError, MuteReason
 from .features import HandFeatures, hand_features
 from .mining import mine_templates, negative_pool
-from .windows import scan_offsets
+from .windows import _scan_offsets
 
 # Per-profile training settings (the ensemble's constructor arguments).
 SETTINGS = {
@@ -122,7 +122,7 @@ class ExemplarSVMEnsemble(BaseEstimator):
     @property
     def offsets(self) -> np.ndarray:
         """(C, 3) relative sub-windows (dx, dy, scale) each hand window is scanned at."""
-        return scan_offsets(tuple(float(s) for s in self.scales), float(self.shift), float(self.min_overlap))
+        return _scan_offsets(tuple(float(s) for s in self.scales), float(self.shift), float(self.min_overlap), False)
 
     @property
     def D(self) -> int:

@@ -10,6 +10,22 @@ from .errors import ESVMError
 from .windows import background_windows, candidate_windows
 
 
+# pedestrians whose windows are placed together (their images are held meanwhile)
+_GEOMETRY_CHUNK = 64
+
+
+def _read_image(get, i: int) -> np.ndarray:
+    """Pedestrian row ``i``'s image, checked to be (H, W, 3) uint8."""
+    try:
+        img = get(i)
+    except Exception as e:  # name the pedestrian whose image failed
+        raise ESVMError(f"pedestrian row {i}: could not read its image ({e})") from e
+    if not (isinstance(img, np.ndarray) and img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8):
+        raise ESVMError(f"pedestrian row {i}: image must be an (H, W, 3) uint8 array, got "
+                        f"{type(img).__name__} {getattr(img, 'shape', '')}")
+    return img
+
+
 def image_getter(images):
     if hasattr(images, "image") and callable(images.image):
         return images.image
@@ -80,37 +96,35 @@ def hand_features(ens, images, joints, boxes, training: bool = False, rows=None,
             batch_rows.clear()
 
     centres = hand_centres(joints[rows], ens.r)
-    for k, i in enumerate(rows):
-        try:
-            img = get(int(i))
-        except Exception as e:  # name the pedestrian whose image failed
-            raise ESVMError(f"pedestrian row {int(i)}: could not read its image ({e})") from e
-        if not (isinstance(img, np.ndarray) and img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8):
-            raise ESVMError(f"pedestrian row {int(i)}: image must be an (H, W, 3) uint8 array, got "
-                            f"{type(img).__name__} {getattr(img, 'shape', '')}")
-        H, W = img.shape[:2]
-        win = hand_windows(centres[k:k + 1], boxes[i:i + 1], ens.alpha, (W, H))[0]
-        windows[k] = win
-        cw = candidate_windows(win, offsets)                     # (2, C, 4)
-        cand_w[k] = cw
-        cand_valid[k] = box_iou(clip_windows(cw, (W, H)), win[:, None, :]) > ens.min_overlap
-        wins = [cw.reshape(-1, 4)]
-        if training:
-            rng = np.random.default_rng([ens.seed, int(i), 1])
-            jit = np.column_stack([rng.uniform(-ens.jitter_shift, ens.jitter_shift, (2 * ens.n_jitter, 2)),
-                                   np.exp(rng.uniform(-ens.jitter_scale, ens.jitter_scale, 2 * ens.n_jitter))])
-            jit = np.concatenate([np.zeros((2, 1, 3)) + [0, 0, 1], jit.reshape(2, ens.n_jitter, 3)], axis=1)
-            pw = np.stack([candidate_windows(win[h], jit[h]) for h in range(2)])
-            pos_w[k] = pw
-            bw = background_windows(rng, win, boxes[i], W, H, ens.n_background, ens.alpha)
-            bg_w[k] = bw
-            wins += [pw.reshape(-1, 4), bw]
-        batch.append(crop_patches(img, np.concatenate(wins), S))
-        batch_rows.append(k)
-        if len(batch_rows) * per >= 2048:
-            flush()
-        if progress is not None:
-            progress(k + 1, n)
+    for start in range(0, n, _GEOMETRY_CHUNK):
+        ks = np.arange(start, min(start + _GEOMETRY_CHUNK, n))
+        imgs = [_read_image(get, int(rows[k])) for k in ks]
+        # the windows of a chunk of pedestrians at once: the same arithmetic as one by one
+        sizes = np.array([im.shape[1::-1] for im in imgs], dtype=np.float64)   # (n, 2) width, height
+        win = hand_windows(centres[ks], boxes[rows[ks]], ens.alpha, sizes)       # (n, 2, 4)
+        cw = candidate_windows(win, offsets)                                     # (n, 2, C, 4)
+        windows[ks], cand_w[ks] = win, cw
+        cand_valid[ks] = box_iou(clip_windows(cw, sizes[:, None, None, :]), win[:, :, None, :]) > ens.min_overlap
+        for j, k in enumerate(ks):
+            i, img = rows[k], imgs[j]
+            H, W = img.shape[:2]
+            wins = [cw[j].reshape(-1, 4)]
+            if training:
+                rng = np.random.default_rng([ens.seed, int(i), 1])
+                jit = np.column_stack([rng.uniform(-ens.jitter_shift, ens.jitter_shift, (2 * ens.n_jitter, 2)),
+                                       np.exp(rng.uniform(-ens.jitter_scale, ens.jitter_scale, 2 * ens.n_jitter))])
+                jit = np.concatenate([np.zeros((2, 1, 3)) + [0, 0, 1], jit.reshape(2, ens.n_jitter, 3)], axis=1)
+                pw = np.stack([candidate_windows(win[j, h], jit[h]) for h in range(2)])
+                pos_w[k] = pw
+                bw = background_windows(rng, win[j], boxes[i], W, H, ens.n_background, ens.alpha)
+                bg_w[k] = bw
+                wins += [pw.reshape(-1, 4), bw]
+            batch.append(crop_patches(img, np.concatenate(wins), S))
+            batch_rows.append(k)
+            if len(batch_rows) * per >= 2048:
+                flush()
+            if progress is not None:
+                progress(k + 1, n)
     flush()
     out = HandFeatures(cand=feats[:, :2 * C].reshape(n, 2, C, D), cand_valid=cand_valid, windows=windows)
     if training:

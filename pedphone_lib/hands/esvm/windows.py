@@ -2,6 +2,8 @@
 training, background windows away from both hands."""
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ...constants import ESVM_MIN_OVERLAP
@@ -17,6 +19,12 @@ def scan_offsets(scales=(0.8, 1.0, 1.25), shift: float = 0.25, min_overlap: floa
     IoU with the unmoved window exceeds ``min_overlap`` are kept.  The first row is
     always the window itself (0, 0, 1).
     """
+    return _scan_offsets(tuple(float(s) for s in scales), float(shift), float(min_overlap), bool(diagonals)).copy()
+
+
+@lru_cache(maxsize=32)
+def _scan_offsets(scales: tuple, shift: float, min_overlap: float, diagonals: bool) -> np.ndarray:
+    """:func:`scan_offsets`, computed once per setting (read-only: every pedestrian shares it)."""
     rows = [(0.0, 0.0, 1.0)]
     steps = [(-shift, 0.0), (shift, 0.0), (0.0, -shift), (0.0, shift)]
     if diagonals:
@@ -28,7 +36,9 @@ def scan_offsets(scales=(0.8, 1.0, 1.25), shift: float = 0.25, min_overlap: floa
     off = np.array(rows)
     unit = np.array([-0.5, -0.5, 1.0, 1.0])
     cand = np.stack([off[:, 0] - off[:, 2] / 2, off[:, 1] - off[:, 2] / 2, off[:, 2], off[:, 2]], -1)
-    return off[box_iou(cand, unit) > min_overlap]
+    out = off[box_iou(cand, unit) > min_overlap]
+    out.setflags(write=False)
+    return out
 
 
 def candidate_windows(windows, offsets) -> np.ndarray:
