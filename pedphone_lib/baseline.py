@@ -15,6 +15,9 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+import cv2
+from sklearn.svm import SVC
+from sklearn.model_selection import StratifiedKFold
 
 from .constants import N_CLASSES
 
@@ -29,8 +32,6 @@ def square_crop(image: np.ndarray, box, size: tuple[int, int]) -> np.ndarray:
     """Cut ``box`` = [x, y, w, h] px out of ``image`` (H, W, 3) uint8, extended about its
     centre to the aspect of ``size`` = (width, height) with replicated borders, resized to
     ``size``; returns (height, width, 3) uint8."""
-    import cv2
-
     x, y, w, h = (float(v) for v in box)
     if not (w > 0 and h > 0) or not np.isfinite([x, y, w, h]).all():
         raise ValueError(f"person box {list(box)} is empty or not finite")
@@ -52,8 +53,6 @@ def square_crop(image: np.ndarray, box, size: tuple[int, int]) -> np.ndarray:
 def person_hog(images: Sequence[np.ndarray], boxes: np.ndarray, size: tuple[int, int] = (64, 128),
                flip: bool = False) -> np.ndarray:
     """HOG vectors (N, D) float32 of the person crops (``flip``: of their mirror images)."""
-    import cv2
-
     tw, th = size
     if tw % 8 or th % 8 or tw < 16 or th < 16:
         raise ValueError(f"HOG window {size} must be a multiple of 8 px and at least 16x16")
@@ -116,8 +115,6 @@ class HogSvmBaseline:
 
     def _fit_ovr(self, K: np.ndarray, y: np.ndarray, C: float) -> list:
         """One binary linear SVM per class on the Gram matrix K of the training rows."""
-        from sklearn.svm import SVC
-
         models = []
         for c in range(N_CLASSES):
             t = (y == c).astype(int)
@@ -140,8 +137,6 @@ class HogSvmBaseline:
         """Fit on precomputed HOG vectors (N, D) (and, with ``flip``, those of the mirrored
         crops).  Vectors are scaled to unit length; the SVMs are linear, solved in the dual on
         the (N, N) Gram matrix, which is exact and fast when N is below D."""
-        from sklearn.model_selection import StratifiedKFold
-
         y = np.asarray(y, int)
         if len(F) != len(y):
             raise ValueError(f"{len(F)} feature rows but {len(y)} labels")

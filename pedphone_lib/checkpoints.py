@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Callable
+import torch
 
 from .io import plain, save_torch
 
@@ -24,8 +25,6 @@ def read(path: str | Path, fmt: str, what: str) -> dict:
     """The checkpoint dict at ``path`` whose ``format`` is ``fmt``; ``FileNotFoundError`` when
     there is none, ``ValueError`` naming ``path`` and ``what`` when it is unreadable, holds
     objects other than tensors and plain values, or has another format."""
-    import torch
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{what} {path} does not exist")

@@ -35,9 +35,9 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from scipy import stats
 
-from . import constants as C
-from . import paths
+from . import constants as C, paths
 from .io import read_table, write_table, write_text
 
 HOLDS = "holds"
@@ -139,8 +139,6 @@ def pool(effects, variances=None, level: float = 0.95) -> dict:
     (no interval for a single seed).  Returns ``estimate``, ``low``, ``high``, ``tau2``,
     ``n_seeds``.
     """
-    from scipy.stats import norm, t
-
     d = np.asarray(effects, float)
     if d.ndim != 1 or not len(d) or not np.isfinite(d).all():
         raise ValueError(f"pool: effects must be a non-empty 1-d array of finite numbers, got {effects!r}")
@@ -157,12 +155,12 @@ def pool(effects, variances=None, level: float = 0.95) -> dict:
         tau2 = max(0.0, (q - (s - 1)) / denom) if s > 1 and denom > 0 else 0.0
         ws = 1.0 / (v + tau2)
         est = float((ws * d).sum() / ws.sum())
-        half = float(norm.ppf(0.5 + level / 2)) * math.sqrt(1.0 / ws.sum())
+        half = float(stats.norm.ppf(0.5 + level / 2)) * math.sqrt(1.0 / ws.sum())
         return {"estimate": est, "low": est - half, "high": est + half, "tau2": tau2, "n_seeds": s}
     est = float(d.mean())
     if s < 2:
         return {"estimate": est, "low": float("nan"), "high": float("nan"), "tau2": float("nan"), "n_seeds": s}
-    half = float(t.ppf(0.5 + level / 2, s - 1)) * float(d.std(ddof=1)) / math.sqrt(s)
+    half = float(stats.t.ppf(0.5 + level / 2, s - 1)) * float(d.std(ddof=1)) / math.sqrt(s)
     return {"estimate": est, "low": est - half, "high": est + half, "tau2": float(d.var(ddof=1)), "n_seeds": s}
 
 

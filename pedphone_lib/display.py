@@ -5,8 +5,11 @@ rendered from its Markdown file; outside IPython (a plain script) the same text 
 """
 from __future__ import annotations
 
+import re
+import textwrap
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 
 from . import paths
 from .io import markdown_table, plain, save_figure
@@ -25,6 +28,7 @@ def short_path(path: Path | str) -> str:
 
 def _in_ipython() -> bool:
     try:
+        # looked up at call time: outside Jupyter these modules may be absent or replaced
         from IPython import get_ipython
     except ImportError:
         return False
@@ -34,6 +38,7 @@ def _in_ipython() -> bool:
 def show_markdown(text: str) -> None:
     """Render Markdown in a notebook; print it elsewhere."""
     if _in_ipython():
+        # looked up at call time: outside Jupyter these modules may be absent or replaced
         from IPython.display import Markdown, display
 
         display(Markdown(text))
@@ -86,6 +91,7 @@ def choice(options, value, description: str = ""):
 
 
 def _widget(name: str, spec: dict):
+    # looked up at call time: outside Jupyter these modules may be absent or replaced
     import ipywidgets as w
 
     common = dict(value=spec["value"], description=spec["description"] or name, continuous_update=False,
@@ -106,8 +112,6 @@ def knobs(draw, save_to: Path | str | None = None, **specs) -> None:
     (or outside IPython) only the static figure is drawn.  ``save_to``: the default
     figure is also written there (:func:`pedphone_lib.io.save_figure`).
     """
-    import matplotlib.pyplot as plt
-
     defaults = {k: s["value"] for k, s in specs.items()}
     fig = draw(**defaults)
     if save_to is not None:
@@ -115,9 +119,11 @@ def knobs(draw, save_to: Path | str | None = None, **specs) -> None:
     if not _in_ipython():
         plt.show()
         return
+    # looked up at call time: outside Jupyter these modules may be absent or replaced
     from IPython.display import display
 
     try:
+        # looked up at call time: outside Jupyter these modules may be absent or replaced
         import ipywidgets as w
     except ImportError:
         display(fig)
@@ -146,8 +152,6 @@ def knobs(draw, save_to: Path | str | None = None, **specs) -> None:
 def print_wrapped(text: str, width: int = 100, indent: str = "  ") -> None:
     """Print ``text`` broken at spaces into lines of at most ``width`` characters (later
     lines indented), so a long result line does not wrap mid-word in a narrow window."""
-    import textwrap
-
     print(textwrap.fill(text, width=width, subsequent_indent=indent, break_on_hyphens=False))
 
 
@@ -159,7 +163,5 @@ def show_report(path: Path | str) -> None:
     started in), and embedding every figure would make the executed copy heavy; each
     figure is shown by the notebook that draws it, and the report's HTML holds them all.
     """
-    import re
-
     text = Path(path).read_text()
     show_markdown(re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", lambda m: f"*[figure `{m[2]}`]*", text))

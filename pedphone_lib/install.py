@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import venv as venv_module
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -170,8 +171,6 @@ def _write_stamp(path: Path, text: str) -> None:
 
 
 def _create_venv(venv: Path) -> None:
-    import venv as venv_module
-
     venv_module.EnvBuilder(with_pip=True).create(str(venv))
 
 

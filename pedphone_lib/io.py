@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
+import zipfile
 
 
 @contextlib.contextmanager
@@ -94,8 +95,6 @@ def save_npz(path: Path | str, **arrays) -> Path:
     ``numpy.savez_compressed`` stamps each member with the current time; here members
     carry a fixed date and are written in sorted order, so equal arrays give equal files.
     """
-    import zipfile
-
     buf = _io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(arrays):
@@ -235,7 +234,7 @@ def check_owned_output_dir(path: Path | str, what: str, written_by_us, overwrite
 
 
 def save_torch(path: Path | str, obj) -> Path:
-    import torch
+    import torch  # here, not at the top: every module imports io, few write tensors
 
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+import json
 
 from .io import write_bytes
 from .paths import REPO_ROOT
@@ -22,8 +23,6 @@ def target(prefix: Path | str = sys.prefix) -> Path:
 
 def install(prefix: Path | str = sys.prefix, source: Path = SOURCE) -> Path:
     """Copy ``source`` to the settings folder of the environment at ``prefix``."""
-    import json
-
     data = source.read_bytes()
     json.loads(data)  # a broken file would stop JupyterLab's settings from loading: fail here instead
     return write_bytes(target(prefix), data)

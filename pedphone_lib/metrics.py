@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import binom, norm
+from sklearn.metrics import roc_auc_score
 
 from .constants import ACTIVITIES, N_CLASSES
 
@@ -33,8 +35,6 @@ def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a proportion ``k / n`` (e.g. an accuracy over ``n`` test
     pedestrians): (low, high) in [0, 1]; (nan, nan) for ``n = 0``.  Unlike the normal
     approximation it stays inside [0, 1] and behaves near 0 and 1."""
-    from scipy.stats import norm
-
     k, n = int(k), int(n)
     if not 0 <= k <= n:
         raise ValueError(f"wilson_interval: need 0 <= k <= n, got k = {k}, n = {n}")
@@ -58,8 +58,6 @@ def mcnemar_exact(y_true, pred_a, pred_b) -> dict:
     (1 when they never disagree).  Returns ``a_only``, ``b_only``, ``p_value`` and the
     accuracy difference ``diff`` = acc(a) - acc(b).
     """
-    from scipy.stats import binom
-
     y_true, pred_a, pred_b = (np.asarray(v) for v in (y_true, pred_a, pred_b))
     if not (y_true.shape == pred_a.shape == pred_b.shape) or y_true.ndim != 1:
         raise ValueError(f"mcnemar_exact: y_true {y_true.shape}, pred_a {pred_a.shape} and pred_b {pred_b.shape} "
@@ -109,8 +107,6 @@ def cue_auc(terms: dict[str, np.ndarray], y) -> dict[str, list[float]]:
     """How well each evidence term separates its own class from the rest: for every term
     (gaze, hand, prior) and class c, the ROC AUC of column c against ``y == c``
     (0.5 = no information, 1 = perfect); NaN where a class is absent or all present."""
-    from sklearn.metrics import roc_auc_score
-
     y = np.asarray(y, int)
     out = {}
     for term, v in terms.items():

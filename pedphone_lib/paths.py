@@ -18,6 +18,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from .io import read_npz_cache, stored_key
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 # smoke: does every step run (minutes, numbers meaningless); class: a lab session (all
@@ -183,8 +184,6 @@ def load_stage_npz(path: Path | str, notebook: str, what: str = "", made_from: s
     missing, :class:`StaleStageOutput` when it is damaged or, with ``made_from``, when the key
     of its inputs that it stores (``made_from``) is not that one; every message names the
     ``notebook`` that writes it."""
-    from .io import read_npz_cache, stored_key
-
     path = require(path, notebook, what)
     arrays = read_npz_cache(path)
     if arrays is None:

@@ -9,6 +9,9 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from matplotlib.patches import Rectangle
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
 
 from .constants import ACTIVITIES, HAND_ARM, JOINTS, OBJECTS, SKELETON_EDGES
 
@@ -41,8 +44,6 @@ def draw_skeleton(ax, joints: np.ndarray, vis: np.ndarray | None = None, lw: flo
 
 
 def draw_box(ax, box, colour: str = "#00ff88", lw: float = 1.0, ls: str = "-") -> None:
-    from matplotlib.patches import Rectangle
-
     x, y, w, h = box
     ax.add_patch(Rectangle((x, y), w, h, fill=False, ec=colour, lw=lw, ls=ls))
 
@@ -87,8 +88,6 @@ def show_pedestrian(ax, img: np.ndarray, joints=None, vis=None, box=None, hands=
 
 def image_grid(n: int, cols: int, cell: tuple = (1.6, 2.6)):
     """A figure with ``n`` axes on a grid of ``cols`` columns (unused axes hidden)."""
-    import matplotlib.pyplot as plt
-
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(cell[0] * cols, cell[1] * rows), squeeze=False)
     for ax in axes.flat[n:]:
@@ -120,8 +119,6 @@ def default_title(ds, i: int) -> str:
 def film_strip(images: Sequence[np.ndarray], joints=None, vis=None, labels: Sequence[str] | None = None,
                cell=(1.5, 1.9), boxes=None):
     """Frames side by side (one row), optionally with skeletons and a label under each."""
-    import matplotlib.pyplot as plt
-
     n = len(images)
     fig, axes = plt.subplots(1, n, figsize=(cell[0] * n, cell[1]), squeeze=False)
     for k, ax in enumerate(axes[0]):
@@ -135,8 +132,6 @@ def film_strip(images: Sequence[np.ndarray], joints=None, vis=None, labels: Sequ
 
 def legend_joints(ax) -> None:
     """A small legend naming the joint colours."""
-    from matplotlib.lines import Line2D
-
     handles = [Line2D([], [], marker="o", ls="", mfc=c, mec="black", label=n) for c, n in zip(JOINT_COLOURS, JOINTS)]
     ax.legend(handles=handles, fontsize=6, loc="lower right", framealpha=0.7)
 

@@ -18,9 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+import mistune
 
-from . import constants as C
-from . import paths
+from . import constants as C, paths
+from .claims import FAILS, read_claims
 from .io import read_table, save_figure, write_text
 
 
@@ -190,10 +193,6 @@ def build_report(profile: str = "full") -> Path:
 def _claims_section(tdir: Path, fdir: Path) -> list[str]:
     """The report's first section: the claims' forest plot (drawn here into ``fdir``) above
     the claims table (notebook 09 writes it)."""
-    import matplotlib.pyplot as plt
-
-    from .claims import read_claims
-
     lines = ["## The paper's claims: do they hold here?", ""]
     csv = tdir / "claims.csv"
     if not csv.is_file():
@@ -218,8 +217,6 @@ LABEL_WIDTH = 52    # characters per line of a claim's label
 
 def _verdict_kind(verdict: str) -> str:
     """The verdict constant of a claims row (a failed side condition reads "does not hold (...)")."""
-    from .claims import FAILS
-
     v = str(verdict).strip()
     if v in VERDICT_COLOURS:
         return v
@@ -245,9 +242,6 @@ def claims_forest_plot(rows: list[dict], title: str | None = None):
     Returns the matplotlib Figure; its artists carry gids ``effect``, ``interval``, ``bound``
     and ``ceiling`` (one per drawn item), and each panel's y tick labels are its claims.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
     if not rows:
         raise ValueError("claims_forest_plot: no claims rows given")
     unit = [r for r in rows if all(abs(v) <= 1 for v in _forest_numbers(r))]
@@ -359,8 +353,6 @@ def align_text_columns(md: str) -> str:
 
 
 def _html(md: str) -> str:
-    import mistune
-
     body = mistune.html(md)
     return ("<!doctype html><html><head><meta charset='utf-8'><title>pedphone report</title>"
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"

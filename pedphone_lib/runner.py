@@ -13,9 +13,13 @@ import os
 import subprocess
 import time
 from pathlib import Path
+import nbformat
+from traitlets.config import Config
+import papermill as pm
 
-from . import paths
-from .io import write_json
+from . import claims, paths
+from .io import read_table, write_json, write_table
+import numpy as np
 
 NOTEBOOK_DIR = paths.REPO_ROOT / "notebooks"
 KERNEL = "pedphone"
@@ -53,8 +57,6 @@ def commit_id() -> str:
 
 def _source_cell(notebook: Path, source: str) -> str:
     """Describe the failing cell as "N ('first line')", N counted from 1 in the source notebook."""
-    import nbformat
-
     first = source.strip().splitlines()[0][:60] if source.strip() else ""
     try:
         cells = nbformat.read(str(notebook), as_version=4).cells
@@ -71,16 +73,12 @@ def _kernel_config():
     that only this process talks to needs no network port at all.  Windows has no IPC
     sockets, so it keeps TCP (and the warning).
     """
-    from traitlets.config import Config
-
     return Config({"KernelManager": {"transport": "ipc"}}) if os.name == "posix" else Config()
 
 
 def run_notebook(nb: Path, profile: str, seed: int, out_dir: Path, kernel: str = KERNEL,
                  extra: dict | None = None, progress: bool = False) -> float:
     """Execute one notebook; return its wall time in seconds (raises :class:`NotebookFailed`)."""
-    import papermill as pm
-
     out_dir.mkdir(parents=True, exist_ok=True)
     params = {"profile": profile, "seed": int(seed), **(extra or {})}
     t0 = time.perf_counter()
@@ -125,8 +123,6 @@ def writing_reports():
 
 def _has_parameter(nb: Path, name: str) -> bool:
     """Whether the notebook's ``parameters`` cell assigns ``name``."""
-    import nbformat
-
     for cell in nbformat.read(str(nb), as_version=4).cells:
         if "parameters" in cell.get("metadata", {}).get("tags", []):
             return any(line.split("=")[0].strip() == name for line in cell.source.splitlines() if "=" in line)
@@ -209,9 +205,6 @@ def aggregate_seeds(root: Path | str) -> list[dict]:
     """Judge the claims over every ``s<N>/tables`` under ``root`` and write ``root/claims.csv|md``,
     plus the mean and spread of every table that all seeds wrote with the same layout
     (``root/aggregate/<table>_mean.csv`` and ``<table>_sd.csv``)."""
-    from . import claims
-    from .io import read_table, write_table
-
     root = Path(root)
     found = claims.seed_tables(root)
     if not found:
@@ -233,8 +226,6 @@ def aggregate_seeds(root: Path | str) -> list[dict]:
 
 def _mean_and_sd(tables):
     """Cell-wise mean and sample sd of same-layout tables (labels must agree), else None."""
-    import numpy as np
-
     columns, first = tables[0]
     if any(c != columns or len(r) != len(first) for c, r in tables):
         return None

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import metrics
+from .. import metrics, paths
+from ..io import read_npz_cache, stored_key
+from ..paths import join_by_ids
 from ..pose.stage import annotated_or_estimated
 from .pipeline import ActivityClassifier
 
@@ -39,10 +41,6 @@ def load_annotated_scores(profile: str, seed: int, ids, made_from: str | None = 
     file is absent, damaged or, with ``made_from`` (the key of the current pose estimates,
     ``load_stage_cues(...)["estimates_key"]``), made from others (then
     :func:`annotated_cues` computes them)."""
-    from .. import paths
-    from ..io import read_npz_cache, stored_key
-    from ..paths import join_by_ids
-
     z = read_npz_cache(paths.artefact(profile, seed, "esvm_scores_annotated"))
     if z is None or (made_from is not None and stored_key(z, "made_from") != made_from):
         return None

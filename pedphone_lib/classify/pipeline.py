@@ -23,6 +23,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 
 from ..constants import N_CLASSES
+from ..data import read_image
 from . import evidence as ev
 from .features import fill_missing_joints, mean_relative_joints, pose_features
 from .fusion import (CUE_SETS, ExemplarIndex, HandScores, NeighbourEvidence, cv_score_vectors, score_vectors,
@@ -104,8 +105,6 @@ def ensemble_hand_scores(ensemble, images, joints, boxes, chunk: int = 64, featu
 def as_image_list(images, n: int) -> list:
     """N RGB arrays from: one image (H, W, 3) shared by all n boxes, a sequence of arrays,
     or image file paths (read once each)."""
-    from ..data import read_image
-
     if isinstance(images, np.ndarray) and images.ndim == 3:
         return [images] * n
     if isinstance(images, (str, Path)):

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import paths
+from ..data import load_dataset
+from ..gaze import GazeFeatureExtractor
+from ..hands import ExemplarSVMEnsemble
+from ..io import stored_key
 from ..paths import join_by_ids, stage_notebook
+from ..pose import PoseEstimator
+from ..pose.stage import load_estimates
 from .pipeline import ActivityClassifier
 
 
@@ -40,12 +46,8 @@ def load_stage_cues(profile: str, seed: int = 0) -> dict:
     the pose estimates every cue was made from).  Raises naming the notebook to rerun when
     an artefact is missing, damaged or made from other estimates than the current ones.
     """
-    from ..data import load_dataset
-
     ds = load_dataset(paths.require(paths.dataset_dir(profile, seed) / "singles", stage_notebook("00"),
                                     "the singles dataset"))
-    from ..io import stored_key
-    from ..pose.stage import load_estimates
 
     pose = load_estimates(profile, seed, "singles", dataset=ds)    # checked against the dataset
     # each later artefact was made from these estimates and stores their key
@@ -98,18 +100,12 @@ def load_stage_models(profile: str, seed: int = 0,
     ``ensemble`` (03), ``gaze_extractor`` (04)."""
     out = {}
     if "pose_estimator" in which:
-        from ..pose import PoseEstimator
-
         out["pose_estimator"] = PoseEstimator.load(paths.require_artefact(profile, seed, "pose_finetuned",
                                                                           "the pose network"))
     if "ensemble" in which:
-        from ..hands import ExemplarSVMEnsemble
-
         out["ensemble"] = ExemplarSVMEnsemble.load(paths.require_artefact(profile, seed, "esvm_ensemble",
                                                                           "the ESVM ensemble"))
     if "gaze_extractor" in which:
-        from ..gaze import GazeFeatureExtractor
-
         out["gaze_extractor"] = GazeFeatureExtractor.load(paths.require_artefact(profile, seed, "gaze_net",
                                                                                  "the gaze network"))
     return out

@@ -17,6 +17,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import torch
+from threadpoolctl import threadpool_limits
 
 from . import evidence as ev
 from .features import pose_features
@@ -73,8 +75,6 @@ def time_after_pose(clf: ActivityClassifier, images, joints, boxes, n_single: in
     None leaves both pools as they are.  The pools are restored afterwards."""
     if threads is None:
         return _time_after_pose(clf, images, joints, boxes, n_single, n_loop, repeats)
-    import torch
-    from threadpoolctl import threadpool_limits
 
     before = torch.get_num_threads()
     torch.set_num_threads(int(threads))

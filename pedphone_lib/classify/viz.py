@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
+import matplotlib.pyplot as plt
+from matplotlib.colors import ListedColormap
 
 from ..constants import ACTIVITIES, SKELETON_EDGES
 
@@ -71,9 +73,6 @@ def k_decision_figure(image, box, joints, y_true: int, y_neighbours, terms: dict
     (3,) each, eqs. 7-9 at this K; ``map_pred`` the MAP class (eq. 10); ``fusion_pred`` and
     ``fusion_proba`` (3,) the fusion SVM's class and class probabilities.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-
     fig = plt.figure(figsize=(11, 3.4), layout="constrained")
     gs = fig.add_gridspec(2, 3, width_ratios=[0.7, 1.6, 1.6], height_ratios=[1, 3])
     show_crop(fig.add_subplot(gs[:, 0]), image, box, joints, f"query: {ACTIVITY_LABELS[y_true]}", fontsize=9)
@@ -130,8 +129,6 @@ def k_sweep_figure(rows, y_true, K_used: dict | None = None):
     three per-class accuracies, overall), with always answering the test split's most common
     activity (``y_true``) as a dashed line.  A decision that recognises no pedestrian of some
     class is drawn as a hollow marker.  Returns the figure."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(6.4, 3.2), layout="constrained")
     name, share = majority_baseline(y_true)
     for method, colour, marker, ms, label in (("map", "tab:purple", "s", 10, "MAP (eq. 10)"),

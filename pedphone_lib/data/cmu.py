@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import JOINTS
+from ..paths import cmu_walks_dir
 
 CMU_UNIT_METRES = 0.0254 / 0.45
 
@@ -311,8 +312,6 @@ def upper_body_positions(path, fps: float = 30.0, bvh: BVH | None = None) -> np.
 
 def walk_files(root=None) -> list[Path]:
     """The BVH files of the CMU walks folder, sorted by name (empty when it is absent)."""
-    from ..paths import cmu_walks_dir
-
     root = Path(root) if root is not None else cmu_walks_dir()
     return sorted(root.glob("*.bvh")) if root.is_dir() else []
 

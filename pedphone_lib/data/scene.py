@@ -25,12 +25,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from .. import paths
 from ..io import write_json
 from .render import Camera, Placement, camera_effects, draw_parts, parts_extent, street_background
-from .schema import DatasetWriter, encode_image, make_record
-from .synthetic import (CAMERAS, GENERATOR_VERSION, _mask_parts, _viewpoint, annotate, gaze_pixel, item_rng,
+from .schema import DatasetWriter, encode_image, load_dataset, make_record
+from .synthetic import (CAMERAS, GENERATOR_VERSION, _mask_parts, _pool, _viewpoint, annotate, gaze_pixel, item_rng,
                         person_parts, sequence_person, sequence_plan)
 
 SCENE_VERSION = "1.0"
@@ -163,10 +164,6 @@ def generate_scene(profile: str = "smoke", seed: int = 0, out: str | Path | None
                    progress: bool = True, **overrides) -> Path:
     """Render the scene of ``profile`` (``overrides``: n_people, n_frames, size, depth_m, ...)
     and write video, ground truth and ``scene.json`` under ``out``; returns ``out``."""
-    from tqdm import tqdm
-
-    from .synthetic import _pool
-
     st = scene_settings(profile, **overrides)
     out = Path(out) if out is not None else paths.data_root() / "synthetic" / f"scene-{paths.run_name(profile, seed)}"
     out.mkdir(parents=True, exist_ok=True)
@@ -211,8 +208,6 @@ def generate_scene(profile: str = "smoke", seed: int = 0, out: str | Path | None
 
 def load_scene(root: str | Path):
     """(scene.json dict, ground-truth PedestrianSet, video path) of a generated scene."""
-    from .schema import load_dataset
-
     root = Path(root)
     meta_path = root / "scene.json"
     if not meta_path.is_file():

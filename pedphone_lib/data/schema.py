@@ -31,10 +31,11 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 import numpy as np
+import cv2
 
-from ..constants import ACTIVITIES, HANDS, JOINTS, N_JOINTS, OBJECT_ID, OBJECTS
-from ..keys import dataset_key
+from ..constants import ACTIVITIES, HANDS, JOINTS, N_JOINTS, OBJECTS, OBJECT_ID
 from ..io import write_json, write_text
+from ..keys import dataset_key
 
 FORMAT = "pedphone/1"
 KINDS = ("singles", "sequences")
@@ -138,8 +139,6 @@ class PedestrianSet:
 
 def read_image(path: str | Path) -> np.ndarray:
     """Read an image file as RGB uint8 (H, W, 3), with a clear error if it is unreadable."""
-    import cv2
-
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"image {path} does not exist")
@@ -175,8 +174,6 @@ def content_key(ps: "PedestrianSet") -> str:
 
 def encode_image(rgb: np.ndarray, ext: str = ".jpg", quality: int = 92) -> bytes:
     """Encode an RGB uint8 image deterministically (same array, same bytes)."""
-    import cv2
-
     bgr = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
     params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if ext.lower() in (".jpg", ".jpeg") else []
     ok, enc = cv2.imencode(ext, bgr, params)

@@ -6,6 +6,9 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import ACTIVITIES, HAND_ARM, HAND_RATIO_R, OBJECTS
+from .cmu import upper_body_positions, walk_files
+from .gait import gait_statistics, walk_upper_body
+from .scenarios import NONE_VARIANTS, VARIANT_EVIDENCE
 from .schema import PedestrianSet
 
 GAIT_MEASURES = (
@@ -52,8 +55,6 @@ def variant_evidence_table(ds: PedestrianSet) -> list[list]:
     """Rows [variants, share of the "none" pedestrians in ``ds``, generator weight, observed
     share of pedestrians, source] for every confuser whose weight an observational study
     sets (:data:`~pedphone_lib.data.scenarios.VARIANT_EVIDENCE`); shares are fractions."""
-    from .scenarios import NONE_VARIANTS, VARIANT_EVIDENCE
-
     names = np.array([m.get("variant", "?") for m in ds.meta])
     none = np.asarray(ds.activity) == 0
     total = sum(NONE_VARIANTS.values())
@@ -103,9 +104,6 @@ def gait_comparison(files: list[Path] | None = None, n_synthetic: int = 24, seed
     Returns ``{"cmu": {measure: (n,) array}, "synthetic": {...}, "files": [...]}``; the
     synthetic walkers last 4 s each (about a CMU trial's length).
     """
-    from .cmu import upper_body_positions, walk_files
-    from .gait import gait_statistics, walk_upper_body
-
     files = walk_files() if files is None else list(files)
     cmu = [gait_statistics(upper_body_positions(p, fps=fps), fps) for p in files]
     syn = [gait_statistics(walk_upper_body(int(4 * fps), fps, np.random.default_rng([seed, 77, i])), fps)

@@ -36,12 +36,13 @@ from .. import paths
 from ..constants import ACTIVITIES
 from ..io import check_output_dir
 from ..keys import json_key
-from .body import FWD, UP, landmark, sample_body, sample_look, unit
-from .gait import sample_gait
-from .render import (Camera, PersonView, Placement, Prim, body_parts, camera_effects, draw_parts, draw_prim,
-                     indoor_background,
-                     object_parts, parts_extent, shadow_band, shift_parts, street_background, visibility)
-from .scenarios import CARRY_P, NONE_VARIANTS, Person, _pick, look_ahead_point, make_person, object_names
+from .body import ArmFK, ArmIK, FWD, UP, landmark, sample_body, sample_look, skeleton, unit
+from .gait import gait_pose, sample_gait
+from .render import (Camera, PersonView, Placement, Prim, body_parts, box_corners, camera_effects, draw_car, draw_parts,
+                     draw_prim, indoor_background, object_parts, parts_extent, shadow_band, shift_parts,
+                     street_background, visibility)
+from .scenarios import (CARRY_P, NONE_VARIANTS, Person, _pick, held_object, look_ahead_point, make_person, object_names,
+                        phone_object)
 from .schema import DatasetWriter, encode_image, load_dataset, make_record
 
 GENERATOR_VERSION = "1.3"
@@ -271,7 +272,6 @@ def draw_occluder(img, mask, kind, rng, box, s, light):
     """Something between the camera and the pedestrian (drawn into ``img`` and ``mask``)."""
     H, W = img.shape[:2]
     x, y, bw, bh = box
-    from .render import draw_car
     if kind == "car":
         sc = s * rng.uniform(1.05, 1.4)
         top = y + bh * rng.uniform(0.5, 0.72)
@@ -440,9 +440,6 @@ def sequence_plan(seed: int, s: int, n_frames: int, n_train: int, scene_size: tu
 
 def sequence_person(plan: dict, t: int) -> Person:
     """The walker of a sequence at frame ``t`` (pose blended between activities)."""
-    from .body import ArmIK, skeleton
-    from .scenarios import held_object, phone_object
-    from .gait import gait_pose
     b, g, side = plan["body"], plan["gait"], plan["side"]
     sgn = 1.0 if side == 0 else -1.0
     wt = plan["wt"][t]
@@ -577,7 +574,6 @@ POSE_FAMILIES = {"walk": 0.14, "reach_up": 0.1, "wave": 0.1, "arms_out": 0.08, "
 
 
 def pretrain_person(rng: np.random.Generator, family: str) -> Person:
-    from .body import ArmFK, ArmIK, skeleton
     p = make_person(rng, 0, "plain", walking=family == "walk", palette_shift=0.6, carry=("none", "none"))
     spec, b = p.pose, p.body
     sk0 = p.sk
@@ -637,7 +633,6 @@ def render_pose_item(args) -> tuple[dict, bytes]:
     place = Placement(np.array([rng.uniform(-0.3, 0.3) * dist, 0.0, dist]), rng.uniform(0, 360))
     parts, v = person_parts(p, place, cam)
     if family == "sit":   # something to sit on
-        from .render import box_corners
         pel = p.sk["pelvis"]
         seat = box_corners(np.array([0.0, pel[1] / 2 - 0.03, pel[2] - 0.05]), np.array([1.0, 0, 0]), UP, FWD,
                            rng.uniform(0.45, 1.4), pel[1] - 0.08, rng.uniform(0.35, 0.5))
@@ -671,7 +666,6 @@ def render_pose_item(args) -> tuple[dict, bytes]:
 # -------------------------------------------------------------------- gaze pre-training
 def render_gaze_item(args) -> tuple[dict, bytes]:
     """A small scene with one person looking at something; gaze_target is its pixel."""
-    from .body import skeleton
     seed, index, st = args
     rng = item_rng(seed, "gaze_pretrain", index)
     S = int(st["gaze_size"])

@@ -17,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 import torch.nn.functional as F
+from tqdm import tqdm
 
+from ..data.schema import check_image_size, read_image
 from .heads import HeadGeometry, _check_boxes, _check_joints, crop_heads, head_cells
 from .network import GRID, N_CELLS, crops_to_tensor, default_device
 from .train import load_checkpoint, net_from_checkpoint
@@ -91,10 +93,6 @@ class GazeFeatureExtractor:
         images a chunk at a time (each file once per chunk).  ``joints`` (N, 8, 2) px are
         the joints to use (the pose estimates, in the dataset's row order).
         Returns features (N, 169) float32 and valid (N,) bool."""
-        from tqdm import tqdm
-
-        from ..data.schema import check_image_size, read_image
-
         n = len(dataset.ids)
         joints = _check_joints(joints, n)
         boxes = _check_boxes(dataset.boxes, n)

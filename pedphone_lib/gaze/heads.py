@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import cv2
 
 from .network import GRID, N_CELLS
 
@@ -156,8 +157,6 @@ def head_boxes(joints, boxes, image_sizes, geometry: HeadGeometry = HeadGeometry
 def crop_square(image: np.ndarray, centre, side: float, out_px: int) -> np.ndarray:
     """Cut the square of ``side`` px centred at ``centre`` (x, y) from an RGB image, resized
     to (out_px, out_px, 3) uint8 with bilinear sampling; outside the image is mid grey."""
-    import cv2
-
     s = out_px / float(side)
     x0, y0 = centre[0] - side / 2, centre[1] - side / 2
     # pixel centres: source pixel i covers [i, i+1), so i + 0.5 maps to s * (i + 0.5 - x0) - 0.5

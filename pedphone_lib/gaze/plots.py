@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
+import matplotlib
+from matplotlib.cm import ScalarMappable
 
 from .heads import crop_square, gaze_frames, to_frame_uv
 from .network import GRID
@@ -23,8 +25,6 @@ def show_gaze(ax, image, box, gaze_map, frame_scale: float = 1.0, head=None, tar
     frame = gaze_frames(np.asarray(box, float)[None], frame_scale)
     ax.imshow(frame_image(image, box, frame_scale, out_px), extent=(0, GRID, GRID, 0))
     if gaze_map is not None:
-        import matplotlib
-
         m = np.asarray(gaze_map, float).reshape(GRID, GRID)
         rel = m / max(m.max(), 1e-12)
         rgba = matplotlib.colormaps["inferno"](rel)
@@ -52,8 +52,5 @@ def show_gaze(ax, image, box, gaze_map, frame_scale: float = 1.0, head=None, tar
 def gaze_colorbar(fig, axes, label: str = "gaze map / its peak (cell colour and opacity)"):
     """A colour bar for the maps :func:`show_gaze` draws (each map scaled to its own peak)
     beside ``axes`` (one axis or an array of them)."""
-    import matplotlib
-    from matplotlib.cm import ScalarMappable
-
     sm = ScalarMappable(norm=matplotlib.colors.Normalize(0, 1), cmap="inferno")
     return fig.colorbar(sm, ax=np.atleast_1d(axes).ravel().tolist(), fraction=0.025, pad=0.02, label=label)

@@ -24,12 +24,14 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from tqdm import tqdm
 
 from .. import checkpoints
+from ..data.schema import read_image
 from ..keys import dataset_key, json_key
-from .heads import (HEAD, NECK, HeadGeometry, cell_index, crop_heads, gaze_frames, head_boxes,
-                    target_maps, to_frame_uv, uv_to_cell)
-from .network import GRID, N_CELLS, GazeNet, crops_to_tensor, default_device
+from .heads import (HEAD, HeadGeometry, NECK, cell_index, crop_heads, gaze_frames, head_boxes, target_maps, to_frame_uv,
+                    uv_to_cell)
+from .network import GRID, GazeNet, N_CELLS, crops_to_tensor, default_device
 
 SETTINGS = {
     "smoke": dict(crop_px=32, width=12, fc=(128, 64), dropout=0.1, batchnorm=True, epochs=12, batch_size=16,
@@ -91,10 +93,6 @@ def prepare_examples(dataset, index, geometry: HeadGeometry, views: int = 1, joi
     frame coordinates, ``row (M,)`` index into ``dataset``, ``view (M,)`` (0 = annotated
     joints).
     """
-    from tqdm import tqdm
-
-    from ..data.schema import read_image
-
     index = np.asarray(index, dtype=np.int64)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 4041]))
     out = {k: [] for k in ("crops", "head_cell", "target_uv", "row", "view")}
@@ -193,8 +191,6 @@ def train_network(train_ex: dict, settings: dict, seed: int = 0, device=None, he
     Returns the network (eval mode, on ``device``) and a history dict with per-epoch
     ``train_loss`` and, if ``held_ex`` is given, ``held_loss`` and ``held_within1``.
     """
-    from tqdm import tqdm
-
     device = default_device(device)
     torch.manual_seed(int(seed))
     gen = torch.Generator().manual_seed(int(seed))

@@ -25,6 +25,7 @@ from functools import lru_cache
 
 import numba
 import numpy as np
+import cv2
 
 # patch side (px), cell side (px), cells per block side, orientation bins
 HOG_DEFAULTS = {"patch_size": 36, "pixels_per_cell": 6, "cells_per_block": 2, "orientations": 9}
@@ -270,8 +271,6 @@ def hog_glyphs(vector, positive: bool = True, scale: int = 12, **shape_kw) -> np
 
     Returns a float image (n_cells * scale, n_cells * scale) in [0, 1].
     """
-    import cv2
-
     cells = cell_weights(vector, **shape_kw)
     if positive:
         cells = np.clip(cells, 0, None)

@@ -14,11 +14,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from sklearn.metrics import precision_recall_fscore_support
 
 from .. import paths
 from ..constants import OBJECTS
 from ..io import save_npz
 from ..metrics import confusion_matrix
+from ..pose.stage import annotated_or_estimated, estimates_key, load_estimates
 
 STAGE = "03_esvm"
 
@@ -29,8 +31,6 @@ def stage_dir(profile: str, seed: int) -> Path:
 
 def estimated_joints(profile: str, seed: int, ids) -> np.ndarray:
     """Notebook 01's estimated joints (N, 8, 2) image px of the pedestrians ``ids``, in that order."""
-    from ..pose.stage import load_estimates
-
     est = load_estimates(profile, seed, "singles")
     return est["joints"][paths.join_by_ids(ids, est["ids"], "01_pose/estimates_singles.npz")]
 
@@ -47,8 +47,6 @@ def write_scores(profile: str, seed: int, ds, ens, joints: np.ndarray, train: np
     Returns dict: ``p`` (N, 2, E) float32, ``p_annotated`` (N, 2, E), ``train_seconds`` the
     time to score the train rows, ``files`` the paths written.
     """
-    from ..pose.stage import annotated_or_estimated, estimates_key
-
     work = stage_dir(profile, seed)
     made_from = np.array(estimates_key(profile, seed, "singles", dataset=ds))   # what later stages check
     t0 = time.perf_counter()
@@ -91,8 +89,6 @@ def object_transfer(truth: np.ndarray, transferred: np.ndarray, transferred_anno
     counts, ``accuracy``, ``accuracy_majority``, ``accuracy_annotated``, ``no_match`` (hands
     without a scoring exemplar).
     """
-    from sklearn.metrics import precision_recall_fscore_support
-
     n_obj = len(OBJECTS)
     truth = np.asarray(truth).ravel()
     pred = np.where(transferred >= 0, transferred, majority).ravel()

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+import matplotlib.pyplot as plt
 
 from ..constants import CELLPHONE, HANDS, OBJECTS
 from .hog import hog_features, hog_glyphs
-from .window import crop_patches
+from .window import crop_patches, hand_centres, hand_hit_rates, hand_windows, wrist_centres
 
 
 def calibration_figure(ens, centres, freq, counts, n_shown: int = 4):
@@ -13,8 +14,6 @@ def calibration_figure(ens, centres, freq, counts, n_shown: int = 4):
     (dots: windows holding the exemplar's object at 1, others at 0).  Right: the reliability
     diagram of :func:`pedphone_lib.hands.stage.reliability_bins` (``centres``, ``freq``,
     ``counts``), the diagonal being perfect calibration."""
-    import matplotlib.pyplot as plt
-
     S, lab, ok = ens.calibration_scores_
     live = np.flatnonzero(~ens.muted_)
     show = live[np.linspace(0, len(live) - 1, min(n_shown, len(live))).astype(int)] if len(live) else []
@@ -72,8 +71,6 @@ def matches_figure(ds, test, train, ens, test_windows, best, p_best, obj, picks)
     windows; best, p_best, obj (N_test, 2) as from ``ens.best_match``; picks from
     :func:`pick_matches`.
     """
-    import matplotlib.pyplot as plt
-
     n = max(len(picks), 1)
     fig, axes = plt.subplots(n, 6, figsize=(11, 2.5 * n), squeeze=False,
                              gridspec_kw={"width_ratios": [1.2, 1, 1, 1, 1, 1.2]})
@@ -116,10 +113,6 @@ def window_patches_figure(ds, picks, joints_est, alpha: float, r: float, size: i
     With ``rate_rows`` (dataset rows) and ``labelled`` (N, 2) bool, each row's label also
     gives the fraction of those rows' labelled hands inside its windows (Table III's measure).
     """
-    import matplotlib.pyplot as plt
-
-    from .window import hand_centres, hand_hit_rates, hand_windows, wrist_centres
-
     ncol = max(len(picks), 1)
     labels = ["wrist-centred", "hand-centred", "hand-centred,\nannotated joints"]
     hit_rate = {}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import cv2
 
 from ..constants import HAND_ARM, HAND_RATIO_R, WINDOW_ALPHA
 
@@ -145,8 +146,6 @@ def box_iou(a, b) -> np.ndarray:
 def _replicated_crop(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     """Pixels [y0, y1) x [x0, x1) of ``img``, rows and columns outside it repeating the
     nearest border pixel (a slice plus ``copyMakeBorder`` instead of an index gather)."""
-    import cv2
-
     H, W = img.shape[:2]
     cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
     if cx1 <= cx0 or cy1 <= cy0:      # wholly outside: every pixel repeats a border pixel
@@ -174,8 +173,6 @@ def crop_patches(image: np.ndarray, windows, size: int) -> np.ndarray:
     Returns:
         (K, size, size, 3) uint8.
     """
-    import cv2
-
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"image must be an (H, W, 3) uint8 array, got {img.shape} {img.dtype}")

@@ -6,13 +6,13 @@ from typing import Sequence
 
 import numpy as np
 
+from ..data.schema import read_image
 from .augment import context_crop
 
 
 def load_image(src) -> np.ndarray:
     if isinstance(src, np.ndarray):
         return src
-    from ..data.schema import read_image
 
     return read_image(src)
 

@@ -13,14 +13,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from sklearn.cluster import KMeans
+from tqdm import tqdm
 
 from ..constants import N_JOINTS
+from ..device import default_device
 from .augment import augment_batch
 from .checkpoint import read_checkpoint
 from .cpm import CPM, STRIDE, build, normalise
 from .crops import crop_inputs
 from .heatmaps import apply_affine, crop_to_heatmap, render_targets
-from ..device import default_device
 from .settings import PHASES, margin_of, model_config, resolve_settings
 
 # Bumped whenever a change in this package changes what a training run produces, so that
@@ -211,7 +213,6 @@ def pose_balance_weights(samples: PoseSamples, power: float, seed: int = 0, n_cl
     """
     if power <= 0 or len(samples) < 2 * n_clusters:
         return None
-    from sklearn.cluster import KMeans
 
     h = float(samples.crops.shape[1])
     rel = (samples.joints - samples.joints[:, 1:2]) / h
@@ -275,8 +276,6 @@ def train_cpm(data, settings: str | dict = "full", init=None, *, phase: str = "f
             "iterations": n_iter, "batch_size": bs, "prep_seconds": t_prep}
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=n_iter, desc=desc or phase, leave=True, mininterval=1.0)
     it, epoch_losses = 0, []
     p_draw = pose_balance_weights(samples, float(ph.get("balance", 0.0)), seed)

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+import matplotlib.pyplot as plt
 
 from ..constants import JOINT_LABELS, N_JOINTS, SKELETON_EDGES
-from .heatmaps import apply_affine, crop_to_heatmap, decode_peaks, heatmap_to_image, invert
 from .cpm import STRIDE
+from .heatmaps import apply_affine, crop_to_heatmap, decode_peaks, heatmap_to_image, invert
 
 JOINT_COLOURS = ("#ffd92f", "#e5c494", "#e41a1c", "#ff7f00", "#a65628", "#377eb8", "#4daf4a", "#984ea3")
 
@@ -40,8 +41,6 @@ def stage_figure(crops: np.ndarray, crop_affines: np.ndarray, stage_maps: np.nda
     crop affines are ``crop_affines`` (n, 2, 3); stage_maps (n, T, J+1, Hh, Wh); truth
     (n, J, 2) image px.
     """
-    import matplotlib.pyplot as plt
-
     n, t = stage_maps.shape[:2]
     h, w = crops.shape[1:3]
     fig, axes = plt.subplots(n, t + 2, figsize=(1.25 * (t + 2), 2.5 * n), squeeze=False)
@@ -87,8 +86,6 @@ def stage_figure(crops: np.ndarray, crop_affines: np.ndarray, stage_maps: np.nda
 
 def pck_curve_figure(thresholds, curves: dict, paper_thr: float = 0.2):
     """PCK against the threshold, one panel per joint; ``curves`` maps a label to (T, J)."""
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(2, 4, figsize=(11, 5.2), sharex=True, sharey=True)
     styles = ["--", "-", ":", "-."]
     for j, ax in enumerate(axes.ravel()):
@@ -109,8 +106,6 @@ def pck_curve_figure(thresholds, curves: dict, paper_thr: float = 0.2):
 
 def loss_figure(histories: dict, smooth: int = 10):
     """Training loss per stage for each history (label -> train_cpm history)."""
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(1, len(histories), figsize=(5.5 * len(histories), 3.4), squeeze=False)
     for ax, (name, h) in zip(axes[0], histories.items()):
         sl = np.asarray(h["stage_loss"], float)

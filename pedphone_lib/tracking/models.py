@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import io
+from .. import io, paths
 from ..classify.features import pose_features
 from ..constants import ACTIVITIES, FLIP_PAIRS
 from .gpdm import GPDM
@@ -167,8 +167,6 @@ def load_bank(path, made_from: str | None = None) -> dict[str, GPDM]:
     """The bank :func:`save_bank` wrote; with ``made_from`` (the content key of the current
     sequences) raise :class:`~pedphone_lib.paths.StaleStageOutput`, naming notebook 07,
     when it was fitted on other data or is damaged."""
-    from .. import paths
-
     if made_from is None:
         z = io.load_npz(path)
     else:

@@ -38,6 +38,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
+from scipy.ndimage import gaussian_filter
 
 from ..classify.features import pose_features
 from ..constants import N_JOINTS
@@ -84,8 +86,6 @@ class Measurement:
         self.A = A
         self.scale = float(np.sqrt(abs(np.linalg.det(A[:, :2]))))  # heatmap px per image px
         if blur_px > 0:
-            from scipy.ndimage import gaussian_filter
-
             w = gaussian_filter(self.maps, sigma=(0, blur_px * self.scale, blur_px * self.scale), mode="constant")
             self.weigh_maps = w.astype(np.float32)
         else:
@@ -623,8 +623,6 @@ def blas_threads(n: int | None = 1):
 def _blas_controller():
     """One ``threadpoolctl.ThreadpoolController`` for the process: building it scans the loaded
     libraries (about 0.6 ms), its ``limit`` context then costs microseconds, cheap enough per frame."""
-    from threadpoolctl import ThreadpoolController
-
     return ThreadpoolController()
 
 

@@ -24,7 +24,8 @@ import time
 import numpy as np
 
 from ..classify.pipeline import ensemble_hand_scores
-from .particle_filter import blas_threads
+from ..paths import join_by_ids
+from .particle_filter import GPDMParticleFilter, blas_threads
 
 
 def classify_sequence(clf, boxes, gaze_features, *, joints=None, tracker=None, heatmaps=None,
@@ -152,9 +153,6 @@ def run_sequences(clf, ensemble, ds, sequence_ids, estimates: dict, gaze: dict, 
     :func:`classify_sequence`).  Returns {sequence id: {mode: result of :func:`classify_sequence`}} with
     ``truth`` (T,) added per sequence.
     """
-    from ..paths import join_by_ids
-    from .particle_filter import GPDMParticleFilter
-
     seqs = ds.sequences()
     out = {}
     with blas_threads(1):

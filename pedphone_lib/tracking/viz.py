@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import matplotlib.pyplot as plt
 
 from ..constants import JOINT_LABELS
 from .models import VIEW_BINS, chosen_runs
@@ -48,8 +49,6 @@ def latent_space_panel(fig, ax, model, title: str, grid: int = 120) -> None:
     well defined there); each coloured line is one training run, the dashed line the mean
     dynamics rolled out from the first point of the longest run.
     """
-    import matplotlib.pyplot as plt
-
     lo, hi = model.X_.min(0), model.X_.max(0)
     pad = 0.25 * (hi - lo)
     gx = np.linspace(lo[0] - pad[0], hi[0] + pad[0], grid)
@@ -73,8 +72,6 @@ def latent_space_panel(fig, ax, model, title: str, grid: int = 120) -> None:
 
 def fig6_figure(bank: dict, sources: dict[str, frozenset]):
     """Fig. 6: the latent space of one model per viewpoint bin (2 x 2 panels)."""
-    import matplotlib.pyplot as plt
-
     choice = fig6_models(bank, sources)
     fig, axes = plt.subplots(2, 2, figsize=(10, 9))
     for ax, vbin in zip(axes.ravel(), VIEW_BINS):
@@ -114,8 +111,6 @@ def particle_step_figure(image, box, heatmaps, crop_affine, particle_joints, log
     image (H, W, 3); box (4,); heatmaps (8, Hh, Wh); crop_affine (2, 3); particle_joints
     (P, 8, 2) image px; log_lik (P,); estimate, truth (8, 2) image px or None.
     """
-    import matplotlib.pyplot as plt
-
     x, y, w, h = np.asarray(box, float)
     pad = 0.15 * h
     lim = (x - pad, x + w + pad, y + 0.65 * h + pad, y - pad)   # the upper body and around it
@@ -172,8 +167,6 @@ def fig9_figure(results: dict, view: dict, esvm_every: int, measurement_hz: floa
     :func:`pedphone_lib.tracking.sequential.run_sequences` (the ``tracked_speedup`` mode,
     and ``tracked_adaptive`` when it was run); ``view`` {sequence id: walking direction}.
     """
-    import matplotlib.pyplot as plt
-
     names = ["none", "texting", "phone call"]
     ids = list(results)
     fig, axes = plt.subplots(len(ids), 1, figsize=(11, 2.3 * len(ids)), squeeze=False)

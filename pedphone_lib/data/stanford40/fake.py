@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import cv2
 
 
 def write_fake_stanford40(root: str | Path, classes: Sequence[str] = ("texting_message", "phoning", "drinking"),
@@ -20,8 +21,6 @@ def write_fake_stanford40(root: str | Path, classes: Sequence[str] = ("texting_m
     VOC XML box, ``ImageSplits`` lists and COCO-17 keypoint pickles (with a little noise).
     Returns ``root``.
     """
-    import cv2
-
     root = Path(root)
     for d in ("JPEGImages", "XMLAnnotations", "ImageSplits", "Pose_anno"):
         (root / d).mkdir(parents=True, exist_ok=True)

@@ -8,6 +8,7 @@ import time
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
+import torch
 
 from ...constants import ESVM_MIN_OVERLAP, HAND_RATIO_R, OBJECTS, WINDOW_ALPHA
 from ...device import default_device
@@ -15,7 +16,7 @@ from ...io import load_npz, save_npz
 from ..hog import HOG_DEFAULTS, hog_dim, hog_features
 from ..window import hand_centres, hand_windows
 from .calibration import calibrate_exemplars
-from .errors import MUTE_REASONS, ESVMError, MuteReason
+from .errors import ESVMError, MUTE_REASONS, MuteReason
 from .features import HandFeatures, hand_features
 from .mining import mine_templates, negative_pool
 from .windows import _scan_offsets
@@ -164,8 +165,6 @@ class ExemplarSVMEnsemble(BaseEstimator):
             raise ESVMError(f"ExemplarSVMEnsemble: min_overlap must lie in [0, 1), got {self.min_overlap!r}")
 
     def _torch(self):
-        import torch
-
         return torch, default_device(self.device)
 
     def _hog(self, patches):
