@@ -25,10 +25,16 @@ from typing import Sequence
 import numpy as np
 
 from . import paths
+from .baseline import HogSvmBaseline
 from .constants import ACTIVITIES, N_CLASSES
 from .data.schema import DatasetError, PedestrianSet, load_dataset
+from .data.stanford40 import concat_sets, load_stanford40
 from .io import OutputDirError, check_output_dir, write_json, write_table
 from .metrics import accuracy_summary
+from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
+from .realphoto.landmark_cues import confuser_shares
+from .realphoto import landmarks as landmark_models
+from .realphoto.other_classes import choose_others, held_out_joints
 
 SPEC_KINDS = ("stanford40", "pedphone")
 # ``--test-classes default``: the root's default selection (the eight phone-question classes)
@@ -60,8 +66,6 @@ def load_spec(spec: str, role: str = "train", classes: Sequence[str] | None = No
         raise ValueError(f"role must be 'train' or 'test', got {role!r}")
     kind, path = parse_spec(spec)
     if kind == "stanford40":
-        from .data.stanford40 import load_stanford40
-
         other = "test" if role == "train" else "train"
         return load_stanford40(path, classes=classes, split=role, fallback_split=other,
                                max_per_class=max_per_class, seed=seed, check_images=check_images)
@@ -156,10 +160,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     paper's cues and the landmark cue), ``paper_fusion`` (the paper's cues alone) and
     ``landmark_cue`` (the cue alone); for a Stanford 40 test set, ``phone_share_by_class``
     gives per method and source class the share of photos sent to a phone class."""
-    from .baseline import HogSvmBaseline
-    from .realphoto import RealPhotoPipeline, classifier_variant, read_set_images
-    from .realphoto.landmarks import available as landmarks_available
-
     t0 = time.perf_counter()
     if out is None:
         out = paths.reports_dir("full") / "evaluate"
@@ -180,7 +180,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if len(np.unique(train.activity)) < 2:
         raise EvaluateError(f"{train_spec}: the training set has a single activity "
                             f"({ACTIVITIES[int(train.activity[0])]}); choose --classes with at least two")
-    have, why = landmarks_available()
+    have, why = landmark_models.available()   # looked up here: tests replace it
     if landmarks and not have:
         raise EvaluateError(f"--landmarks: {why}")
     use_landmarks = have if landmarks is None else bool(landmarks)
@@ -204,8 +204,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     if hasattr(train, "class_names") and hasattr(test, "class_names"):
         is_other = ~np.isin(train.class_names, np.unique(test.class_names))
         if is_other.any() and not is_other.all():
-            from .realphoto.other_classes import choose_others
-
             rows = np.flatnonzero(is_other)
             rows = rows[choose_others(train.subset(rows), max_others, seed)]   # all when max_others is None
             others = (train.subset(rows), [tr_img[i] for i in rows])
@@ -232,7 +230,6 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
     res = pipe.predict_set(test, te_img)
     n_others = 0 if others is None else len(others[0])
     if n_others:   # the baseline trains on the same photos as the method
-        from .data.stanford40 import concat_sets
 
         train, tr_img = concat_sets(train, others[0]), tr_img + others[1]
     base = HogSvmBaseline.for_profile(pipe.profile, seed=seed).fit(tr_img, train.boxes, train.activity)
@@ -266,8 +263,7 @@ def evaluate(train_spec: str, test_spec: str, classes: Sequence[str] | None = No
 
 def phone_shares(class_names, pred) -> dict[str, float]:
     """Per source class (sorted), the share of its photos predicted texting or phone call."""
-    names, pred = np.asarray(class_names).astype(str), np.asarray(pred)
-    return {c: round(float(np.isin(pred[names == c], (1, 2)).mean()), 4) for c in sorted(set(names.tolist()))}
+    return {c: round(v, 4) for c, v in confuser_shares(class_names, pred).items()}
 
 
 def _other_joints(pipe, train, test, others, work: Path, log) -> np.ndarray:
@@ -275,7 +271,6 @@ def _other_joints(pipe, train, test, others, work: Path, log) -> np.ndarray:
     o_set, o_img = others
     if not pipe.finetune_pose:
         return pipe.pose_synthetic_.predict(o_img, o_set.boxes)["joints"]
-    from .realphoto.other_classes import held_out_joints
 
     return held_out_joints(pipe, o_set.root, o_set, o_img, np.concatenate([train.ids, test.ids]), n_splits=2,
                            cache_dir=work, log=log)

@@ -15,8 +15,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 from . import constants as C
-from .claims import SEQ_EVERY, SEQ_SINGLE, MissingTable, SeedTables, sparse_sequence_column
+from .claims import MissingTable, SEQ_EVERY, SEQ_SINGLE, SeedTables, sparse_sequence_column
+from .display import show_markdown
+from .metrics import mcnemar_exact, wilson_interval
+from .realphoto import landmark_report as lr
 
 SIGNIFICANT_P = 0.05   # McNemar p below which a paired difference is called separable
 SAME_WITHIN = 0.02     # accuracy differences below this are "level"
@@ -55,10 +59,6 @@ def _mcnemar_vs_majority(acc: dict, counts: dict) -> dict:
     the baseline is right depends only on a pedestrian's class, so the per-class accuracies
     fix both discordant counts.  Returns :func:`~pedphone_lib.metrics.mcnemar_exact`'s dict
     plus ``majority`` (the activity index)."""
-    import numpy as np
-
-    from .metrics import mcnemar_exact
-
     top = max(range(len(C.ACTIVITIES)), key=lambda i: counts[C.ACTIVITIES[i]])
     y, pred = [], []
     for i, a in enumerate(C.ACTIVITIES):
@@ -156,8 +156,6 @@ def errors_by_height(t: SeedTables, small_px: float = 200.0) -> list[str]:
     """Where the errors are by pedestrian height (notebook 06's ``errors_by_height``): the best and
     the worst height bin with their Wilson intervals, and the pedestrians up to ``small_px`` tall
     (the paper: most mistakes there) against the taller ones."""
-    from .metrics import wilson_interval
-
     _, rows = t.table("errors_by_height")
     recs = [t.row("errors_by_height", height_px=r[0]) for r in rows]
     for r in recs:
@@ -459,6 +457,96 @@ def other_classes(t: SeedTables) -> list[str]:
             f"{lo:+.3f} to {hi:+.3f}): more variety of \"none\" {verdict}.  Recall per class: {moves}."]
 
 
+def landmark_cue(t: SeedTables) -> list[str]:
+    """The landmark cue of notebook 10 (beyond the paper): the fusion with and without it, the
+    cue alone, the targets (:data:`~pedphone_lib.realphoto.landmark_report.TARGET_BALANCED`,
+    ``TARGET_CONFUSER_SHARE`` for each confuser class) and, where one is missed, where the cue
+    stops: on the photos without a detected hand or body, or on the confusers themselves."""
+    try:
+        _, rows = t.table("real_landmark_cue")
+    except MissingTable:
+        return ["This run wrote no real-photo landmark-cue tables (notebook 10's section on MediaPipe's landmarks: the "
+                "landmark models are not installed here, or `landmark_cue = False`)."]
+    m = lr.METHODS
+    paper, cue = t.row("real_landmark_cue", method=m[lr.PAPER]), t.row("real_landmark_cue", method=m[lr.WITH_CUE])
+    alone = t.row("real_landmark_cue", method=m["landmark_cue"])
+
+    def recalls(r):
+        return ", ".join(f"{_activity(a)} {_f(r[a])}" for a in C.ACTIVITIES)
+
+    d, lo, hi = cue["difference"], cue["ci low"], cue["ci high"]
+    sep = ("the interval holds zero: these photos cannot tell the two apart" if lo <= 0 <= hi else
+           "the interval lies above zero" if lo > 0 else "the interval lies below zero")
+    out = [f"With the landmark cue beside the paper's cues the fusion's balanced accuracy is {_f(cue['balanced'])} "
+           f"(recall {recalls(cue)}), without it {_f(paper['balanced'])} ({recalls(paper)}): {d:+.3f}, 95 % "
+           f"bootstrap interval {lo:+.3f} to {hi:+.3f} ({sep}). The cue alone reaches {_f(alone['balanced'])} "
+           f"({recalls(alone)})."]
+    target = lr.TARGET_BALANCED
+    met_balanced = cue["balanced"] >= target
+    out.append(f"Target balanced accuracy >= {target:.2f}: " + ("met." if met_balanced else
+               f"not met ({_f(target - cue['balanced'])} short)."))
+    shares = {}
+    try:
+        _, share_rows = t.table("real_landmark_phone_share")
+        shares = {r[0]: t.row("real_landmark_phone_share", **{"class": r[0]}) for r in share_rows}
+    except MissingTable:
+        pass
+    confusers = [c for c in lr.CONFUSERS if c in shares]
+    over = [c for c in confusers if shares[c]["phone share with the cue"] > lr.TARGET_CONFUSER_SHARE]
+    if confusers:
+        moves = "; ".join(f"{_activity(c)} {shares[c]['phone share without the cue']:.0%} -> "
+                          f"{shares[c]['phone share with the cue']:.0%}" for c in confusers)
+        out.append(f"Photos sent to a phone class (texting or call), without -> with the cue: {moves}. Target at "
+                   f"most {lr.TARGET_CONFUSER_SHARE:.0%} for each confuser: "
+                   + ("met." if not over else f"not met for {', '.join(_activity(c) for c in over)}."))
+    if not met_balanced or over:
+        out += _landmark_limits(t, target, over)
+    try:
+        lm = t.row("real_pose_pck", network=lr.POSE_ROW, threshold=0.2)
+        cpm = t.row("real_pose_pck", network="fine-tuned on the other half (after)", threshold=0.2)
+        mean = [sum(r[j] for j in C.JOINTS) / len(C.JOINTS) for r in (lm, cpm)]
+        out.append(f"MediaPipe's joints, never trained on these photos, agree with the automatic keypoints at "
+                   f"PCK@0.2 {_f(mean[0])} on average (wrists {_f(lm['r_wrist'])} / {_f(lm['l_wrist'])}), the "
+                   f"fine-tuned CPM held out at {_f(mean[1])} (wrists {_f(cpm['r_wrist'])} / {_f(cpm['l_wrist'])}).")
+    except MissingTable:
+        pass
+    return out
+
+
+def _landmark_limits(t: SeedTables, target: float, over: list[str]) -> list[str]:
+    """Where the landmark cue stops, from the detection table: the photos without a hand (or a
+    body) against those with one; whether the photos with a hand reach ``target``."""
+    def group(name):
+        try:
+            return t.row("real_landmark_detection", **{"photos where": name})
+        except MissingTable:
+            return None
+
+    col = "balanced with the cue"
+    if group("all photos") is None:
+        return ["The run wrote no accuracy by detection, so where the cue stops is not measured here."]
+    out = []
+    for what in ("hand", "body"):
+        g, n = group(f"a {what} was found"), group(f"no {what} was found")
+        if g is None or n is None:
+            out.append(f"The landmark models found a {what} in {'every' if n is None else 'no'} photo.")
+            continue
+        gap = g[col] - n[col]
+        out.append(f"On the {int(n['photos'])} photos ({n['share of photos']:.0%}) without a detected {what} the "
+                   f"fusion with the cue reaches {_f(n[col])} balanced, on the {int(g['photos'])} with one "
+                   f"{_f(g[col])}" + (f": a missing {what} costs {_f(gap)}." if gap >= SAME_WITHIN else "."))
+    hand = group("a hand was found")
+    if hand is not None and hand[col] >= target:
+        out.append(f"With a hand found the fusion reaches the target ({_f(hand[col])} >= {target:.2f}): what stops "
+                   "it is the photos where the landmark models find no hand.")
+    elif hand is not None:
+        out.append(f"Even on the photos with a hand found the fusion stays below the target ({_f(hand[col])} < "
+                   f"{target:.2f}), so detection is not all that stops it: the hands' place and shape do not tell "
+                   "what they hold" + (f" ({', '.join(_activity(c) for c in over)} go to a phone class above the "
+                                       "target share)" if over else "") + ".")
+    return out
+
+
 TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "table4": table4_vs_paper,
     "texting_hands": texting_with_hands,
@@ -467,6 +555,7 @@ TOPICS: dict[str, Callable[[SeedTables], list[str]]] = {
     "hand_windows": hand_windows,
     "real_photos": real_photos,
     "other_classes": other_classes,
+    "landmark_cue": landmark_cue,
     "k_sweep": k_sweep_vs_majority,
     "errors_by_height": errors_by_height,
 }
@@ -484,11 +573,9 @@ def explain(topic: str, tables_dir: Path | str) -> list[str]:
 
 def show(topic: str, tables_dir: Path | str) -> None:
     """Show :func:`explain` as Markdown in a notebook (plain text elsewhere)."""
-    from .display import show_markdown
-
     show_markdown("\n\n".join(explain(topic, tables_dir)))
 
 
 __all__ = ["SIGNIFICANT_P", "TOPICS", "errors_by_height", "explain", "fusion_vs_map", "hand_windows",
-           "k_sweep_vs_majority", "other_classes", "real_photos", "sequential_vs_single", "show", "table4_vs_paper",
-           "texting_with_hands"]
+           "k_sweep_vs_majority", "landmark_cue", "other_classes", "real_photos", "sequential_vs_single", "show",
+           "table4_vs_paper", "texting_with_hands"]

@@ -283,3 +283,76 @@ def test_real_photos_reads_the_baselines(tmp_path):
     text = " ".join(interpret.explain("real_photos", tmp_path))
     assert "above the HOG baseline (+0.160)" in text and "(balanced, overall 0.750)" in text
     assert "MAP recognises no texting photo" in text and "gets only" not in text
+
+
+# ------------------------------------------------------------------ the landmark cue (notebook 10, beyond the paper)
+def _landmark_tables(d, balanced=0.62, ci=(-0.01, 0.09), shares=None, hand=(0.65, 0.40), body=(0.63, 0.45),
+                     detection=True, pose=True):
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    m = lr.METHODS
+    write_table("real_landmark_cue", [[m[lr.PAPER], 0.7, 0.5, 0.4, 0.6, 0.533, float("nan"), float("nan"),
+                                       float("nan")],
+                                      [m[lr.WITH_CUE], 0.75, 0.6, 0.5, 0.68, balanced, balanced - 0.533, *ci],
+                                      [m["fusion/pose_only+landmarks"], 0.7, 0.55, 0.5, 0.64, 0.58, 0.047, -0.02, 0.1],
+                                      [m["landmark_cue"], 0.6, 0.7, 0.55, 0.62, 0.617, 0.084, 0.0, 0.16]],
+                lr.ACCURACY_COLUMNS, d)
+    shares = shares or {"drinking": (0.40, 0.35), "smoking": (0.45, 0.25), "reading": (0.5, 0.2),
+                        "taking_photos": (0.3, 0.1)}
+    rows = [["texting_message", "texting", 10, 0.6, 0.7, 0.7], ["phoning", "phone_call", 10, 0.5, 0.6, 0.6]]
+    rows += [[c, "none", 10, a, b, b] for c, (a, b) in shares.items()]
+    write_table("real_landmark_phone_share", rows, lr.SHARE_COLUMNS, d)
+    if detection:
+        det = [["all photos", 80, 1.0, 0.53, balanced, 0.6]]
+        det += [["a hand was found", 60, 0.75, 0.55, hand[0], 0.6], ["no hand was found", 20, 0.25, 0.45, hand[1], 0.4]]
+        if body is not None:
+            det += [["a body was found", 75, 0.94, 0.55, body[0], 0.6],
+                    ["no body was found", 5, 0.06, 0.4, body[1], 0.4]]
+        else:   # a body in every photo: detection_rows leaves the empty group out
+            det += [["a body was found", 80, 1.0, 0.53, balanced, 0.6]]
+        write_table("real_landmark_detection", det, lr.DETECTION_COLUMNS, d)
+    if pose:
+        from pedphone_lib.constants import JOINTS
+
+        write_table("real_pose_pck", [["fine-tuned on the other half (after)", 0.2] + [0.8] * len(JOINTS),
+                                      [lr.POSE_ROW, 0.2] + [0.9] * len(JOINTS)],
+                    ["network", "threshold"] + list(JOINTS), d)
+
+
+def test_landmark_cue_says_which_targets_are_missed_and_where_the_cue_stops(tmp_path):
+    _landmark_tables(tmp_path)
+    text = " ".join(interpret.explain("landmark_cue", tmp_path))
+    assert "balanced accuracy is 0.620" in text and "without it 0.533" in text and "+0.087" in text
+    assert "cannot tell the two apart" in text and "The cue alone reaches 0.617" in text
+    assert "Target balanced accuracy >= 0.70: not met (0.080 short)" in text
+    assert "drinking 40% -> 35%" in text and "not met for drinking." in text
+    # the photos without a hand score lower: named with their count and the cost
+    assert "On the 20 photos (25%) without a detected hand" in text and "a missing hand costs 0.250" in text
+    assert "a missing body costs 0.180" in text
+    assert "Even on the photos with a hand found the fusion stays below the target (0.650 < 0.70)" in text
+    assert "(drinking go to a phone class above the target share)" in text
+    assert "PCK@0.2 0.900 on average" in text and "fine-tuned CPM held out at 0.800" in text
+
+
+def test_landmark_cue_met_targets_need_no_limits(tmp_path):
+    _landmark_tables(tmp_path, balanced=0.74, ci=(0.05, 0.3), shares={"drinking": (0.4, 0.2), "reading": (0.5, 0.3)},
+                     pose=False)
+    text = " ".join(interpret.explain("landmark_cue", tmp_path))
+    assert "the interval lies above zero" in text
+    assert "Target balanced accuracy >= 0.70: met." in text and "for each confuser: met." in text
+    assert "detected hand" not in text and "PCK" not in text
+    assert "smoking" not in text                       # a confuser not evaluated is not named
+
+
+def test_landmark_cue_with_a_hand_at_target_blames_the_photos_without_one(tmp_path):
+    _landmark_tables(tmp_path, balanced=0.66, ci=(-0.3, -0.01), hand=(0.72, 0.5), body=None)
+    text = " ".join(interpret.explain("landmark_cue", tmp_path))
+    assert "the interval lies below zero" in text
+    assert "With a hand found the fusion reaches the target (0.720 >= 0.70)" in text
+    assert "found a body in every photo" in text
+
+
+def test_landmark_cue_without_a_detection_table_says_so(tmp_path):
+    _landmark_tables(tmp_path, detection=False)
+    text = " ".join(interpret.explain("landmark_cue", tmp_path))
+    assert "not met" in text and "where the cue stops is not measured here" in text

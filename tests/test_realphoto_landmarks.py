@@ -369,6 +369,13 @@ def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(t
                         cue_sets=("pose_hands_gaze",), unbalanced=False)
     assert (cv["pred"]["fusion/pose_hands_gaze+landmarks"] >= 0).all()
     assert (cv["pred"]["fusion/landmarks_only"] >= 0).all()
+    assert cv["extra_scores"]["landmarks"].shape == (len(ds), 3)          # the cue alone, held out
+    assert np.allclose(cv["extra_scores"]["landmarks"].sum(1), 1)
+    plain = cross_validate(pipe, ds, images, res["joints"], n_folds=3, methods=("fusion",),
+                           cue_sets=("pose_hands_gaze",), unbalanced=False, landmarks=False)
+    assert "fusion/pose_hands_gaze+landmarks" not in plain["pred"] and plain["extra_scores"] == {}
+    np.testing.assert_array_equal(plain["pred"]["fusion/pose_hands_gaze"], cv["pred"]["fusion/pose_hands_gaze"])
+    assert res["proba"].shape == res["proba_paper"].shape == (len(ds), 3)
     with pytest.raises(ValueError, match="landmark"):
         cross_validate(pipe, ds, images, res["joints"], n_folds=3, train_only=np.zeros(len(ds), bool))
 
@@ -396,3 +403,74 @@ def test_classifier_state_rebuilds_the_same_predictions_without_pickles(tmp_path
         cues.LandmarkCueClassifier.from_state({**meta, "format": "other"}, arrays, where="cue.npz")
     with pytest.raises(cues.LandmarkCueError, match="not fitted"):
         cues.LandmarkCueClassifier().state()
+
+
+# ------------------------------------------------------------------ notebook 10's rows (realphoto/landmark_report.py)
+def _report_case():
+    """12 photos of 4 classes with hand-made predictions and what the models 'found'."""
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    names = np.repeat(["texting_message", "phoning", "drinking", "reading"], 3)
+    y = np.array([1, 1, 1, 2, 2, 2, 0, 0, 0, 0, 0, 0])
+    preds = {lr.PAPER: np.array([1, 1, 0, 2, 0, 0, 2, 2, 0, 1, 1, 0]),
+             lr.WITH_CUE: np.array([1, 1, 1, 2, 2, 0, 2, 0, 0, 1, 0, 0]),
+             "fusion/pose_only+landmarks": np.zeros(12, int),
+             "landmark_cue": np.array([1, 0, 0, 2, 2, 2, 0, 0, 0, 0, 0, 0])}
+    lm = L.empty(12)
+    lm.pose_found[:10] = True
+    lm.hand_found[:8, 0] = True
+    lm.hand_found[:4, 1] = True
+    return lr, names, y, preds, lm
+
+
+def test_report_rows_on_hand_made_predictions():
+    lr, names, y, preds, lm = _report_case()
+    rows = {r[0]: r for r in lr.accuracy_rows(y, preds, n_boot=50)}
+    paper, cue = rows[lr.METHODS[lr.PAPER]], rows[lr.METHODS[lr.WITH_CUE]]
+    assert paper[1:4] == pytest.approx([1 / 3, 2 / 3, 1 / 3]) and np.isnan(paper[6])
+    assert cue[1:4] == pytest.approx([2 / 3, 1.0, 2 / 3]) and cue[5] == pytest.approx((2 / 3 + 1 + 2 / 3) / 3)
+    assert cue[6] == pytest.approx(cue[5] - paper[5]) and cue[7] <= cue[6] <= cue[8]
+    shares = {r[0]: r for r in lr.phone_share_rows(names, y, preds)}
+    assert list(shares) == ["texting_message", "phoning", "drinking", "reading"]
+    assert shares["drinking"][1:] == ["none", 3, pytest.approx(2 / 3), pytest.approx(1 / 3), 0.0]
+    assert shares["reading"][3:] == [pytest.approx(2 / 3), pytest.approx(1 / 3), 0.0]
+    det = {r[0]: r for r in lr.detection_rows(lm, y, preds)}
+    assert det["all photos"][1:3] == [12, 1.0] and det["no body was found"][1] == 2
+    assert det["a hand was found"][1] == 8 and det["no hand was found"][1] == 4 and det["both hands were found"][1] == 4
+    # the 4 photos without a hand are all "none" (reading): balanced = their none recall
+    assert det["no hand was found"][4] == pytest.approx(3 / 4)
+
+
+def test_report_names_what_does_not_fit():
+    lr, names, y, preds, lm = _report_case()
+    with pytest.raises(lr.LandmarkReportError, match="cross_validate with landmarks=True"):
+        lr.predictions({"pred": {lr.PAPER: preds[lr.PAPER]}})
+    with pytest.raises(lr.LandmarkReportError, match="predictions 'landmark_cue' have shape"):
+        lr.accuracy_rows(y, {**preds, "landmark_cue": np.zeros(3, int)})
+    with pytest.raises(lr.LandmarkReportError, match="11 landmark rows for 12 photos"):
+        lr.detection_rows(lm.subset(np.arange(11)), y, preds)
+    with pytest.raises(lr.LandmarkReportError, match="2 class names for 12 photos"):
+        lr.phone_share_rows(names[:2], y, preds)
+
+
+def test_report_pose_rows_count_a_missing_body_as_wrong():
+    lr = pytest.importorskip("pedphone_lib.realphoto.landmark_report")
+    pose, vis = _pose(2)
+    lm = L.empty(2)
+    lm.pose, lm.pose_vis = pose.copy(), vis.copy()
+    lm.pose_vis[1] = np.nan
+    lm.pose[1] = np.nan                              # no body in the second box
+    targets = L.to_paper_joints(pose, vis)[0]
+    rows = lr.pose_rows(lm, targets, np.ones((2, 8)), np.array([[50, 20, 100, 200]] * 2, float))
+    assert [r[:2] for r in rows] == [[lr.POSE_ROW, 0.1], [lr.POSE_ROW, 0.2]]
+    assert rows[1][2:] == pytest.approx([0.5] * 8)
+
+
+def test_report_resolve_follows_the_parameter_and_the_installation(monkeypatch):
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    assert lr.resolve(False) == (False, "turned off (landmark_cue = False)")
+    monkeypatch.setattr(L, "available", lambda: (False, "no wheel for Python 3.13"))
+    assert lr.resolve(None) == (False, "no wheel for Python 3.13") and lr.resolve(True)[0] is False
+    monkeypatch.setattr(L, "available", lambda: (True, ""))
+    assert lr.resolve(None) == (True, "") and lr.resolve(True) == (True, "")

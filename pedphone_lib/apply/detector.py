@@ -25,8 +25,11 @@ and one box in three it returns is not a person.
 """
 from __future__ import annotations
 
+import time
+
 import cv2
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 # per detector: window size (w, h) px, height of the person inside it px, default shrink
 # (the median offset of the window from the true box on the street scene,
@@ -213,8 +216,6 @@ def clip_boxes(boxes, width: int, height: int) -> np.ndarray:
 def recall_by_height(truth_boxes, truth_frames, det_boxes, det_frames, bins=(0, 80, 120, 160, 240, 1e9),
                      iou: float = 0.5) -> list[dict]:
     """Fraction of true boxes matched (IoU >= ``iou``, one detection each) per height bin."""
-    from scipy.optimize import linear_sum_assignment
-
     truth_boxes, det_boxes = np.asarray(truth_boxes, float), np.asarray(det_boxes, float)
     truth_frames, det_frames = np.asarray(truth_frames), np.asarray(det_frames)
     hit = np.zeros(len(truth_boxes), bool)
@@ -250,8 +251,6 @@ def evaluate_detector(detector, truth, images: dict, bins=HEIGHT_BINS, iou: floa
     ``cpu_ms`` / ``wall_ms`` per frame (CPU time of this process: what the detector costs
     whatever else the machine runs).
     """
-    import time
-
     frames = sorted(images)
     B, F, good, cpu, wall = [], [], [], 0.0, 0.0
     for f in frames:

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from ..data.schema import DatasetError, load_dataset
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 VIDEO_EXT = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".webm"}
@@ -39,8 +40,6 @@ def expand_inputs(inputs) -> tuple[list[tuple[str, Path, dict]], dict[str, str]]
     """((kind, path, extra) per file to process, {input: reason} of folders that cannot be
     read): kind "image" or "video"; a dataset folder gives its images with
     ``extra["boxes"]``.  Raises :class:`PredictError` for a path that does not exist."""
-    from ..data.schema import DatasetError
-
     out, bad = [], {}
     for raw in inputs:
         p = Path(raw)
@@ -57,8 +56,6 @@ def expand_inputs(inputs) -> tuple[list[tuple[str, Path, dict]], dict[str, str]]
                     raise InputError(f"{p / 'scene.json'}: field 'video' must name a file in the folder")
                 out.append(("video", p / meta["video"], {}))
             elif (p / "manifest.json").is_file() and (p / "records.jsonl").is_file():
-                from ..data.schema import load_dataset
-
                 ds = load_dataset(p)
                 by_image: dict[str, list] = {}
                 for path, box in zip(ds.image_paths, ds.boxes):

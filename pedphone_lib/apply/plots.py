@@ -6,6 +6,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+from matplotlib.patches import Patch
 
 from ..constants import ACTIVITIES
 from ..data.schema import read_image
@@ -32,8 +36,6 @@ def read_video_frames(path, frames) -> dict:
 
 def show_photos(files, titles, width_ratios=None, height: float = 3.2):
     """One panel per annotated photo (files), titled; returns the figure."""
-    import matplotlib.pyplot as plt
-
     files = list(files)
     fig, axes = plt.subplots(1, len(files), figsize=(2.0 * len(files) + 1.5, height), squeeze=False,
                              gridspec_kw={"width_ratios": width_ratios} if width_ratios else None)
@@ -48,10 +50,6 @@ def show_photos(files, titles, width_ratios=None, height: float = 3.2):
 def show_frames(frames: dict, truth=None, ncols: int = 2):
     """Annotated video frames {index: RGB}, with the true boxes dashed in white when
     ``truth`` (the scene's ground truth) is given, so that a lagging or false box shows."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Rectangle
-
     keys = sorted(frames)
     nrows = int(np.ceil(len(keys) / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.6 * nrows), squeeze=False)
@@ -94,10 +92,6 @@ def plot_track_activity(truth, matched: dict):
     """One row per true pedestrian: the true activity over frames (black), the matched
     track's predicted activity (green right, red wrong) and the frames where no track
     covered the person (grey band); returns the figure."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     people = sorted(set(truth.sequence))
     fig, axes = plt.subplots(len(people), 1, figsize=(8, 1.05 * len(people) + 0.9), sharex=True, squeeze=False)
     for ax, pid in zip(axes[:, 0], people):

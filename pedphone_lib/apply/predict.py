@@ -32,6 +32,13 @@ part-way keeps none of its records unless ``--keep-partial``.  Exit status
 
 The output folder is checked before any work: it must be new, empty, or an earlier
 ``predict`` output (replaced only with ``--overwrite``), and not inside an input.
+
+A bundle fitted with the landmark cue (beyond the paper) decides photos with it: each image
+record then also holds ``landmark_cue`` (the cue's probabilities) and ``activity_paper_cues``
+(the paper's fusion's answer).  Where the landmark models are not installed (Python 3.13 has no
+mediapipe wheel) the run goes on with the paper's fusion of the same bundle: a warning says so
+on stderr and ``predictions.meta.json``'s ``landmark_cue`` records ``used: false`` and the
+reason; the exit status is unchanged.  Videos keep the paper's fusion (the tracker's scheme).
 """
 from __future__ import annotations
 
@@ -43,12 +50,19 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
+import torch
 
-from ..constants import ACTIVITIES, SKELETON_EDGES
-from ..data.schema import DatasetError
+from .. import io as pio
+from ..constants import ACTIVITIES, JOINTS, SKELETON_EDGES
+from ..data.scene import open_video_writer
+from ..data.schema import DatasetError, read_image
+from ..io import OutputDirError, check_owned_output_dir
 from .bundle import ModelBundleError
-from .inputs import (InputError, PredictError, boxes_for, check_boxes, expand_inputs, plain_number,
-                     read_boxes)
+from .detector import HogPedestrianDetector
+from .inputs import InputError, PredictError, boxes_for, check_boxes, expand_inputs, plain_number, read_boxes
+from .model import PedestrianActivityModel
+from .tracks import MultiPedestrianTracker, result_records
 
 COLOURS = {0: (60, 180, 75), 1: (255, 140, 0), 2: (220, 40, 60)}   # RGB per activity
 SHORT = {0: "none", 1: "texting", 2: "call"}
@@ -59,8 +73,6 @@ RESULTS, META = "predictions.jsonl", "predictions.meta.json"
 # ------------------------------------------------------------------------------ drawing
 def annotate(image: np.ndarray, records: list[dict]) -> np.ndarray:
     """A copy of an RGB image with each person's box, skeleton, label and confidence."""
-    from ..constants import JOINTS
-
     img = np.ascontiguousarray(image).copy()
     H = img.shape[0]
     th = max(1, int(round(H / 320)))
@@ -103,8 +115,6 @@ def written_by_predict(name: str) -> bool:
 def check_out(out, inputs=(), overwrite: bool = False) -> Path:
     """``out`` if ``predict`` may write there (see the module doc); else
     :class:`~pedphone_lib.io.OutputDirError` naming it.  Checked before any work."""
-    from ..io import check_owned_output_dir
-
     return check_owned_output_dir(out, "--out", written_by_predict, overwrite=overwrite, inputs=inputs,
                                   what_it_holds="a predict output (predictions.jsonl, annotated copies)")
 
@@ -129,8 +139,6 @@ def _unique(out: Path, stem: str, suffix: str, used: set) -> Path:
 def predict_image(model, path: Path, boxes, detector) -> tuple[np.ndarray, list[dict]]:
     """(RGB image, records) of one image file; :class:`InputError` for an image or boxes
     that cannot be used (checked before the detector and the networks see them)."""
-    from ..data.schema import read_image
-
     if isinstance(boxes, dict):
         raise InputError(f"{path}: its boxes are given per frame (an object of frames), but it is an image: "
                          "give a list of [x, y, w, h] boxes")
@@ -158,11 +166,6 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
     say), ``size`` and ``annotated`` (the video written).  The given boxes and the frame size
     are checked before the first frame is processed (:class:`InputError`).  If processing
     fails part-way the annotated video is removed, or kept with ``keep_partial``."""
-    from tqdm import tqdm
-
-    from ..data.scene import open_video_writer
-    from .tracks import MultiPedestrianTracker, result_records
-
     info = {} if info is None else info
     if boxes is not None and not isinstance(boxes, dict):
         raise InputError(f"{path}: the boxes of a video must be given per frame ({{\"frame\": [[x, y, w, h], ...]}})")
@@ -297,17 +300,17 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 3, detec
                 progress: bool = True, log=print, overwrite: bool = False, keep_partial: bool = False) -> dict:
     """Everything ``predict`` does (see the module doc).  Returns {"inputs": [per-input
     entry: file, kind, status, reason, records, frames...], "ok": [...], "failed": {file:
-    reason}, "n_records": int, "files": {input: annotated copy}, "exit_code": int, "seconds"}."""
-    from .. import io as pio
-    from .detector import HogPedestrianDetector
-    from .model import PedestrianActivityModel
-
+    reason}, "n_records": int, "files": {input: annotated copy}, "exit_code": int, "seconds", "landmark_cue":
+    the model's landmark_status()}."""
     out = check_out(out, inputs, overwrite)
     items, unreadable = expand_inputs(inputs)
     if not items and not unreadable:
         raise PredictError(f"no images or videos in {list(map(str, inputs))}")
     boxes = read_boxes(boxes_file) if boxes_file else None
     model = PedestrianActivityModel.load(model_path, log=log)   # a bad bundle raises ModelBundleError here
+    landmark = model.landmark_status()
+    if landmark["in_bundle"] and not landmark["used"]:
+        print(f"warning: {landmark['reason']}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     _remove_staging(out)
     detector = HogPedestrianDetector(min_height=min_height)
@@ -320,7 +323,6 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 3, detec
     for e in entries:
         print(f"error: {e['file']}: {e['reason']} (skipped)", file=sys.stderr)
     t0 = time.perf_counter()
-    from tqdm import tqdm
 
     with open(tmp, "w") as f:
         for kind, path, extra in tqdm(items, desc="files", disable=not progress or len(items) < 2, leave=False):
@@ -353,7 +355,7 @@ def run_predict(model_path, inputs, out, boxes_file=None, budget: int = 3, detec
               "failed": {e["file"]: e["reason"] for e in entries if e["status"] in ("skipped", "partial")},
               "files": {e["file"]: e["annotated"] for e in entries if "annotated" in e},
               "exit_code": exit_code(entries), "seconds": round(time.perf_counter() - t0, 1),
-              "model": str(model_path)}
+              "model": str(model_path), "landmark_cue": landmark}
     os.replace(tmp, out / RESULTS)
     pio.write_json(out / META, result)
     return result
@@ -381,11 +383,7 @@ def summary_lines(res: dict) -> list[str]:
 
 def predict_cli(args) -> int:
     """Entry point of ``python -m pedphone_lib predict`` (exit status: see :func:`exit_code`)."""
-    from ..io import OutputDirError
-
     if getattr(args, "threads", None):
-        import torch
-
         torch.set_num_threads(int(args.threads))
         cv2.setNumThreads(int(args.threads))
     try:

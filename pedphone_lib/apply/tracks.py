@@ -26,10 +26,14 @@ from __future__ import annotations
 
 import copy
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
+from ..constants import ACTIVITIES
+from ..tracking.particle_filter import GPDMParticleFilter, advance_together, blas_threads
 from .detector import clip_boxes, iou_matrix
 
 
@@ -47,8 +51,6 @@ def associate(track_boxes, det_boxes, min_iou: float = 0.3, max_shift: float | N
     Returns (matches (M, 2) int array of (track row, detection row), unmatched track rows,
     unmatched detection rows).
     """
-    from scipy.optimize import linear_sum_assignment
-
     a, b = np.asarray(track_boxes, float).reshape(-1, 4), np.asarray(det_boxes, float).reshape(-1, 4)
     nt, nd = len(a), len(b)
     if nt == 0 or nd == 0:
@@ -178,8 +180,6 @@ class MultiPedestrianTracker:
         self.counts = {"frames": 0, "detector_runs": 0, "local_searches": 0, "pose_runs": 0, "esvm_runs": 0}
         self._pf_template = None
         if self.use_tracker:
-            from ..tracking.particle_filter import GPDMParticleFilter
-
             # the filter's per-model caches (candidate poses, variance grids) are the same
             # for every track: built once here, each track gets a shallow copy with its own state
             self._pf_template = GPDMParticleFilter(list(self.model.bank_.values()), n_particles=self.n_particles,
@@ -321,8 +321,6 @@ class MultiPedestrianTracker:
         """The detector in a second thread: a run started at frame t is matched at frame
         t + ``detector_lag`` against the tracks' boxes of frame t (always then, waiting if it
         is not done, so that the results do not depend on the machine's speed)."""
-        from concurrent.futures import ThreadPoolExecutor
-
         H, W = image.shape[:2]
         self._carry(frame, W, H)
         if self._pending is not None and frame >= self._pending[1] + self.detector_lag:
@@ -358,8 +356,6 @@ class MultiPedestrianTracker:
     # ------------------------------------------------------------------ one frame
     def step(self, frame: int, image: np.ndarray, boxes=None, ids=None) -> list[dict]:
         """Process one RGB frame; returns one result dict per track (see :meth:`_result`)."""
-        from ..tracking.particle_filter import blas_threads
-
         with blas_threads(self.blas_threads):
             return self._step(frame, image, boxes, ids)
 
@@ -380,8 +376,6 @@ class MultiPedestrianTracker:
         t0 = time.perf_counter()
         filters = [tr.filter for tr in trs if tr.filter is not None]
         if filters:
-            from ..tracking.particle_filter import advance_together
-
             advance_together(filters, frame)
         self.timings["tracker"] += time.perf_counter() - t0
         # pose network + gaze network on the scheduled tracks, in one batch each
@@ -473,8 +467,6 @@ def match_to_truth(records: list[dict], truth, min_iou: float = 0.5) -> dict:
     Returns (arrays over truth rows): ``track`` (N,) matched track id or -1, ``pred`` (N,)
     predicted class or -1, ``iou`` (N,); and ``n_unmatched_predictions``.
     """
-    from ..constants import ACTIVITIES
-
     n = len(truth)
     track, pred, iou = np.full(n, -1), np.full(n, -1), np.zeros(n)
     by_frame: dict[int, list] = {}

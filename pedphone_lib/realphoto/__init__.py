@@ -14,12 +14,14 @@
 - :mod:`.landmarks` beyond the paper: MediaPipe's body and hand landmarks on every person box
   (the only module that imports mediapipe, lazily; :func:`.landmarks.available` says whether it can);
 - :mod:`.landmark_cues` their features and a classifier trained on the source classes, whose
-  scores the fusion may read (``RealPhotoPipeline(landmark_cues=True)``, off by default).
+  scores the fusion may read (``RealPhotoPipeline(landmark_cues=True)``, off by default);
+- :mod:`.landmark_report` that cue's cross-validated rows for notebook 10: PCK, accuracy with
+  and without it, phone shares per source class, accuracy by what the landmark models found.
 """
 from .crossval import cross_validate, fold_cue_auc, keypoint_joints
 from .figures import plot_confusions, plot_examples, show_in_image_frame
 from .fusion_variants import balance_fusion, balanced_rows, classifier_variant
-from .pipeline import (SETTINGS, Cues, RealPhotoError, RealPhotoPipeline, derived_objects, pose_targets,
+from .pipeline import (Cues, RealPhotoError, RealPhotoPipeline, SETTINGS, derived_objects, pose_targets,
                        read_set_images, upstream_files)
 
 __all__ = ["Cues", "RealPhotoError", "RealPhotoPipeline", "SETTINGS", "balance_fusion", "balanced_rows",

@@ -6,8 +6,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ..constants import N_CLASSES
+from ..classify.diagnosis import annotated_or_estimated
+from ..classify.fusion import CUE_SETS
+from ..constants import JOINTS, N_CLASSES
 from ..data.schema import PedestrianSet
+from ..data.stanford40 import folds_by_label
 from ..metrics import accuracy_summary, cue_auc
 from .fusion_variants import classifier_variant, extended_fusion
 from .pipeline import RealPhotoPipeline, derived_objects
@@ -16,7 +19,8 @@ from .pipeline import RealPhotoPipeline, derived_objects
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
                    joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
-                   progress=None, extra: dict | None = None, train_only: np.ndarray | None = None) -> dict:
+                   progress=None, extra: dict | None = None, train_only: np.ndarray | None = None,
+                   landmarks: bool | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -38,17 +42,16 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     "fusion/pose_hands_gaze+<name>", "fusion/pose_only+<name>" and "fusion/<name>_only": the
     fusion SVMs of the same kind with those columns beside the paper's.
 
-    With ``pipe.landmark_cues`` the landmark cue's cross-fitted scores join ``extra`` as
-    ``"landmarks"`` (the predictions "fusion/pose_hands_gaze+landmarks", ...).
+    With ``landmarks`` (None: ``pipe.landmark_cues``) the landmark cue's cross-fitted scores
+    join ``extra`` as ``"landmarks"`` (the predictions "fusion/pose_hands_gaze+landmarks", ...).
+    ``extra_scores`` {name: (N, 3)} holds each extra cue's own held-out scores (for the
+    landmark cue: its classifier's activity probabilities, the cue alone).
 
     ``train_only`` (N,) bool marks rows that join every fold's training set and are never
     scored (their ``folds`` entry is -1 and their predictions stay -1): e.g. photos of other
     classes added as more variety of "none".  The folds are drawn over the other rows alone,
     so the scored rows fall into the same folds with and without them.
     """
-    from ..classify.fusion import CUE_SETS
-    from ..data.stanford40 import folds_by_label
-
     cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
     y = np.asarray(ds.activity, int)
     boxes = np.asarray(ds.boxes, float)
@@ -56,7 +59,8 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     n = len(ds)
     if train_only is not None and extra:
         raise ValueError("cross_validate: extra cue scores cover the scored rows only; give extra or train_only")
-    if getattr(pipe, "landmark_cues", False) and train_only is not None:
+    landmarks = bool(getattr(pipe, "landmark_cues", False)) if landmarks is None else bool(landmarks)
+    if landmarks and train_only is not None:
         raise ValueError("cross_validate: the landmark cue's scores cover the scored rows only; "
                          "turn landmark_cues off or give no train_only")
     scored = np.ones(n, bool) if train_only is None else ~np.asarray(train_only, bool)
@@ -64,7 +68,7 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
         raise ValueError(f"cross_validate: train_only has shape {np.shape(train_only)}, expected ({n},)")
     folds = np.full(n, -1, np.int64)
     folds[scored] = folds_by_label(np.asarray(strat)[scored], n_folds, pipe.seed)
-    if getattr(pipe, "landmark_cues", False):    # beyond the paper: 3 more fusion columns (see RealPhotoPipeline)
+    if landmarks:    # beyond the paper: 3 more fusion columns (see RealPhotoPipeline)
         extra = {**(extra or {}), "landmarks": pipe.landmark_scores_cv(ds, images, folds)}
     cues = pipe.compute_cues(images, boxes, joints, training=True)
     objects = derived_objects(ds, joints)
@@ -117,16 +121,13 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
             progress(f + 1, n_folds)
     return {"folds": folds, "pred": pred, "proba": proba, "terms": terms, "idx": idx,
             "best_exemplar": best, "best_exemplar_hand": best_hand, "best_p": best_p, "objects": objects,
-            "cues": cues}
+            "cues": cues, "extra_scores": {name: np.asarray(sc["test"], float) for name, sc in (extra or {}).items()}}
 
 
 def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:
     """The estimated joints (N, J, 2) with the joints ``names`` (all when None) taken from
     ``keypoints`` (N, J, 2, NaN where missing) wherever those exist: the pose diagnosis's
     "what if these joints were as good as the detector's"."""
-    from ..classify.diagnosis import annotated_or_estimated
-    from ..constants import JOINTS
-
     est = np.asarray(estimated, float)
     kp_all = np.asarray(keypoints, float)
     if est.shape != kp_all.shape:
@@ -145,8 +146,6 @@ def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np
     """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
     fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
     cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
-    from ..data.stanford40 import folds_by_label
-
     y = np.asarray(ds.activity, int)
     strat = ds.class_names if hasattr(ds, "class_names") else y
     folds = folds_by_label(strat, n_folds, pipe.seed)

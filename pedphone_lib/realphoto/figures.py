@@ -4,11 +4,14 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+import matplotlib.pyplot as plt
 
-from ..classify.viz import pedestrian_crop
-from ..constants import N_CLASSES
+from ..classify.viz import baseline_line, confusion_panel, majority_baseline, pedestrian_crop
+from ..constants import ACTIVITIES, N_CLASSES
 from ..data.schema import PedestrianSet
+from ..gaze.plots import show_gaze
 from ..metrics import balanced_accuracy, confusion_matrix, overall_accuracy
+from ..plotting import draw_skeleton
 
 
 def show_in_image_frame(ax, image, box, pad: float = 0.08):
@@ -33,10 +36,6 @@ def plot_examples(ds: PedestrianSet, images: Sequence[np.ndarray], rows: Sequenc
     person (when ``gaze_maps`` (N, 13, 13) is given).  Bottom: the held-out evidence terms
     (gaze eq. 7, hand eq. 8, pose prior eq. 9) for each class.
     """
-    import matplotlib.pyplot as plt
-
-    from ..plotting import draw_skeleton
-
     rows = list(rows)
     n_r = 3 if gaze_maps is not None else 2
     fig, axes = plt.subplots(n_r, len(rows), figsize=(2.1 * len(rows), 2.3 * n_r),
@@ -61,8 +60,6 @@ def plot_examples(ds: PedestrianSet, images: Sequence[np.ndarray], rows: Sequenc
         ax.set_title(f"{cls}pred {short[int(pred[i])]} / true {short[int(y[i])]}", fontsize=7,
                      color="#2ca02c" if ok else "#d62728")
         if gaze_maps is not None:
-            from ..gaze.plots import show_gaze
-
             show_gaze(axes[1, k], images[i], ds.boxes[i], gaze_maps[i], frame_scale)
             axes[1, k].set_xticks([])
             axes[1, k].set_yticks([])
@@ -87,10 +84,6 @@ def plot_confusions(y_true, preds: dict[str, np.ndarray], titles: dict[str, str]
     """One confusion-matrix panel per method (rows true, columns predicted, counts), each titled
     with its overall and balanced accuracy; the figure's title gives both for always answering the
     most common activity, the baseline every panel is read against."""
-    import matplotlib.pyplot as plt
-
-    from ..classify.viz import confusion_panel, majority_baseline
-
     fig, axes = plt.subplots(1, len(preds), figsize=(2.6 * len(preds), 3.0), squeeze=False, layout="constrained")
     for ax, (name, p) in zip(axes[0], preds.items()):
         cm = confusion_matrix(y_true, p, N_CLASSES)
@@ -107,8 +100,6 @@ def plot_balanced_accuracy(summaries: dict[str, dict], baseline: str | None = No
     one horizontal bar each, against always answering one class (1 / classes, dashed) and, when
     ``baseline`` names one of the methods, that method's value (dotted).  A method that recognises
     no photo of some class is hatched.  Returns the figure."""
-    import matplotlib.pyplot as plt
-
     names = list(summaries)
     bal = [summaries[n]["balanced_accuracy"] for n in names]
     fig, ax = plt.subplots(figsize=(7.0, 0.42 * len(names) + 1.6), layout="constrained")
@@ -139,9 +130,6 @@ def plot_learning_curve(points: np.ndarray, baselines: dict[str, float] | None =
     :func:`~pedphone_lib.realphoto.pretrain.learning_curve`; the accuracy panel carries always
     answering one class (1 / classes) and each of ``baselines`` (label -> balanced accuracy) as
     labelled dashed lines.  Returns the figure."""
-    from ..classify.viz import baseline_line
-
-    import matplotlib.pyplot as plt
 
     sizes = np.unique(points[:, 0])
     fig, axes = plt.subplots(1, 2, figsize=(7.5, 2.8))
@@ -157,5 +145,43 @@ def plot_learning_curve(points: np.ndarray, baselines: dict[str, float] | None =
     for (name, v), colour in zip((baselines or {}).items(), ("tab:red", "tab:purple", "tab:brown")):
         baseline_line(axes[1], v, name, colour=colour)
     axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_landmark_cue(accuracy: Sequence[Sequence], shares: Sequence[Sequence], target_balanced: float,
+                      target_share: float, confusers: Sequence[str] = ()):
+    """The landmark cue in two panels: left, recall per activity and balanced accuracy of each
+    method (rows of :func:`~.landmark_report.accuracy_rows`) with the balanced target dashed;
+    right, per source class the share of photos sent to a phone class without the cue, with it
+    and by the cue alone (rows of :func:`~.landmark_report.phone_share_rows`), the ``confusers``'
+    names in bold, the share target dashed.  Returns the figure."""
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), gridspec_kw={"width_ratios": [1, 1.4]})
+    ax = axes[0]
+    groups = [a.replace("_", " ") for a in ACTIVITIES] + ["balanced"]
+    width = 0.8 / max(len(accuracy), 1)
+    for k, row in enumerate(accuracy):
+        vals = [row[1 + i] for i in range(len(ACTIVITIES))] + [row[1 + len(ACTIVITIES) + 1]]
+        ax.bar(np.arange(len(groups)) + (k - (len(accuracy) - 1) / 2) * width, vals, width, label=row[0])
+    ax.axhline(target_balanced, color="black", ls="--", lw=1, label=f"balanced target {target_balanced:.2f}")
+    ax.set_xticks(range(len(groups)), groups, fontsize=8)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("recall / balanced accuracy (cross-validated)", fontsize=8)
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)   # below: bars reach 1
+    ax = axes[1]
+    labels = ("without the cue", "with the cue", "cue alone")
+    width = 0.8 / len(labels)
+    for k, lab in enumerate(labels):
+        ax.bar(np.arange(len(shares)) + (k - 1) * width, [r[3 + k] for r in shares], width, label=lab)
+    ax.axhline(target_share, color="black", ls="--", lw=1, label=f"confuser target {target_share:.0%}")
+    ax.set_xticks(range(len(shares)), [str(r[0]).replace("_", " ") for r in shares], rotation=30, ha="right",
+                  fontsize=7)
+    for tick, r in zip(ax.get_xticklabels(), shares):
+        tick.set_fontweight("bold" if r[0] in confusers else "normal")
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("share sent to texting or phone call", fontsize=8)
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.32), ncol=4)
+    fig.suptitle("the landmark cue (MediaPipe, beyond the paper): accuracy and photos sent to a phone class",
+                 fontsize=9)
     fig.tight_layout()
     return fig

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from sklearn.base import clone
 
+from ..classify.late_fusion import LateFusionSVM
 from ..constants import N_CLASSES
 
 
@@ -31,8 +32,6 @@ def balance_fusion(clf, cues=None, probability: bool = True):
     """Refit ``clf``'s fusion SVMs on class-balanced copies of its cross-validated train
     score vectors (the SVC equivalent of class weights inversely proportional to frequency).
     ``probability`` False skips the Platt fits (``decide`` only, no ``decide_proba``)."""
-    from ..classify.late_fusion import LateFusionSVM
-
     cues = clf.cues if cues is None else cues
     kernel, quiet = clf.kernel, getattr(clf, "quiet", False)
     if kernel == "cv":
@@ -47,16 +46,16 @@ def balance_fusion(clf, cues=None, probability: bool = True):
     return clf
 
 
-def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True):
+def extended_fusion(clf, extra_train: np.ndarray, cues: str = "pose_hands_gaze", balance: bool = True,
+                    probability: bool = False):
     """A fusion SVM of the fitted ``clf``'s kind (kernel, C) on its cross-validated train score
     vectors with the columns ``extra_train`` (N_train, k) appended (class-balanced rows when
-    ``balance``, as :func:`balance_fusion`): the paper's cues with a cue beyond them."""
-    from ..classify.late_fusion import LateFusionSVM
-
+    ``balance``, as :func:`balance_fusion`): the paper's cues with a cue beyond them.
+    ``probability``: also fit its Platt sigmoids (``predict_proba``)."""
     S = np.hstack([clf.train_scores_, np.asarray(extra_train, float)])
     rows = balanced_rows(clf.y_) if balance else np.arange(len(clf.y_))
     kernel = "linear" if clf.kernel == "cv" else clf.kernel
-    return LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed, probability=False,
+    return LateFusionSVM(cues=cues, C=clf.C, kernel=kernel, gamma=clf.gamma, seed=clf.seed, probability=probability,
                          extra_columns=S.shape[1] - 3 * N_CLASSES).fit(S[rows], clf.y_[rows])
 
 

@@ -27,6 +27,18 @@ from typing import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+import cv2
+from sklearn.metrics import roc_auc_score
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from threadpoolctl import threadpool_limits
+from ..data.schema import content_key
+from ..data.stanford40 import derive_objects
+from ..hands.hog import hog_features
+from ..hands.window import crop_patches, hand_centres, hand_windows
+from ..io import read_npz_cache, save_npz
+from ..keys import array_key, json_key
 
 # Per-hand object labels; index 0 is every hand without one of the listed objects.
 HAND_OBJECT_LABELS = ("other", "phone", "cup", "cigarette", "book", "camera", "umbrella", "leash")
@@ -53,8 +65,6 @@ def hand_labels(joints: np.ndarray, class_names: Sequence[str]) -> np.ndarray:
     """Object label (N, 2) int, [right, left] hand, indices into :data:`HAND_OBJECT_LABELS`:
     the class's object in the hand(s) that :func:`~pedphone_lib.data.stanford40.derive_objects`
     says hold it (from ``joints`` (N, 8, 2) px), 0 ("other") elsewhere."""
-    from ..data.stanford40 import derive_objects
-
     names = np.asarray(class_names).astype(str)
     holder = derive_objects(np.asarray(joints, float), names)[1]
     obj = np.array([HAND_OBJECT_LABELS.index(CLASS_HAND_OBJECT[c]) if c in CLASS_HAND_OBJECT else 0
@@ -66,8 +76,6 @@ def colour_histogram(patches: np.ndarray, hue_bins: int = HUE_BINS, sat_bins: in
     """Hue x saturation histogram (M, hue_bins * sat_bins + 1) of RGB patches (M, s, s, 3)
     uint8, plus one bin for the dark pixels (value < 0.2, whose hue means nothing); square
     roots of the shares, so that two patches compare by the Hellinger distance."""
-    import cv2
-
     p = np.asarray(patches, np.uint8)
     out = np.zeros((len(p), hue_bins * sat_bins + 1), np.float32)
     for k, patch in enumerate(p):
@@ -90,9 +98,6 @@ def patch_features(images: Sequence[np.ndarray], joints: np.ndarray, boxes: np.n
     Returns features (N, 2, D) float32 ([right, left]; D = HOG dim + colour bins) and
     valid (N, 2) bool (False where the elbow or wrist is missing: zero features).
     """
-    from ..hands.hog import hog_features
-    from ..hands.window import crop_patches, hand_centres, hand_windows
-
     joints, boxes = np.asarray(joints, float), np.asarray(boxes, float)
     if len(images) != len(joints) or len(boxes) != len(joints):
         raise ValueError(f"patch_features: {len(images)} images, {len(joints)} joints and {len(boxes)} boxes differ")
@@ -137,16 +142,11 @@ class HandObjectClassifier(BaseEstimator, ClassifierMixin):
 
     def fit(self, X, y) -> "HandObjectClassifier":
         """X (M, D) features of M hand windows, y (M,) labels in range(len(HAND_OBJECT_LABELS))."""
-        from sklearn.linear_model import LogisticRegression
-        from sklearn.pipeline import make_pipeline
-        from sklearn.preprocessing import StandardScaler
-
         X, y = np.asarray(X, np.float64), np.asarray(y, np.int64)
         if X.ndim != 2 or len(X) != len(y):
             raise ValueError(f"HandObjectClassifier.fit: X (M, D) and y (M,) expected, got {X.shape} and {y.shape}")
         if len(np.unique(y)) < 2:
             raise ValueError(f"HandObjectClassifier.fit: needs at least two labels, got {np.unique(y).tolist()}")
-        from threadpoolctl import threadpool_limits
 
         # one BLAS thread: lbfgs's small matrix products only spin against each other on a
         # busy machine (measured: a fit 5 times slower with the default threads on 2 cores)
@@ -159,7 +159,6 @@ class HandObjectClassifier(BaseEstimator, ClassifierMixin):
     def predict_proba(self, X) -> np.ndarray:
         """(M, len(HAND_OBJECT_LABELS)) probabilities; a label absent from training gets 0."""
         out = np.zeros((len(X), len(HAND_OBJECT_LABELS)))
-        from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1, user_api="blas"):
             out[:, self.classes_] = self.model_.predict_proba(np.asarray(X, np.float64))
@@ -233,8 +232,6 @@ def object_auc(scores: np.ndarray, class_names: Sequence[str], pairs=(("texting_
     """How well the photo scores separate each (phone class, confuser) pair: rows [phone
     class, confuser, ROC AUC of the "phone" score, ROC AUC of "phone" minus the confuser's
     own object (cup, cigarette, book, camera ...), photos]."""
-    from sklearn.metrics import roc_auc_score
-
     names = np.asarray(class_names).astype(str)
     scores = np.asarray(scores)
     phone = scores[:, HAND_OBJECT_LABELS.index("phone")]
@@ -260,10 +257,6 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
     the scores instead of recomputing them.  Returns :func:`nested_scores`' dict plus
     ``n_hands`` (evaluated windows) and ``n_other_hands``.
     """
-    from ..data.schema import content_key
-    from ..io import read_npz_cache, save_npz
-    from ..keys import array_key, json_key
-
     st = SETTINGS[profile]
     folds = np.asarray(folds)
     key = None

@@ -22,10 +22,17 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+import sklearn
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.impute import SimpleImputer
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
 
 from ..constants import ACTIVITIES, N_CLASSES
-from .landmarks import FINGER_BASES, FINGER_TIPS, HAND_WRIST, N_HAND, N_POSE, PALM_POINTS, P, Landmarks
+from .landmarks import (FINGER_BASES, FINGER_TIPS, HAND_WRIST, Landmarks, N_HAND, N_POSE, P, PALM_POINTS, POSE_POINTS,
+                        detect)
 
 # BlazePose's upper-body points (face, shoulders, elbows, wrists, the three hand points):
 # the first 23 of its 33, the rest being hips, legs and feet.
@@ -60,8 +67,6 @@ def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def feature_names() -> list[str]:
     """Names of :func:`landmark_features`' columns, in order."""
-    from .landmarks import POSE_POINTS
-
     names = []
     for i in UPPER_POINTS:
         names += [f"{POSE_POINTS[i]}_x", f"{POSE_POINTS[i]}_y"]
@@ -212,15 +217,9 @@ class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
 
     def _make(self):
         if self.model == "hgb":
-            from sklearn.ensemble import HistGradientBoostingClassifier
-
             return HistGradientBoostingClassifier(max_iter=self.max_iter, learning_rate=self.learning_rate,
                                                   max_leaf_nodes=self.max_leaf_nodes, l2_regularization=self.l2,
                                                   early_stopping=False, random_state=self.seed)
-        from sklearn.impute import SimpleImputer
-        from sklearn.linear_model import LogisticRegression
-        from sklearn.pipeline import make_pipeline
-        from sklearn.preprocessing import StandardScaler
 
         return make_pipeline(SimpleImputer(strategy="median", add_indicator=True, keep_empty_features=True),
                              StandardScaler(), LogisticRegression(C=self.C, max_iter=5000))
@@ -283,7 +282,6 @@ class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
         classifier predicts the same with the same scikit-learn version."""
         if not hasattr(self, "train_X_"):
             raise LandmarkCueError("LandmarkCueClassifier is not fitted: call fit() first")
-        import sklearn
 
         meta = {"format": self.STATE_FORMAT, "params": self.get_params(deep=False), "sklearn": sklearn.__version__}
         return meta, {"X": self.train_X_, "source": self.train_source_, "activity": self.train_activity_}
@@ -295,10 +293,24 @@ class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
             raise LandmarkCueError(f"{where}: format {meta.get('format')!r}, expected {cls.STATE_FORMAT!r}")
         if set(arrays) != {"X", "source", "activity"}:
             raise LandmarkCueError(f"{where}: arrays {sorted(arrays)}, expected ['X', 'activity', 'source']")
-        unknown = sorted(set(meta.get("params", {})) - set(cls().get_params()))
+        params = meta.get("params", {})
+        if not isinstance(params, dict):
+            raise LandmarkCueError(f"{where}: classifier parameters must be an object")
+        unknown = sorted(set(params) - set(cls().get_params()))
         if unknown:
             raise LandmarkCueError(f"{where}: unknown classifier parameters {unknown}")
-        return cls(**meta["params"]).fit(arrays["X"], arrays["source"], arrays["activity"])
+        for k, v in params.items():
+            # numbers are numbers (not text or lists); model and labels are checked by fit
+            if k not in ("model", "labels") and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                raise LandmarkCueError(f"{where}: classifier parameter {k!r} is {v!r}, expected a number")
+        X, source, activity = (np.asarray(arrays[k]) for k in ("X", "source", "activity"))
+        if X.ndim != 2 or X.dtype.kind != "f":
+            raise LandmarkCueError(f"{where}: training features {X.dtype} {X.shape}, expected float (N, F)")
+        if source.shape != (len(X),) or source.dtype.kind != "U" or activity.shape != (len(X),) \
+                or activity.dtype.kind not in "iu":
+            raise LandmarkCueError(f"{where}: source classes {source.dtype} {source.shape} and activities "
+                                   f"{activity.dtype} {activity.shape} must be text and integers, one per row")
+        return cls(**params).fit(X, source, activity)
 
     def class_proba(self, X: np.ndarray) -> np.ndarray:
         """(N, C) probabilities over the learned labels ``classes_``."""
@@ -416,8 +428,6 @@ def source_labels(ds) -> np.ndarray:
 def photo_features(images: Sequence, boxes: np.ndarray, cache=None, log=print) -> tuple[np.ndarray, Landmarks]:
     """(X (N, F), the :class:`Landmarks`) of N person boxes: :func:`~.landmarks.detect` (cached
     in ``cache``, an .npz path) then :func:`landmark_features`."""
-    from .landmarks import detect
-
     lm = detect(images, boxes, cache=cache, log=log)
     return landmark_features(lm, boxes), lm
 

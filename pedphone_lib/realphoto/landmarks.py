@@ -17,6 +17,7 @@ or heavy model) is refused.
 """
 from __future__ import annotations
 
+import sys
 import time
 import warnings
 from dataclasses import dataclass, fields
@@ -27,6 +28,8 @@ import numpy as np
 
 from .. import keys
 from ..constants import J, N_JOINTS
+from ..data.schema import read_image
+from ..io import read_npz_cache, save_npz
 
 # Bump when what a cached row holds or how it is computed changes: old caches are then rebuilt.
 LANDMARKS_VERSION = 1
@@ -82,9 +85,7 @@ class LandmarksUnavailable(RuntimeError):
 def available() -> tuple[bool, str]:
     """(True, "") when mediapipe's pose and hand solutions import and their models are in the
     wheel, else (False, the reason: not installed, a Python without wheels, a wrong version)."""
-    import sys
-
-    try:
+    try:  # mediapipe is optional (no wheel for every Python): imported only where it is used
         import mediapipe as mp
         from mediapipe.python.solutions import hands as _hands  # noqa: F401
         from mediapipe.python.solutions import pose as _pose  # noqa: F401
@@ -332,7 +333,7 @@ class _Models:
 
     def __init__(self, st: dict):
         require()
-        from mediapipe.python.solutions import hands, pose
+        from mediapipe.python.solutions import hands, pose  # optional package, checked by require()
 
         self.pose = pose.Pose(static_image_mode=True, model_complexity=st["pose_model_complexity"],
                               enable_segmentation=False, min_detection_confidence=st["min_detection_confidence"])
@@ -379,8 +380,6 @@ class _Models:
 
 def _load_image(image) -> np.ndarray:
     if isinstance(image, (str, Path)):
-        from ..data.schema import read_image
-
         return read_image(image)
     return np.asarray(image)
 
@@ -401,8 +400,6 @@ def detect(images: Sequence[np.ndarray | str | Path], boxes: np.ndarray, setting
         a :class:`Landmarks`.  Raises :class:`LandmarksUnavailable` when rows must be computed
         and mediapipe is not installed, LandmarkError on bad input.
     """
-    from ..io import read_npz_cache, save_npz
-
     st = check_settings(settings)
     boxes = np.asarray(boxes, float)
     n = len(images)

@@ -17,6 +17,10 @@ from typing import Sequence
 
 import numpy as np
 
+from ..data.stanford40 import available_classes, concat_sets
+from ..metrics import accuracy_summary, bootstrap_balanced_difference
+from .crossval import cross_validate
+from .pipeline import read_set_images
 from .pretrain import PRETRAIN_SETTINGS, PretrainError, pretrain_on_photos, pretraining_photos
 
 # Photos of the other classes added per profile by default (a seeded choice, as even across
@@ -79,8 +83,6 @@ def held_out_joints(pipe, root: str | Path, photos, images: Sequence[np.ndarray]
 def other_class_photos(root: str | Path, ds):
     """The photos of ``root``'s classes that ``ds`` (the evaluated set) does not hold: not its
     own classes' unscored photos, which carry their classes' labels, not "none"."""
-    from ..data.stanford40 import available_classes
-
     evaluated = set(np.asarray(ds.class_names).astype(str).tolist())
     return pretraining_photos(root, exclude_ids=ds.ids,
                               classes=[c for c in available_classes(root) if c not in evaluated])
@@ -101,10 +103,6 @@ def cross_validate_with_others(pipe, ds, images: Sequence[np.ndarray], joints: n
     Returns dict: ``pred`` {"fusion/pose_only", "fusion/pose_hands_gaze"[, "baseline"]: (N,)}
     for the rows of ``ds``; ``folds`` (N,); ``n_others``; ``classes`` of the added photos.
     """
-    from ..data.stanford40 import concat_sets
-    from .crossval import cross_validate
-    from .pipeline import read_set_images
-
     pool = other_class_photos(root, ds)
     rows = choose_others(pool, N_OTHERS[pipe.profile] if n_others is None else n_others, pipe.seed)
     others = pool.subset(rows)
@@ -125,8 +123,6 @@ def comparison_rows(y: np.ndarray, plain: dict, wider: dict, n_others: int, n_bo
     the baseline present in both ``plain`` and ``wider`` ({name: (N,) predictions}), the
     per-class recall and balanced accuracy trained without and with the other classes, and
     the paired bootstrap interval of the difference (with - without)."""
-    from ..metrics import accuracy_summary, bootstrap_balanced_difference
-
     names = (("fusion/pose_hands_gaze", "multi-cue fusion"), ("fusion/pose_only", "pose only (fusion)"),
              ("baseline", "baseline: person HOG + linear SVM"))
     out = []

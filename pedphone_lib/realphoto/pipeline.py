@@ -17,6 +17,8 @@
 """
 from __future__ import annotations
 
+import copy
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,8 +27,18 @@ from typing import Sequence
 import numpy as np
 
 from .. import paths
-from ..data.schema import PedestrianSet
+from ..classify import ActivityClassifier
+from ..data.schema import PedestrianSet, check_image_size, read_image
+from ..data.stanford40 import concat_sets, derive_objects, folds_by_label
+from ..gaze import GazeFeatureExtractor
+from ..hands import ExemplarSVMEnsemble
+from ..io import read_npz_cache, save_npz
+from ..keys import images_key, json_key
+from ..pose import PoseEstimator
+from . import landmark_cues as lc
 from .fusion_variants import balance_fusion, extended_fusion
+from .landmark_cues import photo_features
+from .landmarks import require
 
 # Per-profile settings of the real-photo pipeline.  Why the full profile's values: 16
 # fine-tuning epochs at lr 3e-3 (the synthetic fine-tuning's rate) fit the photos that 4 at
@@ -53,8 +65,6 @@ def read_set_images(ds: PedestrianSet) -> list[np.ndarray]:
     """Every row's RGB image, read once (rows sharing a file share the array); each checked
     against its record's ``image_size`` (:class:`~pedphone_lib.data.DatasetError` naming the
     row otherwise)."""
-    from ..data.schema import check_image_size, read_image
-
     cache: dict[str, np.ndarray] = {}
     out = []
     for i, p in enumerate(ds.image_paths):
@@ -104,8 +114,6 @@ def derived_objects(ds: PedestrianSet, joints: np.ndarray) -> np.ndarray:
     """Object in each hand (N, 2): derived from the class and ``joints`` for a Stanford 40 set
     (the photos carry no per-hand label), the dataset's own labels otherwise."""
     if hasattr(ds, "class_names"):
-        from ..data.stanford40 import derive_objects
-
         return derive_objects(joints, ds.class_names)[0]
     return np.asarray(ds.objects, np.int64)
 
@@ -194,9 +202,6 @@ class RealPhotoPipeline:
 
     # ------------------------------------------------------------------ upstream models
     def load_upstream(self) -> "RealPhotoPipeline":
-        from ..gaze import GazeFeatureExtractor
-        from ..pose import PoseEstimator
-
         p, s, pose, gaze = upstream_files(self.upstream_profile, self.seed if self.upstream_seed is None
                                           else self.upstream_seed)
         self.upstream_ = {"profile": p, "seed": s, "pose": str(pose), "gaze": str(gaze)}
@@ -221,8 +226,6 @@ class RealPhotoPipeline:
                  rows: np.ndarray | None = None, desc: str = "fine-tune"):
         """A copy of the synthetic-trained CPM fine-tuned on ``targets`` (N, 8, 2) px (NaN =
         unusable) of the photos ``rows``, with the trimmed loss."""
-        from ..pose import PoseEstimator
-
         self._need_upstream()
         rows = np.arange(len(boxes)) if rows is None else np.asarray(rows)
         rows = rows[np.isfinite(targets[rows]).all(-1).any(-1)]
@@ -230,7 +233,6 @@ class RealPhotoPipeline:
             rows = np.sort(np.random.default_rng(self.seed).choice(rows, self.max_finetune, replace=False))
         if len(rows) < 2:
             raise RealPhotoError(f"pose fine-tuning needs at least 2 photos with usable keypoints, got {len(rows)}")
-        import copy
 
         start = self.pose_start()
         st = copy.deepcopy(start.settings)
@@ -262,13 +264,6 @@ class RealPhotoPipeline:
         ``final`` is False) the arrays are stored there with a key of the photos, targets,
         settings and starting network, and reused while that key is unchanged.
         """
-        import json
-
-        from ..keys import images_key
-        from ..io import read_npz_cache, save_npz
-        from ..keys import json_key
-        from ..data.stanford40 import folds_by_label
-
         self._need_upstream()
         t0 = time.perf_counter()
         boxes = np.asarray(ds.boxes, float)
@@ -339,8 +334,6 @@ class RealPhotoPipeline:
 
     # ------------------------------------------------------------------ hands + gaze
     def new_ensemble(self):
-        from ..hands import ExemplarSVMEnsemble
-
         return ExemplarSVMEnsemble.for_profile(self.profile, seed=self.seed, device=self.device)
 
     def compute_cues(self, images: Sequence[np.ndarray], boxes: np.ndarray, joints: np.ndarray,
@@ -360,8 +353,6 @@ class RealPhotoPipeline:
     # ------------------------------------------------------------------ classifier
     def fit_classifier(self, boxes: np.ndarray, y: np.ndarray, objects: np.ndarray, cues: Cues):
         """The ESVM ensemble and the activity classifier on training cues; returns (ensemble, classifier)."""
-        from ..classify import ActivityClassifier
-
         t0 = time.perf_counter()
         ens = self.new_ensemble().fit_features(cues.hand, objects)
         p_train = ens.score_features(cues.hand)
@@ -390,8 +381,6 @@ class RealPhotoPipeline:
         images = read_set_images(train) if images is None else list(images)
         joints, boxes = self.estimate_joints(train, images)["joints"], np.asarray(train.boxes, float)
         if others is not None:
-            from ..data.stanford40 import concat_sets
-
             o_set, o_images, o_joints = others
             train, images = concat_sets(train, o_set), images + list(o_images)
             joints, boxes = np.concatenate([joints, o_joints]), np.concatenate([boxes, o_set.boxes])
@@ -406,35 +395,35 @@ class RealPhotoPipeline:
     def _landmark_cache(self, role: str) -> Path | None:
         return None if self.landmark_cache is None else Path(self.landmark_cache) / f"landmarks_{role}.npz"
 
+    def landmark_features(self, images: Sequence, boxes: np.ndarray, role: str = "cv"):
+        """(X (N, F), :class:`~.landmarks.Landmarks`) of N person boxes, cached under
+        ``landmark_cache`` as ``landmarks_<role>.npz`` (rows keyed by content, so a later call
+        on the same photos reads them back); :class:`~.landmarks.LandmarksUnavailable` where
+        the landmark models are not installed."""
+        require()
+        return photo_features(images, np.asarray(boxes, float), cache=self._landmark_cache(role), log=self.log)
+
     def fit_landmark_cue(self, train: PedestrianSet, images: Sequence[np.ndarray], boxes: np.ndarray):
         """The landmark classifier on every training photo (``landmark_classifier_``) and a
         fusion SVM of the fitted classifier's kind on the paper's cross-validated training
         score vectors with the landmark cue's cross-fitted probabilities beside them
         (``landmark_fusion_``)."""
-        from ..data.stanford40 import folds_by_label
-        from . import landmark_cues as lc
-        from .landmarks import require
-
-        require()
         st = lc.SETTINGS[self.profile]
         t0 = time.perf_counter()
-        X, _ = lc.photo_features(images, boxes, cache=self._landmark_cache("fit"), log=self.log)
+        X, _ = self.landmark_features(images, boxes, role="fit")
         src, y = lc.source_labels(train), np.asarray(train.activity, int)
         folds = folds_by_label(src, lc.fold_count(src, st["folds"]), self.seed)
         held = lc.cross_validated(X, src, y, folds, seed=self.seed, **st["classifier"])["proba"]
         self.landmark_classifier_ = lc.LandmarkCueClassifier(seed=self.seed, **st["classifier"]).fit(X, src, y)
-        self.landmark_fusion_ = extended_fusion(self.classifier_, held, self.cues, self.balance)
+        # with Platt probabilities: a saved model reports the probabilities of the fusion that decides
+        self.landmark_fusion_ = extended_fusion(self.classifier_, held, self.cues, self.balance, probability=True)
         self.timings["landmarks_fit"] = time.perf_counter() - t0
         return self
 
     def landmark_scores_cv(self, ds: PedestrianSet, images: Sequence[np.ndarray], folds: np.ndarray) -> dict:
         """The landmark cue's cross-fitted probabilities for the evaluation's ``folds``, as
         :func:`~.crossval.cross_validate` reads extra fusion columns (:func:`.landmark_cues.nested_scores`)."""
-        from . import landmark_cues as lc
-        from .landmarks import require
-
-        require()
-        X, _ = lc.photo_features(images, np.asarray(ds.boxes, float), cache=self._landmark_cache("cv"), log=self.log)
+        X, _ = self.landmark_features(images, np.asarray(ds.boxes, float), role="cv")
         st = lc.SETTINGS[self.profile]
         return lc.nested_scores(X, lc.source_labels(ds), np.asarray(ds.activity, int), folds, seed=self.seed,
                                 **st["classifier"])
@@ -447,8 +436,9 @@ class RealPhotoPipeline:
     def predict_set(self, test: PedestrianSet, images: Sequence[np.ndarray] | None = None) -> dict:
         """Predictions for a test set from its pixels and boxes only: dict with ``pred`` (N,),
         ``proba`` (N, 3), ``joints`` (N, 8, 2) and the evidence ``terms``; with
-        ``landmark_cues``, ``pred`` is the fusion's with the landmark columns, ``pred_paper``
-        the paper's cues' alone and ``landmark_proba`` (N, 3) the landmark cue."""
+        ``landmark_cues``, ``pred`` and ``proba`` are the fusion's with the landmark columns,
+        ``pred_paper`` and ``proba_paper`` the paper's cues' alone and ``landmark_proba`` (N, 3)
+        the landmark cue's."""
         if not hasattr(self, "classifier_"):
             raise RuntimeError("RealPhotoPipeline is not fitted: call fit() first")
         images = read_set_images(test) if images is None else list(images)
@@ -460,10 +450,9 @@ class RealPhotoPipeline:
                "joints": joints, "terms": t, "cues": cues}
         if self.landmark_cues:
             # the fusion with the landmark columns decides; the paper's fusion stays beside it
-            from .landmark_cues import photo_features
-
-            X, _ = photo_features(images, boxes, cache=self._landmark_cache("predict"), log=self.log)
+            X, _ = self.landmark_features(images, boxes, role="predict")
             score = self.landmark_classifier_.predict_proba(X)
-            out.update(pred_paper=out["pred"], landmark_proba=score,
-                       pred=self.landmark_fusion_.predict(np.hstack([t["scores"], score])))
+            S = np.hstack([t["scores"], score])
+            out.update(pred_paper=out["pred"], proba_paper=out["proba"], landmark_proba=score,
+                       pred=self.landmark_fusion_.predict(S), proba=self.landmark_fusion_.predict_proba(S))
         return out

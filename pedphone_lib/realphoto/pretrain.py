@@ -27,11 +27,20 @@ from typing import Sequence
 
 import numpy as np
 
-from ..pose.estimator import PoseEstimator
+from .. import paths
+from ..constants import JOINTS
+from ..data import load_dataset
 from ..data.schema import content_key
+from ..data.stanford40 import available_classes, load_stanford40
 from ..keys import json_key
+from ..metrics import accuracy_summary, pck
+from ..pose.cpm import build
+from ..pose.estimator import PoseEstimator
+from ..pose.settings import model_config
 from ..pose.stage import train_or_load
-from ..pose.train import TRAIN_VERSION, PoseSamples, prepare_samples
+from ..pose.train import PoseSamples, TRAIN_VERSION, prepare_samples
+from .crossval import cross_validate
+from .pipeline import pose_targets
 
 # Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
 # used (a seeded choice; None = all); ``synthetic_share`` adds that many synthetic crops
@@ -73,8 +82,6 @@ def pretraining_photos(root: str | Path, exclude_ids: Sequence[str] = (), classe
     Returns:
         a :class:`~pedphone_lib.data.stanford40.Stanford40Set` of the remaining photos.
     """
-    from ..data.stanford40 import available_classes, load_stanford40
-
     names = list(classes) if classes is not None else available_classes(root, split)
     ds = load_stanford40(root, classes=names, split=split, check_images=False)
     keep = ~np.isin(np.asarray(ds.ids).astype(str), np.asarray(list(exclude_ids), dtype=str))
@@ -89,8 +96,6 @@ def pretraining_photos(root: str | Path, exclude_ids: Sequence[str] = (), classe
 def pretraining_targets(ds) -> tuple[np.ndarray, np.ndarray]:
     """(joints (N, 8, 2) px with NaN where unusable, usable (N,) bool) of a photo set: the
     same targets as the photo fine-tuning's (:func:`~pedphone_lib.realphoto.pose_targets`)."""
-    from .pipeline import pose_targets
-
     return pose_targets(ds)
 
 
@@ -109,9 +114,6 @@ def photo_network(init: PoseEstimator, input_size: Sequence[int] | None = None, 
     (None: ``init``'s), its weights carried over, and ``flip`` the share of mirrored crops in
     training, with mirrored test predictions averaged in when ``flip`` > 0.  ``init`` is not
     modified; with neither change the copy is ``init`` itself."""
-    from ..pose.cpm import build
-    from ..pose.settings import model_config
-
     if not 0.0 <= float(flip) <= 1.0:
         raise PretrainError(f"flip must be a share in [0, 1], got {flip}")
     size = tuple(init.settings["input_size"]) if input_size is None else tuple(int(v) for v in input_size)
@@ -132,9 +134,6 @@ def photo_network(init: PoseEstimator, input_size: Sequence[int] | None = None, 
 
 def synthetic_corpus(profile: str, seed: int = 0):
     """The synthetic pose pre-training corpus (``pose_pretrain``) of a profile, for mixing in."""
-    from .. import paths
-    from ..data import load_dataset
-
     return load_dataset(paths.dataset_dir(profile, seed) / "pose_pretrain")
 
 
@@ -276,11 +275,6 @@ def learning_curve(make_pipeline, ds, images, root: str | Path, sizes: Sequence[
     Returns (P, 6) rows: photos, draw, held-out PCK@0.2 mean, r_wrist, l_wrist, fusion
     balanced accuracy.
     """
-    from ..constants import JOINTS
-    from ..metrics import accuracy_summary, pck
-    from .crossval import cross_validate
-    from .pipeline import pose_targets
-
     targets, usable = pose_targets(ds)
     vis = np.isfinite(targets).all(-1) & usable[:, None]
     n_pool = len(pretraining_photos(root, exclude_ids=ds.ids))

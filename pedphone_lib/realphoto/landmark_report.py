@@ -1,0 +1,154 @@
+"""What the landmark cue (beyond the paper) does in notebook 10's cross-validation, as table rows.
+
+The cross-validation itself is :func:`~.crossval.cross_validate` with ``landmarks=True``: the
+same folds, the paper's fusion and the fusion with the landmark columns side by side, and the
+cue's own held-out probabilities in ``extra_scores["landmarks"]``.  This module turns those
+predictions and the :class:`~.landmarks.Landmarks` of the photos into rows:
+
+- :func:`pose_rows`: MediaPipe's joints against the automatic keypoints (PCK), a row of the
+  notebook's pose table beside the CPM's;
+- :func:`accuracy_rows`: recall per activity, overall and balanced accuracy of the fusion
+  with and without the cue and of the cue alone, with the paired bootstrap of each against
+  the paper's fusion;
+- :func:`phone_share_rows`: per source class the share of photos sent to a phone class;
+- :func:`detection_rows`: the same accuracies on the photos where the landmark models found a
+  body, a hand, both hands, or not.
+
+``TARGET_BALANCED`` and ``TARGET_CONFUSER_SHARE`` are the goals the reading
+(:func:`pedphone_lib.interpret.landmark_cue`) checks the rows against.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..constants import ACTIVITIES
+from ..metrics import accuracy_summary, balanced_accuracy, bootstrap_balanced_difference, pck
+from .landmark_cues import confuser_shares
+from . import landmarks as landmark_models
+
+# The goals: balanced accuracy of the fusion with the cue, and at most this share of each
+# confuser class's photos sent to a phone class.
+TARGET_BALANCED = 0.70
+TARGET_CONFUSER_SHARE = 0.30
+# The source classes that look like phone use without it: a hand at the face (drinking,
+# smoking), something held in front (reading, taking photos).
+CONFUSERS = ("drinking", "smoking", "reading", "taking_photos")
+POSE_ROW = "MediaPipe landmarks"
+
+# The predictions compared, by their key in cross_validate's ``pred`` (the cue alone is its
+# classifier's argmax, as ``evaluate``'s ``landmark_cue``), and the row names of the tables.
+PAPER = "fusion/pose_hands_gaze"
+WITH_CUE = "fusion/pose_hands_gaze+landmarks"
+METHODS = {PAPER: "the paper's cues (fusion)",
+           WITH_CUE: "the paper's cues + landmark cue (fusion)",
+           "fusion/pose_only+landmarks": "pose only + landmark cue (fusion)",
+           "landmark_cue": "landmark cue alone (its classifier)"}
+ACCURACY_COLUMNS = ["method", *ACTIVITIES, "overall", "balanced", "difference", "ci low", "ci high"]
+SHARE_COLUMNS = ["class", "activity", "photos", "phone share without the cue", "phone share with the cue",
+                 "phone share, cue alone"]
+DETECTION_COLUMNS = ["photos where", "photos", "share of photos", "balanced without the cue",
+                     "balanced with the cue", "balanced, cue alone"]
+
+
+class LandmarkReportError(ValueError):
+    """Predictions or landmarks that do not fit together; the message names which."""
+
+
+def predictions(cv: dict) -> dict[str, np.ndarray]:
+    """The predictions of :data:`METHODS` from a :func:`~.crossval.cross_validate` result run
+    with ``landmarks=True`` ({key: (N,)}); LandmarkReportError naming what is missing."""
+    pred = dict(cv.get("pred", {}))
+    scores = cv.get("extra_scores", {}).get("landmarks")
+    missing = [k for k in METHODS if k != "landmark_cue" and k not in pred]
+    if scores is None or missing:
+        raise LandmarkReportError(f"the cross-validation holds no landmark-cue predictions ({missing or 'scores'} "
+                                  "missing): run cross_validate with landmarks=True")
+    pred["landmark_cue"] = np.asarray(scores, float).argmax(1)
+    return {k: np.asarray(pred[k], int) for k in METHODS}
+
+
+def pose_rows(lm, targets: np.ndarray, vis: np.ndarray, boxes: np.ndarray,
+              thresholds: Sequence[float] = (0.1, 0.2)) -> list[list]:
+    """Rows ``[POSE_ROW, threshold, PCK per joint...]`` of MediaPipe's joints (every point of a
+    found body kept, :meth:`~.landmarks.Landmarks.joints`) against ``targets`` (N, 8, 2) px
+    where ``vis`` (N, 8) > 0; a box without a body counts as wrong at every labelled joint."""
+    joints = lm.joints()[0]
+    if joints.shape != np.shape(targets):
+        raise LandmarkReportError(f"pose_rows: landmark joints {joints.shape} and targets {np.shape(targets)} differ")
+    return [[POSE_ROW, float(thr)] + [float(v) for v in pck(joints, targets, vis, boxes, thr)]
+            for thr in thresholds]
+
+
+def _check(y, preds: dict) -> np.ndarray:
+    y = np.asarray(y, int)
+    for k, p in preds.items():
+        if np.shape(p) != y.shape:
+            raise LandmarkReportError(f"predictions {k!r} have shape {np.shape(p)}, the labels {y.shape}")
+    return y
+
+
+def accuracy_rows(y: np.ndarray, preds: dict[str, np.ndarray], n_boot: int = 2000, seed: int = 0) -> list[list]:
+    """One row per method of :data:`METHODS` (:data:`ACCURACY_COLUMNS`): recall of each
+    activity, overall and balanced accuracy, and the balanced accuracy minus the paper's
+    fusion with its paired class-stratified bootstrap interval (NaN on the paper's row)."""
+    y = _check(y, preds)
+    rows = []
+    for key, name in METHODS.items():
+        s = accuracy_summary(y, preds[key])
+        pc = [np.nan if s["per_class_accuracy"][a] is None else s["per_class_accuracy"][a] for a in ACTIVITIES]
+        if key == PAPER:
+            diff = [np.nan] * 3
+        else:
+            b = bootstrap_balanced_difference(y, preds[key], preds[PAPER], n_boot=n_boot, seed=seed)
+            diff = [b["diff"], b["ci"][0], b["ci"][1]]
+        rows.append([name, *pc, s["overall_accuracy"], s["balanced_accuracy"], *diff])
+    return rows
+
+
+def phone_share_rows(class_names: Sequence[str], y: np.ndarray, preds: dict[str, np.ndarray]) -> list[list]:
+    """Per source class (in first-seen order, :data:`SHARE_COLUMNS`): its activity, photo
+    count and the share of its photos predicted texting or phone call by the paper's fusion,
+    the fusion with the cue and the cue alone (:func:`~.landmark_cues.confuser_shares`)."""
+    names = np.asarray(class_names).astype(str)
+    y = _check(y, preds)
+    if names.shape != y.shape:
+        raise LandmarkReportError(f"phone_share_rows: {len(names)} class names for {len(y)} photos")
+    order = list(dict.fromkeys(names.tolist()))
+    shares = [confuser_shares(names, preds[k], order) for k in (PAPER, WITH_CUE, "landmark_cue")]
+    return [[c, ACTIVITIES[int(y[names == c][0])], int((names == c).sum())] + [s[c] for s in shares] for c in order]
+
+
+def detection_rows(lm, y: np.ndarray, preds: dict[str, np.ndarray]) -> list[list]:
+    """Balanced accuracy of the paper's fusion, the fusion with the cue and the cue alone on
+    the photos grouped by what the landmark models found (:data:`DETECTION_COLUMNS`): all, a
+    body / none, at least one hand / none, both hands.  A group with no photo is left out."""
+    y = _check(y, preds)
+    if len(lm) != len(y):
+        raise LandmarkReportError(f"detection_rows: {len(lm)} landmark rows for {len(y)} photos")
+    body = np.asarray(lm.pose_found, bool)
+    hands = np.asarray(lm.hand_found, bool).sum(1)
+    groups = [("all photos", np.ones(len(y), bool)), ("a body was found", body), ("no body was found", ~body),
+              ("a hand was found", hands > 0), ("no hand was found", hands == 0), ("both hands were found", hands == 2)]
+    rows = []
+    for name, m in groups:
+        if not m.any():
+            continue
+        rows.append([name, int(m.sum()), float(m.mean())]
+                    + [balanced_accuracy(y[m], preds[k][m]) for k in (PAPER, WITH_CUE, "landmark_cue")])
+    return rows
+
+
+def resolve(wanted: bool | None) -> tuple[bool, str]:
+    """(use the landmark cue, why not): ``wanted`` None = where the landmark models are
+    installed; False = off; True = on where installed (else off, with the reason)."""
+    if wanted is False:
+        return False, "turned off (landmark_cue = False)"
+    ok, why = landmark_models.available()
+    return (True, "") if ok else (False, why)
+
+
+__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "DETECTION_COLUMNS", "LandmarkReportError", "METHODS",
+           "POSE_ROW", "SHARE_COLUMNS", "TARGET_BALANCED", "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows",
+           "phone_share_rows", "pose_rows", "predictions", "resolve"]
