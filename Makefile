@@ -1,6 +1,7 @@
 # Two commands do all the set-up on a fresh clone (Python 3.11, 3.12 or 3.13 and make needed):
 #   make reports [PROFILE=smoke|class|full]   regenerate every table and figure with papermill
-#   make student                        the notebooks without their solution cells, in build/student/
+#   make student                        the handout: student copies of the notebooks, in build/student/
+#   make grade [NB=build/student]       the score table of filled-in, executed student copies
 #   make test                           run the test suite
 # TORCH=cpu (with either) installs torch's CPU build instead of PyPI's CUDA build.
 # Without make, the same set-up: python -m pedphone_lib setup [--torch cpu].
@@ -18,7 +19,7 @@ PY_OK := 'import sys; sys.exit(not ((3, 11) <= sys.version_info[:2] <= (3, 13)))
 
 SEEDS ?= 0 1 2
 
-.PHONY: setup reports seeds test lab student benchmarks clean-work FORCE
+.PHONY: setup reports seeds test lab student grade benchmarks clean-work FORCE
 
 # Set-up is `python -m pedphone_lib setup` (pedphone_lib/install.py), run by $(PYTHON) if given,
 # else by the environment's own python, else by the first supported candidate. make skips it
@@ -50,9 +51,16 @@ seeds: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# Student copies: the committed notebooks without the cells tagged "solution".
+# Student copies (pedphone_lib/student/): the lab profile, nbgrader's stubs for the solutions,
+# empty predictions, checks that do not print the expected outcome, and a README.md. A copy
+# changed since it was written (a student's work) stops it (nothing written) unless OVERWRITE=1.
 student: $(STAMP)
-	$(PY) -m pedphone_lib student --out build/student
+	$(PY) -m pedphone_lib student --out build/student $(if $(OVERWRITE),--overwrite)
+
+# The predictions and answers of filled-in, executed copies (a notebook or a folder of them).
+NB ?= build/student
+grade: $(STAMP)
+	$(PY) -m pedphone_lib grade $(NB)
 
 # The project's JupyterLab settings (jupyterlab/overrides.json: no news pop-up) become the
 # environment's defaults; settings a user changes in JupyterLab still win.

@@ -1,4 +1,8 @@
-"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict,student} ...``."""
+"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict,student,grade} ...``.
+
+Each command imports its module when it runs: ``setup`` must work with a bare Python, before
+the pinned packages exist, and the other commands then load only what they use.
+"""
 from __future__ import annotations
 
 import argparse
@@ -65,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--profile", default=None, choices=["smoke", "class", "full"],
                    help="training settings (default: those of the synthetic networks found, full before smoke)")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--landmarks", dest="landmarks", action="store_true", default=None,
+                   help="photos: put the landmark cue in the bundle (beyond the paper; default: where installed)")
+    f.add_argument("--no-landmarks", dest="landmarks", action="store_false", help="the paper's cues only")
     p = sub.add_parser("predict", help="apply a model bundle to images, folders and videos")
     p.add_argument("--model", required=True, help="model bundle folder written by `fit`")
     p.add_argument("inputs", nargs="+", help="image files, video files or folders")
@@ -84,8 +91,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=None, help="CPU threads for the networks (default: torch's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    st = sub.add_parser("student", help="write the notebooks without their solution cells (student copies)")
+    st = sub.add_parser("student", help="write the student copies of the notebooks and their README (the lab profile, "
+                                        "no solutions, empty predictions)")
     st.add_argument("--out", default=None, help="output folder (default: build/student)")
+    st.add_argument("--overwrite", action="store_true",
+                    help="replace copies changed since they were written (a student's work)")
+    gr = sub.add_parser("grade", help="score filled-in, executed student copies: predictions and written answers")
+    gr.add_argument("paths", nargs="+", help="notebooks (.ipynb) or folders of them")
+    gr.add_argument("--json", default=None, help="also write the scores to this JSON file")
 
     # Set-up runs before the dependencies exist: its module uses the standard library only,
     # and every other command imports its own modules only once it is chosen.
@@ -95,24 +108,29 @@ def main(argv: list[str] | None = None) -> int:
 
     args = ap.parse_args(argv)
     if args.cmd == "setup":
+        # imported when the command runs (see the module docstring)
         from .install import setup_cli
 
         return setup_cli(args)
     if args.cmd == "generate" and args.scene:
+        # imported when the command runs (see the module docstring)
         from .data.scene import generate_scene
 
         generate_scene(profile=args.profile, seed=args.seed, out=args.out, workers=args.workers,
                        n_people=args.people, n_frames=args.frames)
         return 0
     if args.cmd == "fit":
+        # imported when the command runs (see the module docstring)
         from .apply.model import fit_cli
 
         return fit_cli(args)
     if args.cmd == "predict":
+        # imported when the command runs (see the module docstring)
         from .apply.predict import predict_cli
 
         return predict_cli(args)
     if args.cmd == "generate":
+        # imported when the command runs (see the module docstring)
         from .data.synthetic import generate_all
         from .io import OutputDirError
 
@@ -122,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
     elif args.cmd == "reproduce":
+        # imported when the command runs (see the module docstring)
         from .runner import NotebookFailed, reproduce
 
         try:
@@ -131,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 1
     elif args.cmd == "seeds":
+        # imported when the command runs (see the module docstring)
         from .paths import seeds_dir
         from .runner import NotebookFailed, aggregate_seeds, reproduce_seeds, writing_reports
 
@@ -147,11 +167,24 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             print(f"claims over the seeds: {seeds_dir(args.profile) / 'claims.md'}")
     elif args.cmd == "student":
-        from .student import DEFAULT_OUT, write_student_copies
+        # imported when the command runs (see the module docstring)
+        from .io import OutputDirError
+        from .student import DEFAULT_OUT, NotebookFormatError, write_student_copies
 
-        written = write_student_copies(out=args.out or DEFAULT_OUT)
-        print(f"wrote {len(written)} student notebooks to {written[0].parent if written else args.out}")
+        try:
+            written = write_student_copies(out=args.out or DEFAULT_OUT, overwrite=args.overwrite)
+        except (NotebookFormatError, OutputDirError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        print(f"wrote {len(written)} student notebooks and README.md to "
+              f"{written[0].parent if written else args.out}")
+    elif args.cmd == "grade":
+        # imported when the command runs (see the module docstring)
+        from .student.grading import grade_cli
+
+        return grade_cli(args)
     elif args.cmd == "evaluate":
+        # imported when the command runs (see the module docstring)
         from .evaluate import evaluate_cli
 
         return evaluate_cli(args)

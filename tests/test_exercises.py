@@ -86,12 +86,16 @@ def test_a_metric_can_read_the_last_matching_row(tmp_path):
 
 def test_each_notebook_states_its_exercises_as_exercises_py_does_and_checks_them():
     """The task and what to look for are written once, in exercises.py: a notebook's exercise cell
-    says the same (so a re-measured expectation reaches the student) and is followed by its check."""
+    says the same (so a re-measured expectation reaches the student), then come the prediction
+    cell, the check and the prediction check (those two written by the student copies' preparation
+    where a notebook lacks them)."""
     import json
+
+    from pedphone_lib.student import copies
 
     seen = set()
     for nb in runner.notebooks():
-        cells = json.loads(nb.read_text())["cells"]
+        cells = copies.prepare_teacher_notebook(json.loads(nb.read_text()), nb.name)["cells"]
         for i, c in enumerate(cells):
             src = "".join(c["source"])
             if c["cell_type"] != "markdown" or not src.startswith("### Exercise "):
@@ -99,6 +103,122 @@ def test_each_notebook_states_its_exercises_as_exercises_py_does_and_checks_them
             key = src.split("\n")[0][len("### Exercise "):].strip()
             ex = exercises.EXERCISES[key]
             assert src == f"### Exercise {key}\n\n{ex.task} What to look for: {ex.expect}.", (nb.name, key)
-            assert f'exercises.check("{key}"' in "".join(cells[i + 1]["source"]), (nb.name, key)
+            following = ["".join(x["source"]) for x in cells[i + 1:i + 4]]
+            assert "prediction = None" in following[0], (nb.name, key)
+            assert f'exercises.check("{key}"' in following[1], (nb.name, key)
+            assert f'exercises.check_prediction("{key}", prediction' in following[2], (nb.name, key)
             seen.add(key)
     assert seen == set(exercises.EXERCISES)
+
+
+# --- predictions -------------------------------------------------------------------------
+
+
+def test_check_leaves_the_expectation_out_when_asked(tmp_path):
+    ranges = _ranges("05.folds", default=0.73, tried=0.70)
+    _k_sweep(tmp_path, 0.72)
+    v = exercises.check("05.folds", "class", tmp_path, ranges=ranges, reveal=False, n_folds=2)
+    assert v.ok and "Expect:" not in v.message and exercises.EXERCISES["05.folds"].expect not in v.message
+
+
+def test_a_direction_prediction_is_judged_against_the_default_run(tmp_path):
+    tables = tmp_path / "tables"
+    ranges = _ranges("05.folds", default=0.73, tried=0.70)            # about the same: within 0.05 of 0.73
+    right = exercises.check_prediction("05.folds", "About the same ", "class", tables, value=0.70, ranges=ranges,
+                                       n_folds=2)
+    assert (right.right, right.status, right.outcome, right.prediction) == (True, "right", "about the same",
+                                                                            "about the same")
+    assert "RIGHT" in right.message and "0.700" in right.message and "0.730" in right.message
+    wrong = exercises.check_prediction("05.folds", "lower", "class", tables, value=0.70, ranges=ranges,
+                                       record=False, n_folds=2)
+    assert (wrong.right, wrong.status) == (False, "wrong") and "WRONG" in wrong.message
+    lower = exercises.check_prediction("05.folds", "lower", "class", tables, value=0.60, ranges=ranges,
+                                       record=False, n_folds=2)
+    assert lower.right and lower.outcome == "lower"
+    # its output: the text and the verdict as JSON (what grading reads)
+    bundle = right._repr_mimebundle_()
+    assert bundle["text/plain"] == right.message and bundle[exercises.PREDICTION_MIME]["status"] == "right"
+    json.dumps(bundle)
+    # a two-way choice covers two outcomes
+    ranges = _ranges("11.budget1", default=0.49, tried=0.58)
+    assert exercises.check_prediction("11.budget1", "not lower", "class", tables, value=0.58, ranges=ranges,
+                                      record=False, budget=1).right
+    assert not exercises.check_prediction("11.budget1", "lower", "class", tables, value=0.58, ranges=ranges,
+                                          record=False, budget=1).right
+
+
+def test_a_judged_prediction_is_shown_again_on_the_default_run(tmp_path):
+    tables = tmp_path / "tables"
+    ranges = _ranges("05.folds", default=0.73, tried=0.70)
+    assert exercises.check_prediction("05.folds", "higher", "class", tables, value=0.70, ranges=ranges,
+                                      n_folds=2).right is False
+    assert exercises.predictions_path(tables).is_file()
+    later = exercises.check_prediction("05.folds", "higher", "class", tables, ranges=ranges, n_folds=5)
+    assert later.recorded and later.right is False and later.value == pytest.approx(0.70)
+    changed = exercises.check_prediction("05.folds", "lower", "class", tables, ranges=ranges, n_folds=5)
+    assert changed.prediction == "higher" and "now reads \"lower\"" in changed.message
+    # another profile's record is not this one's
+    other = exercises.check_prediction("05.folds", "higher", "smoke", tables, ranges=ranges, n_folds=5)
+    assert other.right is None and "default run" in other.message
+    # a damaged record is read as empty and rewritten
+    exercises.predictions_path(tables).write_text("{oops")
+    assert exercises.check_prediction("05.folds", "higher", "class", tables, ranges=ranges, n_folds=5).right is None
+
+
+def test_a_prediction_missing_unjudged_or_of_the_wrong_kind(tmp_path, monkeypatch):
+    tables = tmp_path / "tables"
+    ranges = _ranges("05.folds", default=0.73, tried=0.70)
+    for missing in (None, "", "  "):
+        v = exercises.check_prediction("05.folds", missing, "class", tables, value=0.70, ranges=ranges, n_folds=2)
+        assert v.right is None and v.status == "no prediction" and "write a prediction first" in v.message
+    v = exercises.check_prediction("05.folds", "lower", "class", tables, ranges=ranges, n_folds=5)
+    assert v.right is None and v.status == "not judged" and "default run" in v.message
+    v = exercises.check_prediction("05.folds", "lower", "smoke", tables, value=0.7, ranges=ranges, n_folds=2)
+    assert v.right is None and "measured on the 'class' profile" in v.message
+    v = exercises.check_prediction("05.folds", "lower", "class", tables, ranges=ranges, n_folds=2)   # no table
+    assert v.right is None and "not judged" in v.message
+    assert not exercises.predictions_path(tables).exists()            # nothing judged, nothing kept
+    with pytest.raises(TypeError, match="05.folds: the prediction is one of .* got 3 \\(int\\)"):
+        exercises.check_prediction("05.folds", 3, "class", tables, n_folds=2)
+    with pytest.raises(TypeError, match="got True"):
+        exercises.check_prediction("05.folds", True, "class", tables, n_folds=2)
+    with pytest.raises(ValueError, match="'up' is not one of"):
+        exercises.check_prediction("05.folds", "up", "class", tables, n_folds=2)
+    with pytest.raises(TypeError, match="05.K_large: the prediction is a number"):
+        exercises.check_prediction("05.K_large", "higher", "class", tables)
+    with pytest.raises(ValueError, match="finite"):
+        exercises.check_prediction("05.K_large", float("nan"), "class", tables)
+    with pytest.raises(TypeError, match="not its own"):
+        exercises.check_prediction("05.folds", "lower", "class", tables, K=25)
+    # where an autograder scores by exceptions, anything but a right prediction raises
+    monkeypatch.setenv(exercises.STRICT_ENV, "1")
+    with pytest.raises(AssertionError, match="write a prediction first"):
+        exercises.check_prediction("05.folds", None, "class", tables, n_folds=2)
+    assert exercises.check_prediction("05.folds", "about the same", "class", tables, value=0.70, ranges=ranges,
+                                      record=False, n_folds=2).right
+
+
+def test_a_number_prediction_is_right_within_the_metric_band(tmp_path):
+    ranges = _ranges("05.K_large", default=0.59, tried=0.60)
+    near = exercises.check_prediction("05.K_large", 0.63, "class", tmp_path, value=0.60, ranges=ranges,
+                                      record=False, K_values=(25, 400))
+    far = exercises.check_prediction("05.K_large", 0.70, "class", tmp_path, value=0.60, ranges=ranges,
+                                     record=False, K_values=(25, 400))
+    assert near.right and not far.right and "within 0.05" in far.message
+    # judged on the measured profile only, like a direction
+    assert exercises.check_prediction("00.seed", 60, "smoke", tmp_path, value=55, record=False, seed=1).right is None
+
+
+def test_the_answer_keys_agree_with_the_committed_measurements():
+    """Each exercise's key (the outcome a teacher expects) is what the class profile's measured
+    tried run gives against its default run, so a re-measurement that flips one fails here."""
+    for key, ex in exercises.EXERCISES.items():
+        tried = exercises.expected_range(key, exercises.MEASURED_PROFILE, "tried")[0]
+        default = exercises.expected_range(key, exercises.MEASURED_PROFILE, "default")[0]
+        if ex.predict.kind == "number":
+            assert ex.predict.answer is None and exercises.judge(key, tried, tried, default)[1], key
+            continue
+        assert ex.predict.answer in ex.predict.names(), key
+        found, right = exercises.judge(key, ex.predict.answer, tried, default)
+        assert right, f"{key}: the key says {ex.predict.answer!r}, the measurement {found!r}"
+        assert {o for _, outs in ex.predict.options for o in outs} == set(exercises.OUTCOMES), key

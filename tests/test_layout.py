@@ -176,3 +176,40 @@ def test_the_stage_artefacts_table_names_the_stages_folders_and_notebooks(tmp_pa
         paths.require_artefact("smoke", 3, "esvm_ensemble", "the ensemble")
     with pytest.raises(KeyError, match="unknown stage artefact"):
         paths.artefact("smoke", 0, "nothing")
+
+
+def function_level_imports_without_reason(root: Path = ROOT) -> list[str]:
+    """Imports inside functions with no comment saying why: on the line itself, or on a line
+    just above the group of imports it belongs to ("file:line: statement")."""
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for node in ast.walk(ast.parse("\n".join(lines))):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for sub in ast.walk(node):
+                if not isinstance(sub, (ast.Import, ast.ImportFrom)):
+                    continue
+                if "#" in lines[sub.lineno - 1]:
+                    continue
+                k = sub.lineno - 2                  # walk up over the imports of the same group
+                while k >= 0 and lines[k].strip().startswith(("import ", "from ")) and "#" not in lines[k]:
+                    k -= 1
+                if k >= 0 and ("#" in lines[k] and lines[k].strip().startswith(("#", "import ", "from ", "try:"))):
+                    continue
+                found.append(f"{path.relative_to(root.parent)}:{sub.lineno}: {lines[sub.lineno - 1].strip()}")
+    return found
+
+
+def test_imports_sit_at_the_top_unless_a_comment_says_why():
+    assert function_level_imports_without_reason() == []
+
+
+def test_the_import_check_sees_an_unexplained_import(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("def f():\n    import json\n    return json\n\n\n"
+                              "def g():\n    # cv2 is slow to import and only drawing needs it\n    import cv2\n"
+                              "    import re\n    return cv2, re\n\n\ndef h():\n    import os  # the reason\n",
+                              encoding="utf-8")
+    assert function_level_imports_without_reason(pkg) == ["pkg/a.py:2: import json"]
