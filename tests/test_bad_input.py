@@ -9,7 +9,7 @@ import pytest
 from pedphone_lib.__main__ import main
 from pedphone_lib.data import DatasetError, DatasetWriter, load_dataset
 
-from test_schema import _img, _record, _write
+from fake_datasets import _img, _record, _write
 
 
 def _rewrite(root, n, **over):

@@ -10,8 +10,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from pedphone_lib import display, io, labsettings, runner  # noqa: E402
-from pedphone_lib.hands.viz import pick_matches  # noqa: E402
-from pedphone_lib.tracking.viz import fig6_models, heatmap_extent  # noqa: E402
+from pedphone_lib.hands.figures import pick_matches  # noqa: E402
+from pedphone_lib.tracking.figures import fig6_models, heatmap_extent  # noqa: E402
 
 
 def test_plain_turns_numpy_values_into_python_ones():

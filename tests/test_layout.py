@@ -75,7 +75,7 @@ def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
 # prefixes it (``hands.stage`` before ``hands``).
 LAYERS = [
     ("constants", "device", "keys", "io", "checkpoints", "paths", "display"),
-    ("data", "metrics", "plotting"),
+    ("data", "metrics", "figures"),
     ("pose", "hands", "gaze", "baseline"),
     ("classify", "tracking"),
     ("realphoto", "tracking.stage", "hands.stage"),

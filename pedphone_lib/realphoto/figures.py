@@ -6,12 +6,12 @@ from typing import Sequence
 import numpy as np
 import matplotlib.pyplot as plt
 
-from ..classify.viz import baseline_line, confusion_panel, majority_baseline, pedestrian_crop
+from ..classify.figures import baseline_line, confusion_panel, majority_baseline, pedestrian_crop
 from ..constants import ACTIVITIES, N_CLASSES
 from ..data.schema import PedestrianSet
-from ..gaze.plots import show_gaze
+from ..gaze.figures import show_gaze
 from ..metrics import balanced_accuracy, confusion_matrix, overall_accuracy
-from ..plotting import draw_skeleton
+from ..figures import draw_skeleton
 
 
 def show_in_image_frame(ax, image, box, pad: float = 0.08):

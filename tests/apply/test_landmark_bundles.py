@@ -19,7 +19,7 @@ from pedphone_lib.apply.bundle import LANDMARK_FILE, sha256_file
 from pedphone_lib.apply.predict import run_predict
 from pedphone_lib.realphoto import landmarks as L
 from payloads import Payload, swap_npz_member
-from test_realphoto_landmarks import _FakeModels
+from fake_landmarks import _FakeModels
 
 AVAILABLE, WHY = L.available()
 STANFORD = paths.stanford40_dir()

@@ -14,6 +14,8 @@ from pedphone_lib.constants import J, JOINTS
 from pedphone_lib.realphoto import landmark_cues as cues
 from pedphone_lib.realphoto import landmarks as L
 
+from fake_landmarks import _FakeModels
+
 AVAILABLE, WHY = L.available()
 needs_mediapipe = pytest.mark.skipif(not AVAILABLE, reason=f"landmark models unavailable: {WHY}")
 
@@ -101,27 +103,6 @@ def test_keys_follow_the_photo_bytes_the_box_and_the_settings(tmp_path):
     assert L.row_key(ka, box, st) != L.row_key(ka, box, {**st, "margin": 0.2})
     with pytest.raises(L.LandmarkError, match="does not exist"):
         L.photo_key(tmp_path / "missing.jpg")
-
-
-class _FakeModels:
-    """Stands in for mediapipe: a 'pose' at the crop's corner, one hand; counts its runs."""
-
-    runs = 0
-
-    def __init__(self, st):
-        pass
-
-    def close(self):
-        pass
-
-    def run(self, crop, offset):
-        _FakeModels.runs += 1
-        pose = np.zeros((L.N_POSE, 2)) + np.asarray(offset, float)
-        hands = np.full((2, L.N_HAND, 2), np.nan)
-        hands[0] = float(crop.mean())
-        return {"pose": pose, "pose_vis": np.full(L.N_POSE, 0.8), "pose_found": True, "hands": hands,
-                "hand_score": np.array([0.9, np.nan]), "hand_found": np.array([True, False]),
-                "hand_from": np.array([L.HAND_FROM_WRIST, L.HAND_FROM_NONE])}
 
 
 def test_cache_reuses_rows_whose_key_is_unchanged_and_recomputes_the_rest(tmp_path, monkeypatch):
