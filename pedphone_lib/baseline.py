@@ -14,10 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Sequence
 
-import numpy as np
 import cv2
-from sklearn.svm import SVC
+import numpy as np
 from sklearn.model_selection import StratifiedKFold
+from sklearn.svm import SVC
 
 from .constants import N_CLASSES
 

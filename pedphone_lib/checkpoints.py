@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Callable
+
 import torch
 
 from .io import plain, save_torch

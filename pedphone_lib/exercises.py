@@ -30,10 +30,11 @@ from __future__ import annotations
 import csv
 import json
 import math
-import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numbers
 
 from .claims import MissingTable, SeedTables
 from .constants import HAND_RATIO_R, K_VALUES

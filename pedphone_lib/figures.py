@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
-from matplotlib.patches import Rectangle
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
 
 from .constants import ACTIVITIES, HAND_ARM, JOINTS, OBJECTS, SKELETON_EDGES
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
 from . import constants as C
 from .claims import MissingTable, SEQ_EVERY, SEQ_SINGLE, SeedTables, sparse_sequence_column
 from .display import show_markdown

@@ -12,11 +12,11 @@ import io as _io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
-import zipfile
 
 
 @contextlib.contextmanager

@@ -7,9 +7,9 @@ default settings; what a user changes in JupyterLab's settings editor still wins
 """
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
-import json
 
 from .io import write_bytes
 from .paths import REPO_ROOT

@@ -18,6 +18,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+
 from .io import read_npz_cache, stored_key
 
 REPO_ROOT = Path(__file__).resolve().parent.parent

@@ -17,10 +17,10 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import matplotlib.pyplot as plt
-from matplotlib.lines import Line2D
 import mistune
+import numpy as np
+from matplotlib.lines import Line2D
 
 from . import constants as C, paths
 from .claims import FAILS, read_claims

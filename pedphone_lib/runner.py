@@ -13,13 +13,14 @@ import os
 import subprocess
 import time
 from pathlib import Path
+
 import nbformat
-from traitlets.config import Config
+import numpy as np
 import papermill as pm
+from traitlets.config import Config
 
 from . import claims, paths
 from .io import read_table, write_json, write_table
-import numpy as np
 
 NOTEBOOK_DIR = paths.REPO_ROOT / "notebooks"
 KERNEL = "pedphone"

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from ..data.schema import DatasetError, load_dataset
 
 IMAGE_EXT = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}

@@ -50,8 +50,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 import torch
+from tqdm import tqdm
 
 from .. import io as pio
 from ..constants import ACTIVITIES, JOINTS, SKELETON_EDGES

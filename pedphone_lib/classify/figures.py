@@ -1,8 +1,8 @@
 """Drawing helpers for the classification notebooks (crops, confusion matrices)."""
 from __future__ import annotations
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.colors import ListedColormap
 
 from ..constants import ACTIVITIES, SKELETON_EDGES

@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 

@@ -23,15 +23,15 @@ from __future__ import annotations
 import json
 import math
 import os
-import posixpath
 import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-import numpy as np
 import cv2
+import numpy as np
+import posixpath
 
 from ..constants import ACTIVITIES, HANDS, JOINTS, N_JOINTS, OBJECTS, OBJECT_ID
 from ..io import write_json, write_text

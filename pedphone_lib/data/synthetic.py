@@ -23,13 +23,13 @@ itself lives in :mod:`.render`, the bodies in :mod:`.body`, the scenarios in :mo
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import time
 from functools import lru_cache
 from pathlib import Path
 
 import cv2
+import multiprocessing as mp
 import numpy as np
 
 from .. import paths

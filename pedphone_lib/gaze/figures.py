@@ -1,8 +1,8 @@
 """Pictures of the gaze pathway: the gaze frame with its 13x13 map laid over it."""
 from __future__ import annotations
 
-import numpy as np
 import matplotlib
+import numpy as np
 from matplotlib.cm import ScalarMappable
 
 from .heads import crop_square, gaze_frames, to_frame_uv

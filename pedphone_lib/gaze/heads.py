@@ -28,8 +28,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import numpy as np
 import cv2
+import numpy as np
 
 from .network import GRID, N_CELLS
 

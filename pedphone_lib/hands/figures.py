@@ -1,8 +1,8 @@
 """Pictures of the exemplar-SVM stage: calibration, and Fig. 5's hand matches."""
 from __future__ import annotations
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..constants import CELLPHONE, HANDS, OBJECTS
 from .hog import hog_features, hog_glyphs

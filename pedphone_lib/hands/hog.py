@@ -23,9 +23,9 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import cv2
 import numba
 import numpy as np
-import cv2
 
 # patch side (px), cell side (px), cells per block side, orientation bins
 HOG_DEFAULTS = {"patch_size": 36, "pixels_per_cell": 6, "cells_per_block": 2, "orientations": 9}

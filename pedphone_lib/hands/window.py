@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import cv2
+import numpy as np
 
 from ..constants import HAND_ARM, HAND_RATIO_R, WINDOW_ALPHA
 

@@ -1,8 +1,8 @@
 """Figures of the pose stage: skeletons, belief maps per stage, PCK curves, loss curves."""
 from __future__ import annotations
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..constants import JOINT_LABELS, N_JOINTS, SKELETON_EDGES
 from .cpm import STRIDE

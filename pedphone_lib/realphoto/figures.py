@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..classify.figures import baseline_line, confusion_panel, majority_baseline, pedestrian_crop
 from ..constants import ACTIVITIES, N_CLASSES

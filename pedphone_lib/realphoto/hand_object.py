@@ -25,14 +25,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+import cv2
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-import cv2
-from sklearn.metrics import roc_auc_score
 from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import roc_auc_score
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from threadpoolctl import threadpool_limits
+
 from ..data.schema import content_key
 from ..data.stanford40 import derive_objects
 from ..hands.hog import hog_features

@@ -25,12 +25,13 @@ parameters cell sets the lab profile (:data:`LAB_PROFILE`).
 """
 from __future__ import annotations
 
-import ast
 import copy
 import json
 import re
 import textwrap
 from pathlib import Path
+
+import ast
 import nbformat
 
 from .. import exercises, paths

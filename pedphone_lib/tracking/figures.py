@@ -1,8 +1,8 @@
 """Pictures of the tracker: GPDM latent spaces (Fig. 6) and one particle-filter step on a frame."""
 from __future__ import annotations
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..constants import JOINT_LABELS
 from .models import VIEW_BINS, chosen_runs

@@ -38,8 +38,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 from scipy.ndimage import gaussian_filter
+from threadpoolctl import ThreadpoolController
 
 from ..classify.features import pose_features
 from ..constants import N_JOINTS

@@ -21,6 +21,7 @@ input in both modes).
 from __future__ import annotations
 
 import time
+
 import numpy as np
 
 from ..classify.pipeline import ensemble_hand_scores

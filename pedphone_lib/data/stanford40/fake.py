@@ -2,12 +2,12 @@
 tests and the notebooks' smoke runs read when no real root is at hand."""
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
 import cv2
+import numpy as np
+import pickle
 
 
 def write_fake_stanford40(root: str | Path, classes: Sequence[str] = ("texting_message", "phoning", "drinking"),

@@ -6,9 +6,9 @@ import json
 import time
 
 import numpy as np
+import torch
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
-import torch
 
 from ...constants import ESVM_MIN_OVERLAP, HAND_RATIO_R, OBJECTS, WINDOW_ALPHA
 from ...device import default_device
