@@ -8,8 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .device import passive_thread_waiting
+
 
 def main(argv: list[str] | None = None) -> int:
+    passive_thread_waiting()     # before any command loads torch
     ap = argparse.ArgumentParser(prog="python -m pedphone_lib", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
 

@@ -26,6 +26,8 @@ import venv as venv_module
 from pathlib import Path
 from typing import Callable, Sequence
 
+from .device import THREAD_WAIT_POLICY
+
 # Python versions the lock file has been installed and tested on; keep in step with
 # requires-python in pyproject.toml and the check in the Makefile.
 SUPPORTED_PYTHONS = ((3, 11), (3, 12), (3, 13))
@@ -144,8 +146,9 @@ def install_commands(python: Path | str, root: Path, torch: str = "default",
     if landmarks_supported(python_version):
         commands.append([py, *PIP, "--no-deps", "-r", str(root / LANDMARK_LOCK)])
     commands.append([py, *PIP, "--no-deps", "--no-build-isolation", "-e", str(root)])
+    # the notebooks' kernel: torch's idle threads sleep (see device.THREAD_WAIT_POLICY)
     commands.append([py, "-m", "ipykernel", "install", "--sys-prefix", "--name", KERNEL_NAME,
-                     "--display-name", KERNEL_DISPLAY_NAME])
+                     "--display-name", KERNEL_DISPLAY_NAME, "--env", *THREAD_WAIT_POLICY])
     return commands
 
 

@@ -20,6 +20,7 @@ import papermill as pm
 from traitlets.config import Config
 
 from . import claims, paths
+from .device import passive_thread_waiting
 from .io import read_table, write_json, write_table
 
 NOTEBOOK_DIR = paths.REPO_ROOT / "notebooks"
@@ -131,6 +132,7 @@ def _has_parameter(nb: Path, name: str) -> bool:
 
 
 def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, threads: int | None = None) -> dict:
+    passive_thread_waiting()     # the notebooks' kernels inherit it
     rdir = paths.reports_dir(profile)
     out_dir = rdir / "executed"
     nbs = notebooks(only)

@@ -31,6 +31,9 @@ def test_default_build_never_names_the_cpu_index():
     assert editable[-2:] == ["-e", str(ROOT)] and "--no-deps" in editable
     assert commands[-1][1:4] == ["-m", "ipykernel", "install"] and "pedphone" in commands[-1]
     assert all(c[0] == "/v/bin/python" for c in commands)
+    # the kernel's torch threads sleep when idle instead of spinning
+    kernel = commands[-1]
+    assert kernel[kernel.index("--env") + 1:kernel.index("--env") + 3] == ["OMP_WAIT_POLICY", "PASSIVE"]
 
 
 def test_cpu_build_installs_the_pinned_torch_from_the_cpu_index_first():
@@ -228,3 +231,14 @@ def test_make_redoes_setup_when_the_landmark_lock_changes():
     rule = next(line for line in (ROOT / "Makefile").read_text().splitlines() if line.startswith("$(STAMP):")
                 and "FORCE" not in line)
     assert install.LANDMARK_LOCK in rule.split()
+
+
+def test_passive_thread_waiting_is_a_default_the_user_can_override():
+    from pedphone_lib.device import passive_thread_waiting
+
+    env = {}
+    passive_thread_waiting(env)
+    assert env == {"OMP_WAIT_POLICY": "PASSIVE"}
+    env = {"OMP_WAIT_POLICY": "ACTIVE"}
+    passive_thread_waiting(env)
+    assert env == {"OMP_WAIT_POLICY": "ACTIVE"}
