@@ -7,7 +7,6 @@ with MediaPipe itself skips with the reason where mediapipe (or the photos) is m
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -15,33 +14,15 @@ import pytest
 
 from pedphone_lib import paths
 from pedphone_lib.apply import ModelBundleError, PedestrianActivityModel
-from pedphone_lib.apply.bundle import LANDMARK_FILE, sha256_file
+from pedphone_lib.apply.bundle import LANDMARK_FILE
 from pedphone_lib.apply.predict import run_predict
 from pedphone_lib.realphoto import landmarks as L
-from payloads import Payload, swap_npz_member
-from fake_landmarks import _FakeModels
+from payloads import Payload, copy_bundle, edit_manifest, reseal, swap_npz_member
+from fake_landmarks import _FakeModels, untrained_upstream
 
 AVAILABLE, WHY = L.available()
 STANFORD = paths.stanford40_dir()
 
-
-def _untrained_upstream(root, mp):
-    """Untrained pose and gaze networks in ``root``, set as the pipeline's upstream (what is
-    tested is the plumbing, as in conftest's bundle)."""
-    import torch
-
-    from pedphone_lib.gaze.heads import HeadGeometry
-    from pedphone_lib.gaze.network import GazeNet
-    from pedphone_lib.gaze.train import save_checkpoint
-    from pedphone_lib.pose import PoseEstimator
-    from pedphone_lib.realphoto import pipeline as rp
-
-    torch.manual_seed(0)
-    pose = PoseEstimator(settings="smoke", device="cpu").save(root / "pose.pt")
-    gaze = save_checkpoint(root / "gaze.pt", GazeNet(crop_px=32, width=8, fc=(32, 16)),
-                           {"geometry": HeadGeometry(crop_px=32).to_dict(), "data_hash": "", "history": {},
-                            "train_index": [], "held_index": [], "n_train_examples": 0}, {}, 0, "untrained")
-    mp.setattr(rp, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
 
 
 def _fit(ds, root):
@@ -60,7 +41,7 @@ def cue_bundle(tmp_path_factory):
     root = tmp_path_factory.mktemp("cue_bundle")
     mp = pytest.MonkeyPatch()
     try:
-        _untrained_upstream(root, mp)
+        untrained_upstream(root, mp)
         mp.setattr(L, "_Models", _FakeModels)
         mp.setattr(L, "available", lambda: (True, ""))
         ds = load_stanford40(write_fake_stanford40(root / "s40", n_train=6, seed=1), check_images=False)
@@ -83,22 +64,7 @@ def fake_landmarks(monkeypatch):
     monkeypatch.setattr(L, "available", lambda: (True, ""))
 
 
-def _copy(b, tmp_path, name="M"):
-    dst = tmp_path / name
-    shutil.copytree(b["path"], dst)
-    return dst
 
-
-def _reseal(path, name):
-    man = json.loads((path / "manifest.json").read_text())
-    man["files"][name] = sha256_file(path / name)
-    (path / "manifest.json").write_text(json.dumps(man))
-
-
-def _edit_manifest(path, fn):
-    man = json.loads((path / "manifest.json").read_text())
-    fn(man)
-    (path / "manifest.json").write_text(json.dumps(man))
 
 
 def _images(ds, rows):
@@ -157,22 +123,22 @@ def test_without_the_landmark_models_photos_fall_back_to_the_paper_fusion_with_a
 
 
 def test_a_tampered_cue_file_is_refused(cue_bundle, tmp_path, fake_landmarks, marker):
-    m = _copy(cue_bundle, tmp_path, "damaged")
+    m = copy_bundle(cue_bundle, tmp_path, "damaged")
     data = bytearray((m / LANDMARK_FILE).read_bytes())
     data[len(data) // 2] ^= 0xFF
     (m / LANDMARK_FILE).write_bytes(bytes(data))
     with pytest.raises(ModelBundleError, match=f"{LANDMARK_FILE} is damaged"):
         PedestrianActivityModel.load(m)
     # resealed by whoever changed it: the checksum passes, the content is still checked
-    m = _copy(cue_bundle, tmp_path, "cut")
+    m = copy_bundle(cue_bundle, tmp_path, "cut")
     data = (m / LANDMARK_FILE).read_bytes()
     (m / LANDMARK_FILE).write_bytes(data[: len(data) // 2])
-    _reseal(m, LANDMARK_FILE)
+    reseal(m, LANDMARK_FILE)
     with pytest.raises(ModelBundleError, match=f"{LANDMARK_FILE} passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
-    m = _copy(cue_bundle, tmp_path, "swapped")
+    m = copy_bundle(cue_bundle, tmp_path, "swapped")
     swap_npz_member(m / LANDMARK_FILE, m / LANDMARK_FILE, "classifier.X.npy")
-    _reseal(m, LANDMARK_FILE)
+    reseal(m, LANDMARK_FILE)
     with pytest.raises(ModelBundleError, match=f"{LANDMARK_FILE} passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
 
@@ -180,9 +146,9 @@ def test_a_tampered_cue_file_is_refused(cue_bundle, tmp_path, fake_landmarks, ma
 def test_a_pickle_in_place_of_the_cue_file_never_runs(cue_bundle, tmp_path, fake_landmarks, marker):
     import pickle
 
-    m = _copy(cue_bundle, tmp_path)
+    m = copy_bundle(cue_bundle, tmp_path)
     (m / LANDMARK_FILE).write_bytes(pickle.dumps(Payload()))
-    _reseal(m, LANDMARK_FILE)
+    reseal(m, LANDMARK_FILE)
     with pytest.raises(ModelBundleError, match=f"{LANDMARK_FILE} passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
 
@@ -196,13 +162,13 @@ def test_a_manifest_whose_cue_record_disagrees_is_refused(cue_bundle, tmp_path):
         (lambda man: man["settings"].update(landmark_cues="yes"), "setting 'landmark_cues' is \"yes\""),
     ]
     for k, (change, match) in enumerate(cases):
-        m = _copy(cue_bundle, tmp_path, f"M{k}")
-        _edit_manifest(m, change)
+        m = copy_bundle(cue_bundle, tmp_path, f"M{k}")
+        edit_manifest(m, change)
         with pytest.raises(ModelBundleError, match=match):
             PedestrianActivityModel.load(m)
     # the cue said to be in, its file not listed (and gone): refused before any file is read
-    m = _copy(cue_bundle, tmp_path, "unlisted")
-    _edit_manifest(m, lambda man: man["files"].pop(LANDMARK_FILE))
+    m = copy_bundle(cue_bundle, tmp_path, "unlisted")
+    edit_manifest(m, lambda man: man["files"].pop(LANDMARK_FILE))
     (m / LANDMARK_FILE).unlink()
     with pytest.raises(ModelBundleError, match=f"{LANDMARK_FILE} is not listed"):
         PedestrianActivityModel.load(m)
@@ -232,7 +198,7 @@ def test_fit_predict_round_trip_with_mediapipe_on_real_photos(tmp_path, monkeypa
     cue's probabilities into each image record."""
     from pedphone_lib.data.stanford40 import load_stanford40
 
-    _untrained_upstream(tmp_path, monkeypatch)
+    untrained_upstream(tmp_path, monkeypatch)
     ds = load_stanford40(STANFORD, classes=["texting_message", "phoning", "drinking"], max_per_class=5, seed=0)
     model = _fit(ds, tmp_path)
     assert model.manifest_["landmark_cue"]["in"] and (tmp_path / "M" / LANDMARK_FILE).is_file()

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 
 from pedphone_lib.apply import ModelBundleError, PedestrianActivityModel
-from pedphone_lib.apply.bundle import sha256_file
 from pedphone_lib.apply.model import fit_cli, training_data_hash
 from pedphone_lib.apply.predict import EXIT_OK, EXIT_SHORT, EXIT_SKIPPED, PredictError, read_boxes, run_predict
 from pedphone_lib.io import OutputDirError
-from payloads import Payload, swap_npz_member
+from payloads import Payload, copy_bundle, edit_manifest, reseal, swap_npz_member
 
 
 @pytest.fixture
@@ -27,23 +26,7 @@ def marker(tmp_path):
     assert not Payload.marker.exists(), "a payload in a file ran"
 
 
-def _copy_bundle(bundle, tmp_path, name="M"):
-    dst = tmp_path / name
-    shutil.copytree(bundle["path"], dst)
-    return dst
 
-
-def _reseal(path, name):
-    """Update the manifest's sha256 of ``name``, as someone handing over a bundle would."""
-    man = json.loads((path / "manifest.json").read_text())
-    man["files"][name] = sha256_file(path / name)
-    (path / "manifest.json").write_text(json.dumps(man))
-
-
-def _edit_manifest(path, fn):
-    man = json.loads((path / "manifest.json").read_text())
-    fn(man)
-    (path / "manifest.json").write_text(json.dumps(man))
 
 
 # ------------------------------------------------------------------ a bundle runs no code
@@ -56,9 +39,9 @@ def test_a_pickle_in_place_of_a_bundle_file_is_refused_unread(bundle, tmp_path, 
                         ("pose.pt", lambda f: torch.save(Payload(), f)),
                         ("gaze.pt", lambda f: torch.save({"format": "pedphone-gaze/1", "x": Payload()}, f)),
                         ("ensemble.npz", lambda f: f.write_bytes(pickle.dumps(Payload())))):
-        m = _copy_bundle(bundle, tmp_path, name)
+        m = copy_bundle(bundle, tmp_path, name)
         write(m / name)
-        _reseal(m, name)
+        reseal(m, name)
         with pytest.raises(ModelBundleError, match=f"{name} passed its checksum but cannot be read"):
             PedestrianActivityModel.load(m)
 
@@ -66,16 +49,16 @@ def test_a_pickle_in_place_of_a_bundle_file_is_refused_unread(bundle, tmp_path, 
 def test_one_value_swapped_for_a_payload_is_refused(bundle, tmp_path, marker):
     import torch
 
-    m = _copy_bundle(bundle, tmp_path, "pose")
+    m = copy_bundle(bundle, tmp_path, "pose")
     ck = torch.load(m / "pose.pt", weights_only=True)
     ck["settings"]["sigma"] = Payload()
     torch.save(ck, m / "pose.pt")
-    _reseal(m, "pose.pt")
+    reseal(m, "pose.pt")
     with pytest.raises(ModelBundleError, match="pose.pt passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
-    m = _copy_bundle(bundle, tmp_path, "clf")
+    m = copy_bundle(bundle, tmp_path, "clf")
     swap_npz_member(m / "classifier.npz", m / "classifier.npz", "X_.npy")
-    _reseal(m, "classifier.npz")
+    reseal(m, "classifier.npz")
     with pytest.raises(ModelBundleError, match="classifier.npz passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
 
@@ -91,18 +74,18 @@ def test_a_manifest_that_save_does_not_write_is_refused(bundle, tmp_path):
         (lambda man: man["files"].update({"pose.pt": "not hex"}), "sha256 of pose.pt is not 64 hex digits"),
     ]
     for k, (change, match) in enumerate(cases):
-        m = _copy_bundle(bundle, tmp_path, f"M{k}")
-        _edit_manifest(m, change)
+        m = copy_bundle(bundle, tmp_path, f"M{k}")
+        edit_manifest(m, change)
         with pytest.raises(ModelBundleError, match=match):
             PedestrianActivityModel.load(m)
-    m = _copy_bundle(bundle, tmp_path, "extra")
+    m = copy_bundle(bundle, tmp_path, "extra")
     (m / "notes.txt").write_text("x")
     with pytest.raises(ModelBundleError, match=r"holds \['notes.txt'\], which its manifest does not list"):
         PedestrianActivityModel.load(m)
-    m = _copy_bundle(bundle, tmp_path, "cut")
+    m = copy_bundle(bundle, tmp_path, "cut")
     data = (m / "ensemble.npz").read_bytes()
     (m / "ensemble.npz").write_bytes(data[: len(data) // 2])
-    _reseal(m, "ensemble.npz")
+    reseal(m, "ensemble.npz")
     with pytest.raises(ModelBundleError, match="ensemble.npz passed its checksum but cannot be read"):
         PedestrianActivityModel.load(m)
 
@@ -142,14 +125,14 @@ def test_fit_refuses_an_out_that_it_would_lose_before_any_work(bundle, tmp_path,
     assert fit_cli(_fit_args(bundle["data"], tmp_path / "file.txt" / "sub")) == 2
     assert "file.txt is a file" in capsys.readouterr().err
     # an earlier bundle is replaced only with --overwrite
-    m = _copy_bundle(bundle, tmp_path)
+    m = copy_bundle(bundle, tmp_path)
     assert fit_cli(_fit_args(bundle["data"], m)) == 2
     assert "already holds a model bundle; add --overwrite" in capsys.readouterr().err
 
 
 def test_save_replaces_only_a_bundle_and_writes_into_an_empty_working_folder(bundle, tmp_path, monkeypatch):
     model = bundle["model"]
-    m = _copy_bundle(bundle, tmp_path)
+    m = copy_bundle(bundle, tmp_path)
     with pytest.raises(OutputDirError, match="add --overwrite"):
         model.save(m)
     model.save(m, overwrite=True)

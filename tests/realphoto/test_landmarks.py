@@ -14,7 +14,7 @@ from pedphone_lib.constants import J, JOINTS
 from pedphone_lib.realphoto import landmark_cues as cues
 from pedphone_lib.realphoto import landmarks as L
 
-from fake_landmarks import _FakeModels
+from fake_landmarks import _FakeModels, untrained_upstream
 
 AVAILABLE, WHY = L.available()
 needs_mediapipe = pytest.mark.skipif(not AVAILABLE, reason=f"landmark models unavailable: {WHY}")
@@ -313,21 +313,10 @@ def test_nested_scores_are_held_out_at_both_levels():
 def tiny_pipeline(tmp_path, monkeypatch):
     """A smoke RealPhotoPipeline on untrained pose and gaze networks, with stand-in landmark
     models (what is tested is the plumbing of the flag), and 27 drawn photos of 3 classes."""
-    import torch
-
-    from pedphone_lib.gaze.heads import HeadGeometry
-    from pedphone_lib.gaze.network import GazeNet
-    from pedphone_lib.gaze.train import save_checkpoint
-    from pedphone_lib.pose import PoseEstimator
     from pedphone_lib.realphoto import pipeline as rp
     from pedphone_lib.data.stanford40 import load_stanford40, write_fake_stanford40
 
-    torch.manual_seed(0)
-    pose = PoseEstimator(settings="smoke", device="cpu").save(tmp_path / "pose.pt")
-    gaze = save_checkpoint(tmp_path / "gaze.pt", GazeNet(crop_px=32, width=8, fc=(32, 16)),
-                           {"geometry": HeadGeometry(crop_px=32).to_dict(), "data_hash": "", "history": {},
-                            "train_index": [], "held_index": [], "n_train_examples": 0}, {}, 0, "untrained")
-    monkeypatch.setattr(rp, "upstream_files", lambda profile=None, seed=0: ("smoke", seed, pose, gaze))
+    untrained_upstream(tmp_path, monkeypatch)
     monkeypatch.setattr(L, "_Models", _FakeModels)
     monkeypatch.setattr(L, "available", lambda: (True, ""))
     ds = load_stanford40(write_fake_stanford40(tmp_path / "s40", n_train=9), check_images=False)
