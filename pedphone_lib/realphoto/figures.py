@@ -163,7 +163,10 @@ def plot_landmark_cue(accuracy: Sequence[Sequence], shares: Sequence[Sequence], 
     for k, row in enumerate(accuracy):
         vals = [row[1 + i] for i in range(len(ACTIVITIES))] + [row[1 + len(ACTIVITIES) + 1]]
         ax.bar(np.arange(len(groups)) + (k - (len(accuracy) - 1) / 2) * width, vals, width, label=row[0])
-    ax.axhline(target_balanced, color="black", ls="--", lw=1, label=f"balanced target {target_balanced:.2f}")
+    # the target is the balanced accuracy's only, so it spans that group alone
+    xb = len(groups) - 1
+    ax.hlines(target_balanced, xb - 0.45, xb + 0.45, color="black", ls="--", lw=1,
+              label=f"balanced target {target_balanced:.2f}")
     ax.set_xticks(range(len(groups)), groups, fontsize=8)
     ax.set_ylim(0, 1)
     ax.set_ylabel("recall / balanced accuracy (cross-validated)", fontsize=8)
