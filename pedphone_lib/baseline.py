@@ -19,13 +19,10 @@ import numpy as np
 from sklearn.model_selection import StratifiedKFold
 from sklearn.svm import SVC
 
+from . import profiles
 from .constants import N_CLASSES
 
-SETTINGS = {
-    "smoke": {"size": (64, 96), "Cs": (0.3, 3.0), "inner_folds": 2},
-    "class": {"size": (64, 96), "Cs": (0.3, 3.0), "inner_folds": 2},
-    "full": {"size": (64, 128), "Cs": (0.1, 0.3, 1.0, 3.0, 10.0), "inner_folds": 3},
-}
+SETTINGS = profiles.by_profile("baseline")
 
 
 def square_crop(image: np.ndarray, box, size: tuple[int, int]) -> np.ndarray:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from . import paths
+from . import paths, profiles
 from .io import markdown_table, plain, save_figure
 
 
@@ -50,6 +50,19 @@ def show_rows(rows, columns, digits: int = 3, title: str | None = None) -> None:
     """Show rows of numbers as a table (not written anywhere; :func:`show_table` shows a
     table a stage wrote)."""
     show_markdown(markdown_table(rows, columns, digits, title))
+
+
+def _setting_text(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(plain(v))
+
+
+def show_settings(profile: str, section: str, skip: tuple[str, ...] = (), **changes) -> None:
+    """Show a stage's settings on ``profile`` with ``changes`` laid over them, each with
+    the profile that sets it (or "this notebook"), leaving out the blocks named in ``skip``:
+    see :func:`pedphone_lib.profiles.provenance`."""
+    rows = [[k, _setting_text(v), src] for k, v, src in profiles.provenance(profile, section, **changes)
+            if not any(k == b or k.startswith(b + ".") for b in skip)]
+    show_rows(rows, ["setting", "value", "set by"], title=f"{section} settings, {profile} profile")
 
 
 def show_table(name: str, tables_dir: Path | str) -> None:

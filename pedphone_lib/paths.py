@@ -20,11 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from .io import read_npz_cache, stored_key
+# the profiles' names (smoke, class, full) and their check live with their description
+from .profiles import PROFILES as PROFILES, check_profile  # re-exported: paths.PROFILES
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-# smoke: does every step run (minutes, numbers meaningless); class: a lab session (all
-# notebooks in a few minutes on 2 cores, the paper's trends visible); full: the paper's scale.
-PROFILES = ("smoke", "class", "full")
 WRITE_REPORTS_ENV = "PEDPHONE_WRITE_REPORTS"
 
 
@@ -34,12 +33,6 @@ class MissingStageOutput(FileNotFoundError):
 
 class StaleStageOutput(MissingStageOutput):
     """An earlier stage's file was made from other inputs than the current ones."""
-
-
-def check_profile(profile: str) -> str:
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}: expected one of {PROFILES}")
-    return profile
 
 
 def data_root() -> Path:

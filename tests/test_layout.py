@@ -74,7 +74,7 @@ def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
 # lower ones only.  A key names a package or module; a module takes the longest key that
 # prefixes it (``hands.stage`` before ``hands``).
 LAYERS = [
-    ("constants", "device", "keys", "io", "checkpoints", "paths", "display"),
+    ("constants", "profiles", "device", "keys", "io", "checkpoints", "paths", "display"),
     ("data", "metrics", "figures"),
     ("pose", "hands", "gaze", "baseline"),
     ("classify", "tracking"),

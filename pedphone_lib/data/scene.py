@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from .. import paths
+from .. import paths, profiles
 from ..io import write_json
 from .render import Camera, Placement, camera_effects, draw_parts, parts_extent, street_background
 from .schema import DatasetWriter, encode_image, load_dataset, make_record
@@ -35,14 +35,7 @@ from .synthetic import (CAMERAS, GENERATOR_VERSION, _mask_parts, _pool, _viewpoi
                         person_parts, sequence_person, sequence_plan)
 
 SCENE_VERSION = "1.0"
-SETTINGS = {
-    "smoke": {"n_people": 4, "n_frames": 60, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 12.0),
-              "focal_px": 520.0, "camera": 1},
-    "class": {"n_people": 4, "n_frames": 60, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 12.0),
-              "focal_px": 520.0, "camera": 1},
-    "full": {"n_people": 6, "n_frames": 150, "size": (640, 480), "fps": 30.0, "depth_m": (3.5, 14.0),
-             "focal_px": 520.0, "camera": 1},
-}
+SETTINGS = profiles.by_profile("scene")
 BODY_TAGS = ("leg", "pelvis", "torso", "arm", "hand", "neck", "head", "hair", "backpack")
 MIN_VISIBLE = 0.5    # a pedestrian is recorded while at least half of their box height is in the frame
 

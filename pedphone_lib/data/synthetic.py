@@ -32,7 +32,7 @@ import cv2
 import multiprocessing as mp
 import numpy as np
 
-from .. import paths
+from .. import paths, profiles
 from ..constants import ACTIVITIES
 from ..io import check_output_dir
 from ..keys import json_key
@@ -49,20 +49,7 @@ GENERATOR_VERSION = "1.3"
 CORPORA = ("singles", "sequences", "pose_pretrain", "gaze_pretrain")
 _CORPUS_CODE = {"singles": 1, "sequences": 2, "pose_pretrain": 3, "gaze_pretrain": 4, "plan": 9}
 
-SETTINGS = {
-    "smoke": {"n_singles": 150, "n_sequences": 3, "sequence_train": 1, "sequence_frames": 60,
-              "n_pose_pretrain": 200, "n_gaze_pretrain": 200, "activity_mix": (0.6, 0.2, 0.2),
-              "height_px": (80, 500), "test_fraction": 0.25, "scene_size": (640, 480), "gaze_size": 224},
-    # a lab session: 1,200 pedestrians (300 test, about 3/4 of full).  With 600 (150 test) the
-    # fusion sat at the majority baseline (0.593 against 0.60) and no interval could separate
-    # the two; doubling the pedestrians lifted it to 0.653, with the pose network unchanged
-    "class": {"n_singles": 1200, "n_sequences": 5, "sequence_train": 2, "sequence_frames": 80,
-              "n_pose_pretrain": 400, "n_gaze_pretrain": 500, "activity_mix": (0.6, 0.2, 0.2),
-              "height_px": (80, 500), "test_fraction": 0.25, "scene_size": (640, 480), "gaze_size": 224},
-    "full": {"n_singles": 1586, "n_sequences": 7, "sequence_train": 3, "sequence_frames": 300,
-             "n_pose_pretrain": 2800, "n_gaze_pretrain": 3600, "activity_mix": (0.6, 0.2, 0.2),
-             "height_px": (80, 500), "test_fraction": 0.25, "scene_size": (640, 480), "gaze_size": 224},
-}
+SETTINGS = profiles.by_profile("data")
 
 # Four vehicle-mounted cameras (the paper's four GoPros), each with its own look.
 CAMERAS = (

@@ -26,25 +26,15 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from .. import checkpoints
+from .. import checkpoints, profiles
 from ..data.schema import read_image
 from ..keys import dataset_key, json_key
 from .heads import (HEAD, HeadGeometry, NECK, cell_index, crop_heads, gaze_frames, head_boxes, target_maps, to_frame_uv,
                     uv_to_cell)
 from .network import GRID, GazeNet, N_CELLS, crops_to_tensor, default_device
 
-SETTINGS = {
-    "smoke": dict(crop_px=32, width=12, fc=(128, 64), dropout=0.1, batchnorm=True, epochs=12, batch_size=16,
-                  lr=3e-3, weight_decay=1e-4, sigma=1.0, views=1, joint_jitter=0.2,
-                  flip=True, holdout_fraction=0.2, frame_scale=1.0, head_scale=2.0),
-    "class": dict(crop_px=32, width=12, fc=(128, 64), dropout=0.1, batchnorm=True, epochs=8, batch_size=32,
-                  lr=3e-3, weight_decay=1e-4, sigma=1.0, views=2, joint_jitter=0.2,
-                  flip=True, holdout_fraction=0.2, frame_scale=1.0, head_scale=2.0),
-    "full": dict(crop_px=32, width=16, fc=(256, 128), dropout=0.1, batchnorm=True, epochs=6, batch_size=32,
-                 lr=3e-3, weight_decay=1e-4, sigma=1.0, views=2, joint_jitter=0.2,
-                 flip=True, holdout_fraction=0.2, frame_scale=1.0, head_scale=2.0),
-}
-"""Per-profile training settings.  ``crop_px``/``width``/``fc``/``dropout``/``batchnorm``: the network;
+SETTINGS = profiles.by_profile("gaze")
+"""The profiles' training settings (profiles.py).  ``crop_px``/``width``/``fc``/``dropout``/``batchnorm``: the network;
 ``views``: crops per training person (the first from the annotated joints, the others
 from head/neck joints moved by Gaussian noise of ``joint_jitter`` x head-neck distance);
 ``sigma``: target spread in cells; ``holdout_fraction``: share of people kept out of

@@ -18,12 +18,12 @@ import math
 import cv2
 import numpy as np
 
+from .. import profiles
 from ..constants import EDGE_FLIP_PAIRS, FLIP_PAIRS, N_JOINTS, SKELETON_EDGES
 from .heatmaps import BORDER_VALUE, apply_affine, compose, flip_affine
 
-DEFAULT_AUG = dict(scale=(0.8, 1.2), rotation=20.0, shift=0.06, flip=0.5,
-                   brightness=0.3, contrast=0.3, saturation=0.4, hue_gain=0.1, gray=0.05,
-                   blur=0.2, noise=0.03)
+# the full profile's augmentation strengths (profiles.py)
+DEFAULT_AUG = dict(profiles.FULL["pose"]["aug"])
 
 
 def context_crop(image: np.ndarray, box, input_size: tuple[int, int], pad: float,

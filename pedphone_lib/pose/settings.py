@@ -8,66 +8,25 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-
+from .. import profiles
 from ..constants import N_JOINTS, SKELETON_EDGES
-from .augment import DEFAULT_AUG
 
-# Per-profile settings.  input_size (H, W) is the network input (the person box enlarged by
-# `pad` fits inside, aspect kept); `context` is the extra fraction of the input kept around
-# each training crop so that scale/rotation augmentation sees real image content; sigma is
-# the std of the target Gaussians in heatmap pixels (heatmaps are input_size / 4); `upper`
-# is the fraction of the box height, from its top, that is cropped: the upper-body joints
-# of a standing person lie in its top ~55%, so cropping that part alone gives the arms
-# more pixels at the same cost (use 1.0 for boxes that hold only an upper body);
-# `limb_sigma` > 0 adds one supervised limb map per skeleton edge (see heatmaps.limb_maps);
-# `context_pool` is how the global-context vector pools the trunk (see cpm.CPM); a phase's
-# `balance` > 0 draws rare poses more often (see train.pose_balance_weights); `test_scales`
-# are the framings averaged at test time (factors of `pad`, see PoseEstimator.predict).
-# Why the full profile's values: the 48 epochs at lr 3e-3 fit the raised phone-call arm that
-# a shorter schedule underfit; hard-keypoint mining ("ohkm", hard_k 4, easy_weight 0.5)
-# lifts the raised arms that plain MSE draws hanging down; three test framings, occluding
-# half the fine-tuning crops (aug `erase`) and the wider network each raised the test wrist
-# PCK.  The measurements behind each choice: notebook 01, "Why these settings".
-_FULL: dict[str, Any] = dict(
-    input_size=(96, 48), stages=3, width=32, feat=64, stage_width=48, centre_sigma=3.0,
-    sigma=2.0, limb_sigma=0.0, pad=1.15, upper=0.75, context=0.25, context_dim=16, context_pool="meanmax",
-    flip_test=False,
-    test_scales=(0.87, 1.0, 1.13), batch_size=16, aug=dict(DEFAULT_AUG),
-    pretrain=dict(epochs=4, lr=1e-3, min_iters=0, loss="mse", trim=0.0, view_weight=0.1),
-    finetune=dict(epochs=48, lr=3e-3, min_iters=0, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
-                  view_weight=0.1,
-                  aug=dict(flip=0.0, erase=0.5)),
-)
-
-
-def _overlaid(base: dict, **changes) -> dict:
-    """A copy of ``base`` with ``changes`` laid over it (a phase block key by key)."""
-    out = copy.deepcopy(base)
-    for k, v in changes.items():
-        out[k] = {**out[k], **v} if k in ("pretrain", "finetune") and isinstance(v, dict) else v
-    return out
-
-
-SETTINGS: dict[str, dict[str, Any]] = {
-    "smoke": dict(
-        input_size=(64, 32), stages=3, width=16, feat=32, stage_width=32, centre_sigma=3.0,
-        sigma=2.0, limb_sigma=0.0, pad=1.15, upper=1.0, context=0.25, context_dim=16, context_pool="meanmax",
-        flip_test=False, test_scales=(1.0,),
-        batch_size=16, aug=dict(DEFAULT_AUG),
-        pretrain=dict(epochs=6, lr=2e-3, min_iters=40, loss="mse", trim=0.0, view_weight=0.1),
-        finetune=dict(epochs=6, lr=1e-3, min_iters=30, loss="ohkm", hard_k=4, easy_weight=0.5, trim=0.0,
-                      view_weight=0.1,
-                      aug=dict(flip=0.0)),
-    ),
-    # a lab session: the narrow network of earlier versions at the full input size (at the
-    # smoke profile's smaller input the wrists fell outside the small hand windows), one test
-    # framing and two thirds of the full profile's fine-tuning epochs with its losses (half of
-    # them left the right wrist poor and every fusion at the majority baseline); the
-    # measurements: notebook 01, "Why these settings"
-    "class": _overlaid(_FULL, width=16, feat=32, stage_width=32, test_scales=(1.0,),
-                       pretrain=dict(lr=2e-3), finetune=dict(epochs=32)),
-    "full": _FULL,
-}
+# The profiles' pose settings (described in profiles.py).  input_size (H, W) is the network
+# input (the person box enlarged by `pad` fits inside, aspect kept); `context` is the extra
+# fraction of the input kept around each training crop so that scale/rotation augmentation
+# sees real image content; sigma is the std of the target Gaussians in heatmap pixels
+# (heatmaps are input_size / 4); `upper` is the fraction of the box height, from its top,
+# that is cropped: the upper-body joints of a standing person lie in its top ~55%, so
+# cropping that part alone gives the arms more pixels at the same cost (use 1.0 for boxes
+# that hold only an upper body); `limb_sigma` > 0 adds one supervised limb map per skeleton
+# edge (see heatmaps.limb_maps); `context_pool` is how the global-context vector pools the
+# trunk (see cpm.CPM); a phase's `balance` > 0 draws rare poses more often (see
+# train.pose_balance_weights); `test_scales` are the framings averaged at test time (factors
+# of `pad`, see PoseEstimator.predict); `aug` the augmentation strengths (see
+# augment.augment_batch), a phase's `aug` laid over them.  Why the full profile's values
+# (the schedule, hard-keypoint mining, three test framings, occlusion, the network's width):
+# notebook 01, "Why these settings".
+SETTINGS: dict[str, dict[str, Any]] = profiles.by_profile("pose")
 
 PHASES = ("pretrain", "finetune")
 MODEL_KEYS = ("input_size", "stages", "width", "feat", "stage_width", "centre_sigma", "context_dim", "context_pool")

@@ -34,6 +34,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from threadpoolctl import threadpool_limits
 
+from .. import profiles
 from ..data.schema import content_key
 from ..data.stanford40 import derive_objects
 from ..hands.hog import hog_features
@@ -54,9 +55,8 @@ CLASS_HAND_OBJECT = {
 # :data:`FUSION_LABELS` go to the fusion: the phone column moves it within noise, while all
 # the label columns together lower it (noisy columns cost the linear SVMs more than they
 # tell).  The measurements behind both: notebook 10, "Why these settings".
-# One setting for every profile (the classifier is cheap); a profile may override it here.
-SETTINGS = {profile: {"alpha": 0.20, "patch_size": 36, "C": 0.05, "max_iter": 100}
-            for profile in ("smoke", "class", "full")}
+# One setting for every profile (the classifier is cheap), described in profiles.py.
+SETTINGS = profiles.by_profile("hand_object")
 HUE_BINS, SAT_BINS = 12, 4
 # The labels whose photo scores the fusion reads (the others are for the diagnosis).
 FUSION_LABELS = ("phone",)

@@ -30,6 +30,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from .. import profiles
 from ..constants import ACTIVITIES, N_CLASSES
 from .landmarks import (FINGER_BASES, FINGER_TIPS, HAND_WRIST, Landmarks, N_HAND, N_POSE, P, PALM_POINTS, POSE_POINTS,
                         detect)
@@ -48,13 +49,9 @@ MIDDLE_BASE = 9
 MODELS = ("hgb", "logreg")
 LABELS = ("source", "activity")
 
-# Per-profile settings of the cue where the real-photo pipeline uses it: the classifier's
+# The profiles' settings (profiles.py) of the cue where the real-photo pipeline uses it: the classifier's
 # parameters and the folds of its cross-fitted training scores (what the fusion trains on).
-SETTINGS = {
-    "smoke": {"classifier": {"model": "hgb", "labels": "source", "max_iter": 20}, "folds": 3},
-    "class": {"classifier": {"model": "hgb", "labels": "source", "max_iter": 200}, "folds": 5},
-    "full": {"classifier": {"model": "hgb", "labels": "source", "max_iter": 200}, "folds": 5},
-}
+SETTINGS = profiles.by_profile("landmark_cues")
 
 
 class LandmarkCueError(ValueError):

@@ -17,15 +17,16 @@ from typing import Sequence
 
 import numpy as np
 
+from .. import profiles
 from ..data.stanford40 import available_classes, concat_sets
 from ..metrics import accuracy_summary, bootstrap_balanced_difference
 from .crossval import cross_validate
 from .pipeline import read_set_images
 from .pretrain import PRETRAIN_SETTINGS, PretrainError, pretrain_on_photos, pretraining_photos
 
-# Photos of the other classes added per profile by default (a seeded choice, as even across
+# Photos of the other classes added per profile by default (profiles.py, "photos"; a seeded choice, as even across
 # the classes as their counts allow); None = all of them.
-N_OTHERS = {"smoke": 16, "class": 96, "full": 800}
+N_OTHERS = {p: st["n_other_photos"] for p, st in profiles.by_profile("photos").items()}
 
 
 def choose_others(pool, n: int | None, seed: int = 0) -> np.ndarray:

@@ -26,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .. import paths
+from .. import paths, profiles
 from ..classify import ActivityClassifier
 from ..data.schema import PedestrianSet, check_image_size, read_image
 from ..data.stanford40 import concat_sets, derive_objects, folds_by_label
@@ -40,21 +40,14 @@ from .fusion_variants import balance_fusion, extended_fusion
 from .landmark_cues import photo_features
 from .landmarks import require
 
-# Per-profile settings of the real-photo pipeline.  Why the full profile's values: 16
+# The profiles' settings of the real-photo pipeline (profiles.py, "realphoto").  Why the full profile's values: 16
 # fine-tuning epochs at lr 3e-3 (the synthetic fine-tuning's rate) fit the photos that 4 at
 # 1e-3 underfit; a trimmed loss (trim 0.2) since the automatic keypoints carry no
 # confidence; linear fusion SVMs, since with RBF the weak hand and gaze columns were fitted
 # as noise and the fusion fell below pose alone; the paper's K = 100 and alpha (larger hand
 # windows raised the hand term's AUC but not the fusion).  The measurements behind each
 # choice: notebook 10, "Why these settings".
-SETTINGS = {
-    "smoke": {"K": 25, "finetune_epochs": 2, "lr": 1e-3, "trim": 0.2, "crossfit": 2, "max_finetune": 120,
-              "fusion_kernel": "linear"},
-    "class": {"K": 50, "finetune_epochs": 4, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
-              "fusion_kernel": "linear"},
-    "full": {"K": 100, "finetune_epochs": 16, "lr": 3e-3, "trim": 0.2, "crossfit": 2, "max_finetune": None,
-             "fusion_kernel": "linear"},
-}
+SETTINGS = profiles.by_profile("realphoto")
 
 
 class RealPhotoError(ValueError):

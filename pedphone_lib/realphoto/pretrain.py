@@ -27,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .. import paths
+from .. import paths, profiles
 from ..constants import JOINTS
 from ..data import load_dataset
 from ..data.schema import content_key
@@ -42,7 +42,7 @@ from ..pose.train import PoseSamples, TRAIN_VERSION, prepare_samples
 from .crossval import cross_validate
 from .pipeline import pose_targets
 
-# Per-profile settings of the real-people pre-training.  ``max_photos`` caps the photos
+# The profiles' settings of the real-people pre-training (profiles.py, "pretrain").  ``max_photos`` caps the photos
 # used (a seeded choice; None = all); ``synthetic_share`` adds that many synthetic crops
 # per real one from the pose pre-training corpus (0 = real people only); ``input_size``
 # (None: the starting network's 96 x 48) gives the photo network a larger input, the
@@ -55,14 +55,7 @@ from .pipeline import pose_targets
 # fusion, and a larger input would take the full profile past its time, so the defaults keep
 # the synthetic network's input, unmirrored.  The measurements behind each choice: notebook
 # 10, "Why these settings".
-PRETRAIN_SETTINGS = {
-    "smoke": {"epochs": 1, "lr": 1e-3, "trim": 0.2, "max_photos": 40, "synthetic_share": 0.0,
-              "input_size": None, "flip": 0.0},
-    "class": {"epochs": 1, "lr": 3e-3, "trim": 0.2, "max_photos": 400, "synthetic_share": 0.0,
-              "input_size": None, "flip": 0.0},
-    "full": {"epochs": 8, "lr": 3e-3, "trim": 0.2, "max_photos": None, "synthetic_share": 0.0,
-             "input_size": None, "flip": 0.0},
-}
+PRETRAIN_SETTINGS = profiles.by_profile("pretrain")
 
 
 class PretrainError(ValueError):

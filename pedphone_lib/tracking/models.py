@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import io, paths
+from .. import io, paths, profiles
 from ..classify.features import pose_features
 from ..constants import ACTIVITIES, FLIP_PAIRS
 from .gpdm import GPDM
@@ -29,21 +29,10 @@ from .particle_filter import GPDMParticleFilter, smooth_boxes, track_sequence
 VIEW_BINS = ("towards", "left", "away", "right")
 VIEW_CENTRES = (0.0, 90.0, 180.0, 270.0)
 
-# The tracking stage's settings, one home for notebooks 07 and 08: GPDM fits (max_iter L-BFGS
+# The tracking stage's settings (profiles.py) for notebooks 07 and 08: GPDM fits (max_iter L-BFGS
 # iterations), training runs and the particle filter; "cmu_walks" is the real-gait check of
 # notebook 07 (tracking.cmu_gait), which fits fewer frames per viewpoint.
-SETTINGS = {
-    "smoke": {"max_iter": 60, "min_run": 6, "min_frames": 20, "max_frames": 120, "n_particles": 100,
-              "mirror": True,
-              "cmu_walks": {"viewpoints": (0.0, 90.0), "max_train_frames": 100, "max_iter": 50, "max_test_walks": 2}},
-    "class": {"max_iter": 60, "min_run": 8, "min_frames": 30, "max_frames": 100, "n_particles": 100,
-              "mirror": True,
-              "cmu_walks": {"viewpoints": (0.0, 90.0), "max_train_frames": 100, "max_iter": 50, "max_test_walks": 2}},
-    "full": {"max_iter": 100, "min_run": 10, "min_frames": 40, "max_frames": 300, "n_particles": 200,
-             "mirror": True,
-             "cmu_walks": {"viewpoints": (0.0, 90.0, 180.0, 270.0), "max_train_frames": 240, "max_iter": 100,
-                           "max_test_walks": 5}},
-}
+SETTINGS = profiles.by_profile("tracking")
 RATES_HZ = (30, 15, 10, 5)
 
 

@@ -10,6 +10,7 @@ import torch
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
+from ... import profiles
 from ...constants import ESVM_MIN_OVERLAP, HAND_RATIO_R, OBJECTS, WINDOW_ALPHA
 from ...device import default_device
 from ...io import load_npz, save_npz
@@ -21,12 +22,8 @@ from .features import HandFeatures, hand_features
 from .mining import mine_templates, negative_pool
 from .windows import _scan_offsets
 
-# Per-profile training settings (the ensemble's constructor arguments).
-SETTINGS = {
-    "smoke": {"cache_size": 40, "new_per_round": 30, "rounds": 2, "n_background": 3, "n_jitter": 4},
-    "class": {"cache_size": 48, "new_per_round": 32, "rounds": 2, "n_background": 3, "n_jitter": 4},
-    "full": {"cache_size": 64, "new_per_round": 32, "rounds": 3, "n_background": 3, "n_jitter": 6},
-}
+# The profiles' training settings (profiles.py), the ensemble's constructor arguments.
+SETTINGS = profiles.by_profile("esvm")
 
 # What :meth:`ExemplarSVMEnsemble.load` restores (stored without the underscore; the
 # per-exemplar arrays first, then the calibration pedestrians and the mining log).
