@@ -1,6 +1,7 @@
 # Two commands do all the set-up on a fresh clone (Python 3.11, 3.12 or 3.13 and make needed):
 #   make reports [PROFILE=smoke|class|full]   regenerate every table and figure with papermill
-#   make student                        the handout: student copies of the notebooks, in build/student/
+#   make student [STUDENT_PROFILE=full] the handout: student copies of the notebooks, in build/student/
+#   make lab-pack / lab-unpack PACK=F   a trained run in one zip, made by the teacher, unpacked by students
 #   make grade [NB=build/student]       the score table of filled-in, executed student copies
 #   make test                           run the test suite
 # TORCH=cpu (with either) installs torch's CPU build instead of PyPI's CUDA build.
@@ -19,7 +20,7 @@ PY_OK := 'import sys; sys.exit(not ((3, 11) <= sys.version_info[:2] <= (3, 13)))
 
 SEEDS ?= 0 1 2
 
-.PHONY: setup reports seeds test lab student grade benchmarks clean-work FORCE
+.PHONY: setup reports seeds test lab student grade lab-pack lab-unpack benchmarks clean-work FORCE
 
 # Set-up is `python -m pedphone_lib setup` (pedphone_lib/install.py), run by $(PYTHON) if given,
 # else by the environment's own python, else by the first supported candidate. make skips it
@@ -54,8 +55,20 @@ test: $(STAMP)
 # Student copies (pedphone_lib/student/): the lab profile, nbgrader's stubs for the solutions,
 # empty predictions, checks that do not print the expected outcome, and a README.md. A copy
 # changed since it was written (a student's work) stops it (nothing written) unless OVERWRITE=1.
+STUDENT_PROFILE ?= class
 student: $(STAMP)
-	$(PY) -m pedphone_lib student --out build/student $(if $(OVERWRITE),--overwrite)
+	$(PY) -m pedphone_lib student --out build/student --profile $(STUDENT_PROFILE) $(if $(OVERWRITE),--overwrite)
+
+# A lab pack (pedphone_lib/labpack.py): a run's trained networks, stage files and data in one
+# zip. The teacher runs `make reports PROFILE=full`, then `make lab-pack`; each student machine
+# runs `make lab-unpack PACK=...` (every file checked before any is placed), and the notebooks
+# then skip the training. OVERWRITE=1 replaces an existing pack / differing data files.
+PACK ?= build/lab-pack-$(PROFILE)-s$(SEED).zip
+lab-pack: $(STAMP)
+	$(PY) -m pedphone_lib lab-pack --profile $(PROFILE) --seed $(SEED) --out $(PACK) $(if $(OVERWRITE),--overwrite)
+
+lab-unpack: $(STAMP)
+	$(PY) -m pedphone_lib lab-unpack $(PACK) $(if $(OVERWRITE),--overwrite)
 
 # The predictions and answers of filled-in, executed copies (a notebook or a folder of them).
 NB ?= build/student

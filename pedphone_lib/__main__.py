@@ -1,4 +1,5 @@
-"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict,student,grade} ...``.
+"""Command line: ``python -m pedphone_lib {setup,generate,reproduce,seeds,evaluate,fit,predict,student,grade,
+lab-pack,lab-unpack} ...``.
 
 Each command imports its module when it runs: ``setup`` must work with a bare Python, before
 the pinned packages exist, and the other commands then load only what they use.
@@ -99,9 +100,23 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--out", default=None, help="output folder (default: build/student)")
     st.add_argument("--overwrite", action="store_true",
                     help="replace copies changed since they were written (a student's work)")
+    st.add_argument("--profile", default="class", choices=["smoke", "class", "full"],
+                    help="every copy's default profile (full where the students unpack a lab pack of it)")
     gr = sub.add_parser("grade", help="score filled-in, executed student copies: predictions and written answers")
     gr.add_argument("paths", nargs="+", help="notebooks (.ipynb) or folders of them")
     gr.add_argument("--json", default=None, help="also write the scores to this JSON file")
+    lp = sub.add_parser("lab-pack", help="pack a run's trained networks and stage files (and its data) into one zip, "
+                                         "for a lab to unpack instead of training")
+    lp.add_argument("--profile", default="full", choices=["smoke", "class", "full"])
+    lp.add_argument("--seed", type=int, default=0)
+    lp.add_argument("--out", required=True, help="the pack to write (.zip)")
+    lp.add_argument("--no-data", action="store_true",
+                    help="leave the synthetic corpora out (notebook 00 then generates them, a few minutes)")
+    lp.add_argument("--overwrite", action="store_true", help="replace the pack already at --out")
+    lu = sub.add_parser("lab-unpack", help="check a lab pack and place its files under the data folder")
+    lu.add_argument("pack", help="the .zip written by lab-pack")
+    lu.add_argument("--overwrite", action="store_true",
+                    help="replace files of the data folder that differ from the pack's (by default nothing is placed)")
 
     # Set-up runs before the dependencies exist: its module uses the standard library only,
     # and every other command imports its own modules only once it is chosen.
@@ -175,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         from .student import DEFAULT_OUT, NotebookFormatError, write_student_copies
 
         try:
-            written = write_student_copies(out=args.out or DEFAULT_OUT, overwrite=args.overwrite)
+            written = write_student_copies(out=args.out or DEFAULT_OUT, profile=args.profile,
+                                           overwrite=args.overwrite)
         except (NotebookFormatError, OutputDirError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
@@ -191,6 +207,11 @@ def main(argv: list[str] | None = None) -> int:
         from .evaluate import evaluate_cli
 
         return evaluate_cli(args)
+    elif args.cmd in ("lab-pack", "lab-unpack"):
+        # imported when the command runs (see the module docstring)
+        from .labpack import pack_cli, unpack_cli
+
+        return pack_cli(args) if args.cmd == "lab-pack" else unpack_cli(args)
     return 0
 
 

@@ -80,7 +80,7 @@ LAYERS = [
     ("classify", "tracking"),
     ("realphoto", "tracking.stage", "hands.stage"),
     ("evaluate", "apply", "claims", "interpret", "exercises", "report"),
-    ("runner", "student", "labsettings", "install", "__main__"),
+    ("runner", "student", "labpack", "labsettings", "install", "__main__"),
 ]
 
 

@@ -375,8 +375,21 @@ def _title(nb: dict) -> str:
 
 def student_readme(notebooks: list[tuple[str, dict]], profile: str = LAB_PROFILE) -> str:
     """The README.md of the student folder, for ``notebooks`` (file name, teacher's notebook)."""
-    rows = "\n".join(f"| `{n}` | {_title(nb).replace('|', '/')} | {_time_on_lab_profile(nb) or '-'} |"
-                     for n, nb in notebooks)
+    # the timing cells give the class profile's times; another profile's come from the pack's run
+    rows = "\n".join(f"| `{n}` | {_title(nb).replace('|', '/')} | "
+                     f"{(_time_on_lab_profile(nb) if profile == LAB_PROFILE else '') or '-'} |" for n, nb in notebooks)
+    pack = "" if profile == LAB_PROFILE else f"""
+## First: the teacher's lab pack
+
+The `{profile}` profile trains its networks for longer than a lab lasts. Unpack the lab pack your
+teacher hands out before opening the notebooks, in the checkout:
+
+    make lab-unpack PACK=path/to/lab-pack-{profile}-s0.zip
+
+Every file is checked against the pack's manifest before any is placed; the notebooks then find
+the trained networks and skip the training (a change an exercise asks for still retrains what it
+changes).
+"""
     return f"""# pedphone lab: recognising pedestrians with phones
 
 These notebooks rebuild, stage by stage, the method of Rangesh and Trivedi, *When Vehicles See
@@ -392,7 +405,7 @@ In the project's checkout, after `make setup` (`make student`, which wrote this 
 
 and pick the kernel **Python (pedphone)** (`pedphone`) if JupyterLab asks. Run the notebooks in
 order, each top to bottom (*Run > Run All Cells*): each reads what the earlier ones wrote. Their
-parameters cell is set to the lab profile, `profile = "{profile}"`.
+parameters cell is set to the lab's profile, `profile = "{profile}"`.
 
 The notebooks find the data and the reports through the installed `pedphone_lib` (the
 checkout), from whatever folder they are opened: a run writes `data/synthetic/{profile}-s0/`,
@@ -400,8 +413,8 @@ checkout), from whatever folder they are opened: a run writes `data/synthetic/{p
 `PEDPHONE_DATA=DIR` and `PEDPHONE_REPORTS=DIR`, set before JupyterLab starts, put them elsewhere.
 Notebook 10 needs the Stanford 40 photos (`../shared/data/stanford40` beside the checkout, or
 `PEDPHONE_SHARED`); without them it runs a small demonstration and says so.
-
-## Notebooks and time on the lab profile (2 CPU cores)
+{pack}
+## Notebooks{" and time on the lab profile (2 CPU cores)" if profile == LAB_PROFILE else ""}
 
 | notebook | what | time |
 |---|---|---|

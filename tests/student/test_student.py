@@ -254,3 +254,15 @@ def test_grade_refuses_invalid_nbgrader_metadata():
         nb["cells"][0]["metadata"]["nbgrader"][key] = bad
         with pytest.raises(copies.NotebookFormatError, match=f"x.ipynb, cell 1: nbgrader .*{what}"):
             grading.grade_notebook(nb, "x.ipynb")
+
+
+def test_a_handout_of_another_profile_tells_the_students_to_unpack_the_lab_pack():
+    teacher = [("01_pose_finetuning.ipynb", json.loads((runner.notebooks()[1]).read_text()))]
+    lab = copies.student_readme(teacher, "class")
+    full = copies.student_readme(teacher, "full")
+    assert "lab pack" not in lab and "time on the lab profile" in lab
+    assert 'profile = "full"' in full and "make lab-unpack PACK=path/to/lab-pack-full-s0.zip" in full
+    assert "time on the lab profile" not in full and "| - |" in full       # the class profile's times do not apply
+    nb = copies.student_notebook(teacher[0][1], teacher[0][0], profile="full")
+    params = [c for c in nb["cells"] if "parameters" in copies._tags(c)]
+    assert 'profile = "full"' in _src(params[0])
