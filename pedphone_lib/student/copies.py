@@ -317,7 +317,7 @@ def student_notebook(nb: dict, name: str = "notebook", profile: str = LAB_PROFIL
     to look for, the predictions empty, the checks not printing the expectation, result regions
     replaced, no outputs.  Raises :class:`NotebookFormatError` naming the cell where an answer
     could leak (solution delimiters outside a solution cell, a task cell that is not
-    exercises.py's, a result region in an untagged cell)."""
+    pedphone_lib.exercises', a result region in an untagged cell)."""
     out = prepare_teacher_notebook(nb, name)
     for i, c in enumerate(out["cells"]):
         where = f"{name}, cell {i + 1}"
