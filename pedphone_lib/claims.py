@@ -86,6 +86,11 @@ class SeedTables:
                 return {k: _num(v) for k, v in rec.items()}
         raise MissingTable(f"{self.dir / (name + '.csv')} has no row {match}")
 
+    def records(self, name: str) -> list[dict[str, float | str]]:
+        """Every row of ``name`` as {column: float where it parses, else text}."""
+        columns, rows = self.table(name)
+        return [{k: _num(v) for k, v in zip(columns, r)} for r in rows]
+
     def n_test(self, activity: str = "total") -> int:
         return int(self.row("fig2_activity_counts", split="test")[activity])
 

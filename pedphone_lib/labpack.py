@@ -32,7 +32,7 @@ from pathlib import Path, PurePosixPath
 
 from . import paths, profiles
 from .io import atomic_path
-from .keys import json_key
+from .keys import file_digest, json_key
 from .runner import commit_id
 
 PACK_FORMAT = 1
@@ -48,14 +48,6 @@ LANDMARKS = "work/landmarks"         # the landmark detections of the Stanford 4
 
 class LabPackError(ValueError):
     """A pack that cannot be written or unpacked; the message says which file and why."""
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def settings_keys(profile: str) -> dict[str, str]:
@@ -102,7 +94,7 @@ def write_pack(out: Path | str, profile: str = "full", seed: int = 0, data: bool
     members = pack_members(profile, seed, data)
     manifest = {"format": PACK_FORMAT, "profile": profile, "seed": int(seed), "commit": commit_id(),
                 "data": bool(data), "settings_keys": settings_keys(profile),
-                "files": [{"path": m, "size": (root / m).stat().st_size, "sha256": _sha256(root / m)}
+                "files": [{"path": m, "size": (root / m).stat().st_size, "sha256": file_digest(root / m).hex()}
                           for m in members]}
     with atomic_path(out) as tmp, zipfile.ZipFile(tmp, "w") as z:
         z.writestr(zipfile.ZipInfo(MANIFEST, ZIP_DATE), json.dumps(manifest, indent=1, sort_keys=True) + "\n",
@@ -190,7 +182,7 @@ def unpack(pack: Path | str, overwrite: bool = False) -> Unpacked:
     done.stale_sections = sorted(s for s, k in man.get("settings_keys", {}).items() if mine.get(s) != k)
     want = {f["path"]: f for f in man["files"]}
     clashes = [p for p, f in want.items() if (root / p).is_file() and ((root / p).stat().st_size != f["size"]
-                                                                       or _sha256(root / p) != f["sha256"])]
+                                                                       or file_digest(root / p).hex() != f["sha256"])]
     if clashes and not overwrite:
         raise LabPackError(f"lab pack {pack}: {len(clashes)} file(s) under {root} differ from the pack's, e.g. "
                            f"{clashes[0]}; nothing was placed (pass --overwrite to replace them)")

@@ -195,7 +195,7 @@ def side_by_side() -> list[list]:
     profile keeps its base's value."""
     rows = []
     for section in SECTIONS:
-        flat = {p: _flat(CHANGES[p].get(section, {})) for p in PROFILES}
+        flat = {p: _flat(CHANGES[p].get(section, {})) for p in ("class", "smoke")}
         for k, v in _flat(FULL[section]).items():
             rows.append([section, k, v] + ["" if k not in flat[p] else flat[p][k] for p in ("class", "smoke")])
     return rows
@@ -209,13 +209,13 @@ def markdown() -> str:
              "changes from `full`, `smoke` only what it changes from `class` (a blank keeps the value",
              "to its left). Why a value is what it is: its notebook's \"Why these settings\".", "",
              "| section | setting | full | class | smoke |", "|---|---|---|---|---|"]
-    lines += ["| " + " | ".join(f"`{c}`" if k < 2 else ("" if c == "" else str(c)) for k, c in enumerate(r)) + " |"
+    lines += ["| " + " | ".join(f"`{c}`" if k < 2 else str(c) for k, c in enumerate(r)) + " |"
               for r in side_by_side()]
     return "\n".join(lines) + "\n"
 
 
-if __name__ == "__main__":
-    print(markdown(), end="")
-
 __all__ = ["BASE", "CHANGES", "CLASS", "FULL", "PROFILES", "SECTIONS", "SMOKE", "by_profile", "check_profile",
            "lineage", "markdown", "provenance", "settings", "side_by_side"]
+
+if __name__ == "__main__":
+    print(markdown(), end="")

@@ -41,11 +41,8 @@ MIN_VISIBLE = 0.5    # a pedestrian is recorded while at least half of their box
 
 
 def scene_settings(profile: str = "smoke", **overrides) -> dict:
-    st = dict(SETTINGS[paths.check_profile(profile)])
-    for k, v in overrides.items():
-        if v is not None:
-            st[k] = tuple(v) if isinstance(v, list) else v
-    return st
+    """The profile's scene settings with ``overrides`` (None ignored): the ``"scene"`` section."""
+    return profiles.settings(profile, "scene", **overrides)
 
 
 def _key(st: dict) -> tuple:

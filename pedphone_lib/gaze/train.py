@@ -48,16 +48,9 @@ def geometry_from_settings(settings: dict) -> HeadGeometry:
 
 
 def settings_for(profile: str, **overrides) -> dict:
-    """A copy of the profile's settings with ``overrides`` applied (None values ignored)."""
-    if profile not in SETTINGS:
-        raise ValueError(f"unknown profile {profile!r}: expected one of {tuple(SETTINGS)}")
-    s = dict(SETTINGS[profile])
-    for k, v in overrides.items():
-        if k not in s:
-            raise KeyError(f"unknown gaze setting {k!r}: known are {sorted(s)}")
-        if v is not None:
-            s[k] = v
-    return s
+    """A copy of the profile's settings with ``overrides`` applied (None values ignored; an
+    unknown key refused): :func:`pedphone_lib.profiles.settings` of the ``"gaze"`` section."""
+    return profiles.settings(profile, "gaze", **overrides)
 
 
 # ----------------------------------------------------------------------------- the data

@@ -23,18 +23,6 @@ LOOKALIKE_VARIANTS = ("phone_side", "phone_front", "look_object", "arm_raised", 
                       "hand_face")
 
 
-def _num(v):
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return v
-
-
-def _rows(t: SeedTables, name: str) -> list[dict]:
-    columns, rows = t.table(name)
-    return [{k: _num(v) for k, v in zip(columns, r)} for r in rows]
-
-
 def _finite(x) -> bool:
     return isinstance(x, float) and bool(np.isfinite(x))
 
@@ -49,7 +37,7 @@ def dataset(t: SeedTables) -> list[str]:
            f"{f3(share)} of them: that, not one in three, is the accuracy every classifier of notebooks 05-08 must "
            "beat, and a recall of 0 for texting or calls marks a classifier that has not."]
     try:
-        variants = {r["variant"]: r["count"] for r in _rows(t, "dataset_variants")}
+        variants = {r["variant"]: r["count"] for r in t.records("dataset_variants")}
     except MissingTable:
         return out
     n_none = sum(v for k, v in variants.items() if k in NONE_VARIANTS)
@@ -96,7 +84,7 @@ def pose(t: SeedTables) -> list[str]:
 def exemplar_svms(t: SeedTables) -> list[str]:
     """Notebook 03: the ensemble's object accuracy on test hands against always answering the
     most common object, the objects it never names, the phone's recall and precision."""
-    rows = {r["object"]: r for r in _rows(t, "table_esvm_objects")}
+    rows = {r["object"]: r for r in t.records("table_esvm_objects")}
     overall = rows.pop("overall accuracy")
     acc, maj, n = overall["recall"], overall["majority_recall"], int(overall["test_hands"])
     common = max(rows, key=lambda o: rows[o]["test_hands"])
@@ -123,7 +111,7 @@ def exemplar_svms(t: SeedTables) -> list[str]:
 def gaze(t: SeedTables) -> list[str]:
     """Notebook 04: the gaze pathway against the mean target map (the map a network that learnt
     nothing about heads would output), on its own corpus and on the pedestrians."""
-    rows = _rows(t, "gaze_quality")
+    rows = t.records("gaze_quality")
     out = []
     for data, base, words in (("gaze corpus, held out", "mean target map", "held-out people of the gaze corpus"),
                               ("pedestrians, test (estimated joints)", "mean target map (train pedestrians)",
@@ -152,7 +140,7 @@ def gaze(t: SeedTables) -> list[str]:
 def tracking(t: SeedTables) -> list[str]:
     """Notebook 07: the tracked pose against the untracked network at each measurement rate,
     the belief-map refinement against the plain filter, the CMU walks."""
-    rows = _rows(t, "table5_tracking_pck")
+    rows = t.records("table5_tracking_pck")
     ours = {r["measurement"]: r["mean"] for r in rows if r["source"] == "ours"}
     plain = {r["measurement"]: r["mean"] for r in rows if r["source"] == "ours (plain filter)"}
     base = ours.pop("untracked", None)
@@ -198,7 +186,7 @@ def _height_bin(column: str) -> str:
 def apply_video(t: SeedTables) -> list[str]:
     """Notebook 11: how many of the street scene's pedestrians the detector found and how
     well the trained model labelled them, and the detector's recall by height."""
-    rows = {r["pedestrian"]: r for r in _rows(t, "apply_scene_tracks")}
+    rows = {r["pedestrian"]: r for r in t.records("apply_scene_tracks")}
     total = rows.pop("all")
     right = total["accuracy where found"]
     out = [f"The detector and tracker find the pedestrians in {f3(total['found (IoU >= 0.5)'])} of their "
@@ -209,12 +197,12 @@ def apply_video(t: SeedTables) -> list[str]:
         out.append("Never found: " + ", ".join(f"{p} (median height {rows[p]['median height px']:.0f} px)"
                                                for p in missed) + ".")
     try:
-        columns, recs = t.table("apply_detector_recall")
+        recs = t.records("apply_detector_recall")
     except MissingTable:
         return out
-    default = next((dict(zip(columns, r)) for r in recs if "(default)" in r[0]), None)
+    default = next((r for r in recs if "(default)" in str(next(iter(r.values())))), None)
     if default is not None:
-        bins = [(k, _num(v)) for k, v in default.items() if k.startswith("recall") and _finite(_num(v))]
+        bins = [(k, v) for k, v in default.items() if k.startswith("recall") and _finite(v)]
         if bins:
             low_k, low = min(bins, key=lambda b: b[1])
             high_k, high = max(bins, key=lambda b: b[1])
