@@ -219,6 +219,38 @@ def _landmark_limits(t: SeedTables, target: float, over: list[str]) -> list[str]
     return out
 
 
-TOPICS = {"real_photos": real_photos, "other_classes": other_classes, "landmark_cue": landmark_cue}
+def landmark_joints(t: SeedTables) -> list[str]:
+    """The paper's method on BlazePose's joints against the CPM's (notebook 10, section 11):
+    the fusion of the paper's cues with each, and each cue set whose bootstrap interval
+    leaves zero."""
+    try:
+        recs = t.records("real_landmark_joints_cv")
+    except MissingTable:
+        return ["This run wrote no real-photo table of the paper's method on the landmark joints (notebook 10, "
+                "section 11: the landmark models are not installed here, or `landmark_cue = False`)."]
+    by = {(r["method"], r["joints"]): r for r in recs}
+    fusion = lr.JOINT_METHODS[lr.PAPER]
+    cpm, lm = by.get((fusion, lr.CPM_JOINTS)), by.get((fusion, lr.LANDMARK_JOINTS))
+    if cpm is None or lm is None:
+        return ["The landmark-joints table has no row of the paper's fusion for both joints; nothing to compare."]
+    lo, hi = lm["ci low"], lm["ci high"]
+    sep = ("the interval holds zero: these photos cannot tell the two apart" if lo <= 0 <= hi else
+           "the interval lies above zero" if lo > 0 else "the interval lies below zero")
+    out = [f"The paper's method with BlazePose's joints in place of the fine-tuned CPM's (pose neighbours, hand "
+           f"windows, exemplar SVMs and gaze crop all placed by them): fusion balanced accuracy {f3(lm['balanced'])} "
+           f"against {f3(cpm['balanced'])}, {lm['difference']:+.3f} (95 % interval {lo:+.3f} to {hi:+.3f}; {sep})."]
+    moved = [(m, r["difference"], r["ci low"], r["ci high"]) for (m, j), r in by.items()
+             if j == lr.LANDMARK_JOINTS and m != fusion and (r["ci low"] > 0 or r["ci high"] < 0)]
+    if moved:
+        out.append("Cue sets whose interval leaves zero: " + "; ".join(
+            f"{m} {d:+.3f} ({'better' if lo_ > 0 else 'worse'} on BlazePose's joints)" for m, d, lo_, _ in moved) + ".")
+    else:
+        out.append("No other cue set's interval leaves zero: on these photos the joints' source moves none of them "
+                   "by more than the photos can tell.")
+    return out
 
-__all__ = ["TOPICS", "landmark_cue", "other_classes", "real_photos"]
+
+TOPICS = {"real_photos": real_photos, "other_classes": other_classes, "landmark_cue": landmark_cue,
+          "landmark_joints": landmark_joints}
+
+__all__ = ["TOPICS", "landmark_cue", "landmark_joints", "other_classes", "real_photos"]

@@ -2,6 +2,9 @@
 "what if these joints were the detector's"."""
 from __future__ import annotations
 
+import dataclasses
+import json
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -9,7 +12,10 @@ import numpy as np
 from ..classify.diagnosis import annotated_or_estimated
 from ..classify.fusion import CUE_SETS
 from ..constants import JOINTS, N_CLASSES
-from ..data.schema import PedestrianSet
+from ..data.schema import PedestrianSet, content_key
+from ..hands import ExemplarSVMEnsemble
+from ..io import read_npz_cache, save_npz
+from ..keys import array_key, file_digest, images_key, json_key
 from ..data.stanford40 import folds_by_label
 from ..metrics import accuracy_summary, cue_auc
 from .fusion_variants import classifier_variant, extended_fusion
@@ -20,7 +26,7 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
                    joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
                    progress=None, extra: dict | None = None, train_only: np.ndarray | None = None,
-                   landmarks: bool | None = None) -> dict:
+                   landmarks: bool | None = None, cache: str | Path | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -51,6 +57,12 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     scored (their ``folds`` entry is -1 and their predictions stay -1): e.g. photos of other
     classes added as more variety of "none".  The folds are drawn over the other rows alone,
     so the scored rows fall into the same folds with and without them.
+
+    ``cache`` (an .npz path): the held-out results are stored there with a key of every input
+    (the photos' content and pixels, the joints, the folds, the pipeline's settings and the
+    gaze network's file, the ESVM settings, the baseline's parameters, the extra scores) and
+    read back while that key is unchanged; the cues are recomputed (a few seconds), the folds'
+    fits are not.
     """
     cue_sets = list(CUE_SETS) if cue_sets is None else list(cue_sets)
     y = np.asarray(ds.activity, int)
@@ -72,6 +84,13 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
         extra = {**(extra or {}), "landmarks": pipe.landmark_scores_cv(ds, images, folds)}
     cues = pipe.compute_cues(images, boxes, joints, training=True)
     objects = derived_objects(ds, joints)
+    result_key = None
+    if cache is not None:
+        result_key = _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra)
+        stored = _read_result(cache, result_key)
+        if stored is not None:
+            pipe.log(f"cross-validation: photos, joints, folds and settings unchanged; reusing {Path(cache).name}")
+            return {**stored, "objects": objects, "cues": cues}
     pred = {f"{m}/{c}": np.full(n, -1) for m in methods for c in cue_sets}
     if unbalanced:
         pred["fusion/pose_hands_gaze/unbalanced"] = np.full(n, -1)
@@ -119,9 +138,63 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
             pred["baseline"][te] = bl.predict_features(base_feats[te])
         if progress is not None:
             progress(f + 1, n_folds)
-    return {"folds": folds, "pred": pred, "proba": proba, "terms": terms, "idx": idx,
-            "best_exemplar": best, "best_exemplar_hand": best_hand, "best_p": best_p, "objects": objects,
-            "cues": cues, "extra_scores": {name: np.asarray(sc["test"], float) for name, sc in (extra or {}).items()}}
+    out = {"folds": folds, "pred": pred, "proba": proba, "terms": terms, "idx": idx,
+           "best_exemplar": best, "best_exemplar_hand": best_hand, "best_p": best_p,
+           "extra_scores": {name: np.asarray(sc["test"], float) for name, sc in (extra or {}).items()}}
+    if result_key is not None:
+        _write_result(cache, result_key, out)
+    return {**out, "objects": objects, "cues": cues}
+
+
+# The result's arrays by name; "pred", "terms" and "extra_scores" are {name: array}.
+_PLAIN = ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_p")
+_NESTED = ("pred", "terms", "extra_scores")
+
+
+def _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra) -> str:
+    """Key of everything a cross-validation's held-out results depend on."""
+    fields = {f.name: getattr(pipe, f.name) for f in dataclasses.fields(pipe)
+              if f.name not in ("landmark_cache", "device", "log", "timings")}
+    gaze = getattr(pipe, "upstream_", {}).get("gaze")
+    return json_key({
+        "what": "real-photo cross-validation", "pipeline": fields,
+        "gaze_network": file_digest(gaze).hex() if gaze else None,
+        "esvm": ExemplarSVMEnsemble.for_profile(pipe.profile, seed=pipe.seed).config(),
+        "photos": content_key(ds), "images": images_key(images), "joints": array_key(joints),
+        "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), "cue_sets": list(cue_sets),
+        "methods": list(methods), "unbalanced": bool(unbalanced),
+        "baseline": None if baseline is None else [type(baseline).__name__, _init_params(baseline)],
+        "extra": {name: [array_key(sc["test"]), {str(f): array_key(v) for f, v in sc["train"].items()}]
+                  for name, sc in (extra or {}).items()}})
+
+
+def _init_params(obj) -> dict:
+    """A dataclass's constructor arguments (a fitted state aside), else its public attributes."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.init}
+    return {k: v for k, v in vars(obj).items() if not k.startswith("_") and not k.endswith("_")}
+
+
+def _write_result(path, key: str, out: dict) -> None:
+    names = list(_PLAIN) + [f"{group}/{k}" for group in _NESTED for k in out[group]]
+    arrays = {f"a{i}": (out[n] if n in _PLAIN else out[n.split("/", 1)[0]][n.split("/", 1)[1]])
+              for i, n in enumerate(names)}
+    save_npz(path, key=np.array(key), names=np.array(json.dumps(names)), **arrays)
+
+
+def _read_result(path, key: str) -> dict | None:
+    z = read_npz_cache(path, key)
+    if z is None:
+        return None
+    names = json.loads(str(z["names"]))
+    out = {group: {} for group in _NESTED}
+    for i, n in enumerate(names):
+        if n in _PLAIN:
+            out[n] = z[f"a{i}"]
+        else:
+            group, k = n.split("/", 1)
+            out[group][k] = z[f"a{i}"]
+    return out
 
 
 def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequence[str] | None = None) -> np.ndarray:

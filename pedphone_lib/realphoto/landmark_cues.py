@@ -48,6 +48,11 @@ MIDDLE_BASE = 9
 # features with missing-value indicators.
 MODELS = ("hgb", "logreg")
 LABELS = ("source", "activity")
+# Bins per feature for the boosted trees.  The edges are cut here, from the training rows
+# without their class weights: scikit-learn (1.6 and later) cuts weighted quantiles one at a
+# time in Python, about two thirds of a fit's time on a few hundred photos; the weights still
+# decide every split.
+N_BINS = 255
 
 # The profiles' settings (profiles.py) of the cue where the real-photo pipeline uses it: the classifier's
 # parameters and the folds of its cross-fitted training scores (what the fusion trains on).
@@ -186,6 +191,36 @@ def to_activities(proba: np.ndarray, class_activity: Sequence[int], prior: Seque
     return np.nan_to_num(out, nan=1.0 / N_CLASSES)
 
 
+def quantile_edges(X: np.ndarray, n_bins: int = N_BINS) -> list[np.ndarray]:
+    """Per column of ``X`` (N, F), the increasing edges that cut its finite values into at
+    most ``n_bins`` bins: the midpoints between distinct values where there are few enough,
+    else the unweighted quantiles at equal steps (as gradient boosting bins a column without
+    sample weights).  NaN is ignored."""
+    X = np.asarray(X, float)
+    steps = np.linspace(0, 100, n_bins + 1)[1:-1]
+    edges = []
+    for col in X.T:
+        v = np.unique(col[np.isfinite(col)])
+        if len(v) <= n_bins:
+            edges.append((v[:-1] + v[1:]) / 2)
+        else:
+            edges.append(np.unique(np.percentile(col[np.isfinite(col)], steps,
+                                                 method="averaged_inverted_cdf")))
+    return edges
+
+
+def apply_edges(X: np.ndarray, edges: Sequence[np.ndarray]) -> np.ndarray:
+    """``X`` (N, F) with each finite value replaced by its bin's index under ``edges`` (value
+    x goes to bin i when edges[i-1] < x <= edges[i]); NaN stays NaN.  The boosted trees then
+    see at most :data:`N_BINS` distinct values per column and keep these bins as they are."""
+    X = np.asarray(X, float)
+    out = np.full_like(X, np.nan)
+    for j, e in enumerate(edges):
+        ok = np.isfinite(X[:, j])
+        out[ok, j] = np.searchsorted(e, X[ok, j], side="left")
+    return out
+
+
 class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
     """Landmark features -> none / texting / phone call, trained on source classes or activities.
 
@@ -261,6 +296,8 @@ class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
         # is held constant: scikit-learn's gradient boosting cannot bin an all-missing column
         self.empty_columns_ = ~np.isfinite(X).any(0)
         X = self._filled(X)
+        self.bin_edges_ = quantile_edges(X) if self.model == "hgb" else None
+        X = self._binned(X)
         self.model_ = self._make()
         if self.model == "hgb":
             self.model_.fit(X, y, sample_weight=weight)
@@ -314,7 +351,10 @@ class LandmarkCueClassifier(ClassifierMixin, BaseEstimator):
         X = np.asarray(X, float)
         if X.ndim != 2 or X.shape[1] != self.n_features_in_:
             raise LandmarkCueError(f"LandmarkCueClassifier: X has shape {X.shape}, expected (N, {self.n_features_in_})")
-        return self.model_.predict_proba(self._filled(X))
+        return self.model_.predict_proba(self._binned(self._filled(X)))
+
+    def _binned(self, X: np.ndarray) -> np.ndarray:
+        return X if self.bin_edges_ is None else apply_edges(X, self.bin_edges_)
 
     def _filled(self, X: np.ndarray) -> np.ndarray:
         if not self.empty_columns_.any():

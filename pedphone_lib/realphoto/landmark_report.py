@@ -12,7 +12,10 @@ predictions and the :class:`~.landmarks.Landmarks` of the photos into rows:
   the paper's fusion;
 - :func:`phone_share_rows`: per source class the share of photos sent to a phone class;
 - :func:`detection_rows`: the same accuracies on the photos where the landmark models found a
-  body, a hand, both hands, or not.
+  body, a hand, both hands, or not;
+- :func:`landmark_joints` and :func:`joints_rows`: the paper's own method (pose neighbours,
+  hand windows, exemplar SVMs, gaze crop, MAP and fusion) on BlazePose's joints instead of the
+  CPM's, on the same folds.
 
 ``TARGET_BALANCED`` and ``TARGET_CONFUSER_SHARE`` are the goals the reading
 (:func:`pedphone_lib.interpret.landmark_cue`) checks the rows against.
@@ -48,6 +51,13 @@ METHODS = {PAPER: "the paper's cues (fusion)",
 ACCURACY_COLUMNS = ["method", *ACTIVITIES, "overall", "balanced", "difference", "ci low", "ci high"]
 SHARE_COLUMNS = ["class", "activity", "photos", "phone share without the cue", "phone share with the cue",
                  "phone share, cue alone"]
+# The paper's method run twice on the same folds, on the CPM's joints and on BlazePose's: the
+# methods compared (cross_validate's keys) and the table's columns.
+JOINT_METHODS = {PAPER: "fusion, pose+hands+gaze", "fusion/pose_only": "fusion, pose only",
+                 "fusion/hand_only": "fusion, hand only", "map/pose_hands_gaze": "MAP, pose+hands+gaze",
+                 WITH_CUE: "fusion, pose+hands+gaze + landmark cue"}
+CPM_JOINTS, LANDMARK_JOINTS = "CPM (fine-tuned, cross-fitted)", "BlazePose (CPM where missing)"
+JOINTS_COLUMNS = ["method", "joints", *ACTIVITIES, "overall", "balanced", "difference", "ci low", "ci high"]
 DETECTION_COLUMNS = ["photos where", "photos", "share of photos", "balanced without the cue",
                      "balanced with the cue", "balanced, cue alone"]
 
@@ -140,6 +150,49 @@ def detection_rows(lm, y: np.ndarray, preds: dict[str, np.ndarray]) -> list[list
     return rows
 
 
+def landmark_joints(lm, estimated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's 8 joints from BlazePose (:meth:`~.landmarks.Landmarks.joints`), each joint it
+    did not find (no body, or a point below its visibility floor) taken from ``estimated``
+    (N, 8, 2) px (the CPM's): (joints (N, 8, 2) px, from_landmarks (N, 8) bool)."""
+    est = np.asarray(estimated, float)
+    joints = lm.joints()[0]
+    if joints.shape != est.shape:
+        raise LandmarkReportError(f"landmark_joints: landmark joints {joints.shape} and estimates {est.shape} differ")
+    found = np.isfinite(joints).all(-1)
+    return np.where(found[..., None], joints, est), found
+
+
+def joints_rows(y: np.ndarray, by_joints: dict[str, dict[str, np.ndarray]], n_boot: int = 2000,
+                seed: int = 0) -> list[list]:
+    """Rows of :data:`JOINTS_COLUMNS`: for each method of :data:`JOINT_METHODS` present in every
+    ``by_joints`` entry ({joints name: cross_validate's ``pred``}, the first entry the
+    reference), one row per joints: recall per activity, overall and balanced accuracy and,
+    on the later entries' rows, the balanced accuracy minus the reference's with its paired
+    class-stratified bootstrap interval."""
+    names = list(by_joints)
+    if not names:
+        raise LandmarkReportError("joints_rows: no predictions given")
+    y = np.asarray(y, int)
+    rows = []
+    for key, label in JOINT_METHODS.items():
+        if not all(key in by_joints[n] for n in names):
+            continue
+        ref = np.asarray(by_joints[names[0]][key], int)
+        for n in names:
+            p = np.asarray(by_joints[n][key], int)
+            if p.shape != y.shape:
+                raise LandmarkReportError(f"joints_rows: {n!r} {key!r} has shape {p.shape}, the labels {y.shape}")
+            s = accuracy_summary(y, p)
+            pc = [np.nan if s["per_class_accuracy"][a] is None else s["per_class_accuracy"][a] for a in ACTIVITIES]
+            if n == names[0]:
+                diff = [np.nan] * 3
+            else:
+                b = bootstrap_balanced_difference(y, p, ref, n_boot=n_boot, seed=seed)
+                diff = [b["diff"], b["ci"][0], b["ci"][1]]
+            rows.append([label, n, *pc, s["overall_accuracy"], s["balanced_accuracy"], *diff])
+    return rows
+
+
 def resolve(wanted: bool | None) -> tuple[bool, str]:
     """(use the landmark cue, why not): ``wanted`` None = where the landmark models are
     installed; False = off; True = on where installed (else off, with the reason)."""
@@ -149,6 +202,7 @@ def resolve(wanted: bool | None) -> tuple[bool, str]:
     return (True, "") if ok else (False, why)
 
 
-__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "DETECTION_COLUMNS", "LandmarkReportError", "METHODS",
-           "POSE_ROW", "SHARE_COLUMNS", "TARGET_BALANCED", "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows",
+__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "CPM_JOINTS", "DETECTION_COLUMNS", "JOINTS_COLUMNS", "JOINT_METHODS",
+           "LANDMARK_JOINTS", "LandmarkReportError", "METHODS", "POSE_ROW", "SHARE_COLUMNS", "TARGET_BALANCED",
+           "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows", "joints_rows", "landmark_joints",
            "phone_share_rows", "pose_rows", "predictions", "resolve"]

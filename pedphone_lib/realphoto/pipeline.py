@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import sklearn
 
 from .. import paths, profiles
 from ..classify import ActivityClassifier
@@ -33,7 +34,7 @@ from ..data.stanford40 import concat_sets, derive_objects, folds_by_label
 from ..gaze import GazeFeatureExtractor
 from ..hands import ExemplarSVMEnsemble
 from ..io import read_npz_cache, save_npz
-from ..keys import images_key, json_key
+from ..keys import array_key, images_key, json_key
 from ..pose import PoseEstimator
 from . import landmark_cues as lc
 from .fusion_variants import balance_fusion, extended_fusion
@@ -418,8 +419,21 @@ class RealPhotoPipeline:
         :func:`~.crossval.cross_validate` reads extra fusion columns (:func:`.landmark_cues.nested_scores`)."""
         X, _ = self.landmark_features(images, np.asarray(ds.boxes, float), role="cv")
         st = lc.SETTINGS[self.profile]
-        return lc.nested_scores(X, lc.source_labels(ds), np.asarray(ds.activity, int), folds, seed=self.seed,
-                                **st["classifier"])
+        source, activity, folds = lc.source_labels(ds), np.asarray(ds.activity, int), np.asarray(folds, int)
+        # 15 boosted fits for 5 folds: cached beside the landmarks, keyed by every input of the fits
+        cache = None if self.landmark_cache is None else Path(self.landmark_cache) / "landmark_scores_cv.npz"
+        key = json_key({"what": "landmark cue scores", "shape": list(X.shape), "X": array_key(X),
+                        "source": array_key(source), "activity": activity.tolist(), "folds": folds.tolist(),
+                        "classifier": st["classifier"], "bins": lc.N_BINS, "seed": int(self.seed),
+                        "sklearn": sklearn.__version__})
+        z = None if cache is None else read_npz_cache(cache, key)
+        if z is not None:
+            self.log(f"landmark cue scores: features, folds and settings unchanged; reusing {cache.name}")
+            return {"test": z["test"], "train": {int(f): z[f"train{int(f)}"] for f in np.unique(folds)}}
+        out = lc.nested_scores(X, source, activity, folds, seed=self.seed, **st["classifier"])
+        if cache is not None:
+            save_npz(cache, key=np.array(key), test=out["test"], **{f"train{f}": v for f, v in out["train"].items()})
+        return out
 
     def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
         """Evidence terms (gaze, hand, prior, scores, idx, ...) of query cues."""

@@ -334,6 +334,31 @@ def test_landmark_cue_says_which_targets_are_missed_and_where_the_cue_stops(tmp_
     assert "PCK@0.2 0.900 on average" in text and "fine-tuned CPM held out at 0.800" in text
 
 
+def _joints_table(d, fusion=(0.53, 0.60, 0.07, 0.01, 0.13), pose_only=(0.50, 0.49, -0.01, -0.05, 0.03)):
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    nan = float("nan")
+    rows = []
+    for key, (cpm, lm, diff, lo, hi) in ((lr.PAPER, fusion), ("fusion/pose_only", pose_only)):
+        rows.append([lr.JOINT_METHODS[key], lr.CPM_JOINTS, 0.6, 0.5, 0.5, 0.55, cpm, nan, nan, nan])
+        rows.append([lr.JOINT_METHODS[key], lr.LANDMARK_JOINTS, 0.6, 0.6, 0.6, 0.6, lm, diff, lo, hi])
+    write_table("real_landmark_joints_cv", rows, lr.JOINTS_COLUMNS, d)
+
+
+def test_landmark_joints_reads_the_difference_and_what_left_zero(tmp_path):
+    _joints_table(tmp_path)
+    text = " ".join(interpret.explain("landmark_joints", tmp_path))
+    assert "fusion balanced accuracy 0.600 against 0.530, +0.070" in text and "the interval lies above zero" in text
+    assert "No other cue set's interval leaves zero" in text
+    _joints_table(tmp_path, fusion=(0.53, 0.52, -0.01, -0.05, 0.03), pose_only=(0.5, 0.42, -0.08, -0.12, -0.03))
+    text = " ".join(interpret.explain("landmark_joints", tmp_path))
+    assert "cannot tell the two apart" in text and "fusion, pose only -0.080 (worse on BlazePose's joints)" in text
+
+
+def test_landmark_joints_without_its_table_says_why(tmp_path):
+    assert "no real-photo table of the paper's method on the landmark joints" in interpret.explain("landmark_joints", tmp_path)[0]
+
+
 def test_landmark_cue_met_targets_need_no_limits(tmp_path):
     _landmark_tables(tmp_path, balanced=0.74, ci=(0.05, 0.3), shares={"drinking": (0.4, 0.2), "reading": (0.5, 0.3)},
                      pose=False)

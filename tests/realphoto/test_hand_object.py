@@ -174,3 +174,39 @@ def test_cross_validation_adds_the_hand_object_fusions(fake):
         assert ((p >= 0) & (p < 3)).all(), k
     for k, p in without["pred"].items():
         np.testing.assert_array_equal(p, with_extra["pred"][k])
+
+
+@pytest.mark.skipif(not _have_upstream(), reason="smoke pose/gaze networks not trained (notebooks 01, 04)")
+def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(fake, tmp_path):
+    """A second run with the same inputs reads the held-out results back (the same arrays, no
+    fold refitted); another K, other joints or a damaged file recompute them."""
+    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate, read_set_images
+
+    ds = fake.subset(np.flatnonzero(fake.class_names != "applauding"))
+    images = read_set_images(ds)
+    pipe = RealPhotoPipeline(profile="smoke", K=5, upstream_profile="smoke", log=lambda *a: None).load_upstream()
+    joints = pipe.pose_synthetic_.predict(images, ds.boxes)["joints"]
+    kw = dict(n_folds=3, methods=("fusion", "map"), cue_sets=("pose_only", "pose_hands_gaze"),
+              cache=tmp_path / "cv.npz")
+    first = cross_validate(pipe, ds, images, joints, **kw)
+    assert (tmp_path / "cv.npz").is_file()
+    fits = []
+    orig = pipe.fit_classifier
+    pipe.fit_classifier = lambda *a, **k: fits.append(1) or orig(*a, **k)
+    again = cross_validate(pipe, ds, images, joints, **kw)
+    assert fits == []                                  # read back, nothing refitted
+    for group in ("pred", "terms"):
+        assert set(again[group]) == set(first[group])
+        for k in first[group]:
+            np.testing.assert_array_equal(again[group][k], first[group][k])
+    for k in ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_p"):
+        np.testing.assert_array_equal(again[k], first[k])
+    np.testing.assert_array_equal(again["cues"].gaze, first["cues"].gaze)
+    pipe.K = 4                                         # another setting: refitted
+    cross_validate(pipe, ds, images, joints, **kw)
+    assert len(fits) == 3
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)    # other joints: refitted
+    assert len(fits) == 6
+    (tmp_path / "cv.npz").write_bytes(b"half a file")  # damaged: rebuilt, not used
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)
+    assert len(fits) == 9

@@ -325,7 +325,7 @@ def tiny_pipeline(tmp_path, monkeypatch):
     return pipe, ds
 
 
-def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(tiny_pipeline):
+def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(tiny_pipeline, monkeypatch):
     from pedphone_lib.realphoto import cross_validate, read_set_images
 
     pipe, ds = tiny_pipeline
@@ -341,6 +341,16 @@ def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(t
     assert (cv["pred"]["fusion/landmarks_only"] >= 0).all()
     assert cv["extra_scores"]["landmarks"].shape == (len(ds), 3)          # the cue alone, held out
     assert np.allclose(cv["extra_scores"]["landmarks"].sum(1), 1)
+    # the cue's cross-fitted scores are cached beside the landmarks and read back unchanged
+    assert (pipe.landmark_cache / "landmark_scores_cv.npz").is_file()
+    calls = []
+    orig = cues.nested_scores
+    monkeypatch.setattr(cues, "nested_scores", lambda *a, **k: calls.append(1) or orig(*a, **k))
+    again = pipe.landmark_scores_cv(ds, images, cv["folds"])
+    assert calls == []
+    np.testing.assert_array_equal(again["test"], cv["extra_scores"]["landmarks"])
+    pipe.landmark_scores_cv(ds, images, (cv["folds"] + 1) % 3)     # other folds: refitted
+    assert calls == [1]
     plain = cross_validate(pipe, ds, images, res["joints"], n_folds=3, methods=("fusion",),
                            cue_sets=("pose_hands_gaze",), unbalanced=False, landmarks=False)
     assert "fusion/pose_hands_gaze+landmarks" not in plain["pred"] and plain["extra_scores"] == {}
@@ -436,6 +446,39 @@ def test_report_pose_rows_count_a_missing_body_as_wrong():
     assert rows[1][2:] == pytest.approx([0.5] * 8)
 
 
+def test_landmark_joints_fill_what_blazepose_missed_from_the_estimates():
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    pose, vis = _pose(3)
+    lm = L.empty(3)
+    lm.pose, lm.pose_vis = pose.copy(), vis.copy()
+    lm.pose[2] = np.nan                               # no body in the third box
+    lm.pose_vis[2] = np.nan
+    lm.pose[1, L.P["right_wrist"]] = np.nan           # one wrist not found
+    est = np.full((3, 8, 2), -5.0)
+    joints, found = lr.landmark_joints(lm, est)
+    np.testing.assert_array_equal(joints[0], L.to_paper_joints(pose[0], vis[0])[0])
+    assert found[0].all() and not found[2].any() and (joints[2] == -5.0).all()
+    assert not found[1, J["r_wrist"]] and (joints[1, J["r_wrist"]] == -5.0).all() and found[1].sum() == 7
+    with pytest.raises(lr.LandmarkReportError, match="differ"):
+        lr.landmark_joints(lm, est[:2])
+
+
+def test_joints_rows_compare_each_method_on_both_joints():
+    lr, names, y, preds, lm = _report_case()
+    other = {k: v.copy() for k, v in preds.items()}
+    other[lr.PAPER] = y.copy()                        # every photo right on the second joints
+    rows = lr.joints_rows(y, {"a": preds, "b": other}, n_boot=50)
+    # methods missing from the predictions (pose only, hand only, MAP) are left out
+    assert [r[:2] for r in rows] == [[lr.JOINT_METHODS[lr.PAPER], "a"], [lr.JOINT_METHODS[lr.PAPER], "b"],
+                                     [lr.JOINT_METHODS[lr.WITH_CUE], "a"], [lr.JOINT_METHODS[lr.WITH_CUE], "b"]]
+    assert rows[1][6] == pytest.approx(1.0) and rows[1][7] == pytest.approx(1.0 - rows[0][6])
+    assert np.isnan(rows[0][7]) and rows[3][7] == pytest.approx(0.0)     # the same predictions: no difference
+    assert rows[1][8] <= rows[1][7] <= rows[1][9]
+    with pytest.raises(lr.LandmarkReportError, match="shape"):
+        lr.joints_rows(y, {"a": preds, "b": {**other, lr.PAPER: y[:3]}})
+
+
 def test_report_resolve_follows_the_parameter_and_the_installation(monkeypatch):
     from pedphone_lib.realphoto import landmark_report as lr
 
@@ -444,3 +487,16 @@ def test_report_resolve_follows_the_parameter_and_the_installation(monkeypatch):
     assert lr.resolve(None) == (False, "no wheel for Python 3.13") and lr.resolve(True)[0] is False
     monkeypatch.setattr(L, "available", lambda: (True, ""))
     assert lr.resolve(None) == (True, "") and lr.resolve(True) == (True, "")
+
+
+def test_quantile_edges_cut_each_column_and_keep_nan():
+    X = np.c_[np.arange(1000.0), np.r_[np.zeros(500), np.ones(500)]]
+    X[3, 0] = np.nan
+    edges = cues.quantile_edges(X)
+    assert len(edges[0]) <= cues.N_BINS - 1 and np.all(np.diff(edges[0]) > 0)
+    np.testing.assert_allclose(edges[1], [0.5])                      # two values: their midpoint
+    B = cues.apply_edges(X, edges)
+    assert np.isnan(B[3, 0]) and np.isfinite(np.delete(B[:, 0], 3)).all()
+    assert len(np.unique(B[np.isfinite(B[:, 0]), 0])) <= cues.N_BINS
+    assert np.all(np.diff(np.delete(B[:, 0], 3)) >= 0)              # order kept
+    np.testing.assert_array_equal(B[:, 1], X[:, 1])                   # 0 -> bin 0, 1 -> bin 1
