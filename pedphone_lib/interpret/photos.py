@@ -239,11 +239,17 @@ def landmark_joints(t: SeedTables) -> list[str]:
     out = [f"The paper's method with BlazePose's joints in place of the fine-tuned CPM's (pose neighbours, hand "
            f"windows, exemplar SVMs and gaze crop all placed by them): fusion balanced accuracy {f3(lm['balanced'])} "
            f"against {f3(cpm['balanced'])}, {lm['difference']:+.3f} (95 % interval {lo:+.3f} to {hi:+.3f}; {sep})."]
-    moved = [(m, r["difference"], r["ci low"], r["ci high"]) for (m, j), r in by.items()
-             if j == lr.LANDMARK_JOINTS and m != fusion and (r["ci low"] > 0 or r["ci high"] < 0)]
+    hc = by.get((fusion, lr.HAND_CENTRED))
+    if hc is not None:
+        out.append(f"With the hand windows centred on the hands the landmarker found: {f3(hc['balanced'])} "
+                   f"({hc['difference']:+.3f} against the CPM's joints, interval {hc['ci low']:+.3f} to "
+                   f"{hc['ci high']:+.3f}).")
+    where = {lr.LANDMARK_JOINTS: "on BlazePose's joints", lr.HAND_CENTRED: "with hand-centred windows"}
+    moved = [(m, where[j], r["difference"], r["ci low"]) for (m, j), r in by.items()
+             if j in where and not (m == fusion) and (r["ci low"] > 0 or r["ci high"] < 0)]
     if moved:
-        out.append("Cue sets whose interval leaves zero: " + "; ".join(
-            f"{m} {d:+.3f} ({'better' if lo_ > 0 else 'worse'} on BlazePose's joints)" for m, d, lo_, _ in moved) + ".")
+        out.append("Where the interval leaves zero: " + "; ".join(
+            f"{m} {d:+.3f} {w} ({'better' if lo_ > 0 else 'worse'})" for m, w, d, lo_ in moved) + ".")
     else:
         out.append("No other cue set's interval leaves zero: on these photos the joints' source moves none of them "
                    "by more than the photos can tell.")

@@ -26,7 +26,8 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
                    joints: np.ndarray, n_folds: int = 5, cue_sets: Sequence[str] | None = None,
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
                    progress=None, extra: dict | None = None, train_only: np.ndarray | None = None,
-                   landmarks: bool | None = None, cache: str | Path | None = None) -> dict:
+                   landmarks: bool | None = None, cache: str | Path | None = None,
+                   hand_joints: np.ndarray | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -58,6 +59,9 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     classes added as more variety of "none".  The folds are drawn over the other rows alone,
     so the scored rows fall into the same folds with and without them.
 
+    ``hand_joints`` (N, 8, 2) px place the hand windows instead of ``joints`` (which still
+    give the pose neighbours, the head crops and the objects' hands).
+
     ``cache`` (an .npz path): the held-out results are stored there with a key of every input
     (the photos' content and pixels, the joints, the folds, the pipeline's settings and the
     gaze network's file, the ESVM settings, the baseline's parameters, the extra scores) and
@@ -82,11 +86,12 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     folds[scored] = folds_by_label(np.asarray(strat)[scored], n_folds, pipe.seed)
     if landmarks:    # beyond the paper: 3 more fusion columns (see RealPhotoPipeline)
         extra = {**(extra or {}), "landmarks": pipe.landmark_scores_cv(ds, images, folds)}
-    cues = pipe.compute_cues(images, boxes, joints, training=True)
+    cues = pipe.compute_cues(images, boxes, joints, training=True, hand_joints=hand_joints)
     objects = derived_objects(ds, joints)
     result_key = None
     if cache is not None:
-        result_key = _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra)
+        result_key = _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra,
+                                 hand_joints)
         stored = _read_result(cache, result_key)
         if stored is not None:
             pipe.log(f"cross-validation: photos, joints, folds and settings unchanged; reusing {Path(cache).name}")
@@ -151,7 +156,8 @@ _PLAIN = ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_
 _NESTED = ("pred", "terms", "extra_scores")
 
 
-def _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra) -> str:
+def _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra,
+                hand_joints) -> str:
     """Key of everything a cross-validation's held-out results depend on."""
     fields = {f.name: getattr(pipe, f.name) for f in dataclasses.fields(pipe)
               if f.name not in ("landmark_cache", "device", "log", "timings")}
@@ -161,7 +167,8 @@ def _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, un
         "gaze_network": file_digest(gaze).hex() if gaze else None,
         "esvm": ExemplarSVMEnsemble.for_profile(pipe.profile, seed=pipe.seed).config(),
         "photos": content_key(ds), "images": images_key(images), "joints": array_key(joints),
-        "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), "cue_sets": list(cue_sets),
+        "shape": list(np.shape(joints)), "hand_joints": None if hand_joints is None else array_key(hand_joints),
+        "folds": np.asarray(folds).tolist(), "cue_sets": list(cue_sets),
         "methods": list(methods), "unbalanced": bool(unbalanced),
         "baseline": None if baseline is None else [type(baseline).__name__, _init_params(baseline)],
         "extra": {name: [array_key(sc["test"]), {str(f): array_key(v) for f, v in sc["train"].items()}]

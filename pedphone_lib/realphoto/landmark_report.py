@@ -15,7 +15,8 @@ predictions and the :class:`~.landmarks.Landmarks` of the photos into rows:
   body, a hand, both hands, or not;
 - :func:`landmark_joints` and :func:`joints_rows`: the paper's own method (pose neighbours,
   hand windows, exemplar SVMs, gaze crop, MAP and fusion) on BlazePose's joints instead of the
-  CPM's, on the same folds.
+  CPM's, on the same folds; :func:`hand_centred_joints` the wrists that put eq. 1's windows on
+  the detected hands (Table III's hand-centred windows).
 
 ``TARGET_BALANCED`` and ``TARGET_CONFUSER_SHARE`` are the goals the reading
 (:func:`pedphone_lib.interpret.landmark_cue`) checks the rows against.
@@ -26,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..constants import ACTIVITIES
+from ..constants import ACTIVITIES, HAND_ARM, HAND_RATIO_R, JOINTS
 from ..metrics import accuracy_summary, balanced_accuracy, bootstrap_balanced_difference, pck
 from .landmark_cues import confuser_shares
 from . import landmarks as landmark_models
@@ -57,6 +58,7 @@ JOINT_METHODS = {PAPER: "fusion, pose+hands+gaze", "fusion/pose_only": "fusion, 
                  "fusion/hand_only": "fusion, hand only", "map/pose_hands_gaze": "MAP, pose+hands+gaze",
                  WITH_CUE: "fusion, pose+hands+gaze + landmark cue"}
 CPM_JOINTS, LANDMARK_JOINTS = "CPM (fine-tuned, cross-fitted)", "BlazePose (CPM where missing)"
+HAND_CENTRED = "BlazePose, hand windows at the hand landmarks"
 JOINTS_COLUMNS = ["method", "joints", *ACTIVITIES, "overall", "balanced", "difference", "ci low", "ci high"]
 DETECTION_COLUMNS = ["photos where", "photos", "share of photos", "balanced without the cue",
                      "balanced with the cue", "balanced, cue alone"]
@@ -162,6 +164,24 @@ def landmark_joints(lm, estimated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(found[..., None], joints, est), found
 
 
+def hand_centred_joints(lm, joints: np.ndarray, r: float = HAND_RATIO_R) -> tuple[np.ndarray, np.ndarray]:
+    """``joints`` (N, 8, 2) px with each wrist moved so that eq. 1's hand centre (elbow +
+    (wrist - elbow) / r) falls on the palm centre of the hand the landmarker found in that
+    slot (:meth:`~.landmarks.Landmarks.hand_centres`): the joints that place hand-centred
+    windows, as Table III's "hand-centred" column places them at the true hands.  Where no
+    hand (or no elbow) was found the joints stay.  Returns (joints, moved (N, 2) bool)."""
+    out = np.array(joints, float)
+    centres = lm.hand_centres()
+    if centres.shape != (len(out), 2, 2) or out.shape[1:] != (len(JOINTS), 2):
+        raise LandmarkReportError(f"hand_centred_joints: hand centres {centres.shape} and joints {out.shape} differ")
+    moved = np.zeros((len(out), 2), bool)
+    for h, (e, w) in enumerate(HAND_ARM):
+        ok = np.isfinite(centres[:, h]).all(-1) & np.isfinite(out[:, e]).all(-1)
+        out[ok, w] = out[ok, e] + r * (centres[ok, h] - out[ok, e])
+        moved[:, h] = ok
+    return out, moved
+
+
 def joints_rows(y: np.ndarray, by_joints: dict[str, dict[str, np.ndarray]], n_boot: int = 2000,
                 seed: int = 0) -> list[list]:
     """Rows of :data:`JOINTS_COLUMNS`: for each method of :data:`JOINT_METHODS` present in every
@@ -202,7 +222,7 @@ def resolve(wanted: bool | None) -> tuple[bool, str]:
     return (True, "") if ok else (False, why)
 
 
-__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "CPM_JOINTS", "DETECTION_COLUMNS", "JOINTS_COLUMNS", "JOINT_METHODS",
-           "LANDMARK_JOINTS", "LandmarkReportError", "METHODS", "POSE_ROW", "SHARE_COLUMNS", "TARGET_BALANCED",
-           "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows", "joints_rows", "landmark_joints",
-           "phone_share_rows", "pose_rows", "predictions", "resolve"]
+__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "CPM_JOINTS", "DETECTION_COLUMNS", "HAND_CENTRED", "JOINTS_COLUMNS",
+           "JOINT_METHODS", "LANDMARK_JOINTS", "LandmarkReportError", "METHODS", "POSE_ROW", "SHARE_COLUMNS",
+           "TARGET_BALANCED", "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows", "hand_centred_joints",
+           "joints_rows", "landmark_joints", "phone_share_rows", "pose_rows", "predictions", "resolve"]

@@ -331,13 +331,16 @@ class RealPhotoPipeline:
         return ExemplarSVMEnsemble.for_profile(self.profile, seed=self.seed, device=self.device)
 
     def compute_cues(self, images: Sequence[np.ndarray], boxes: np.ndarray, joints: np.ndarray,
-                     training: bool = False) -> Cues:
+                     training: bool = False, hand_joints: np.ndarray | None = None) -> Cues:
         """Hand-window HOG (with exemplar training windows when ``training``) and gaze
-        features of photos from their estimated joints."""
+        features of photos from their estimated joints; ``hand_joints`` (N, 8, 2) px, when
+        given, place the hand windows instead (e.g. wrists moved so that eq. 1 lands on the
+        detected hands, :func:`.landmark_report.hand_centred_joints`)."""
         self._need_upstream()
         t0 = time.perf_counter()
         boxes = np.asarray(boxes, float)
-        hand = self.new_ensemble().features(list(images), joints, boxes, training=training)
+        hand = self.new_ensemble().features(list(images), joints if hand_joints is None else hand_joints, boxes,
+                                            training=training)
         t1 = time.perf_counter()
         gaze, valid = self.gaze_.transform_with_flags(list(images), joints, boxes)
         self.timings["hand_features"] = self.timings.get("hand_features", 0.0) + t1 - t0

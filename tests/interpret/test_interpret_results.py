@@ -2,7 +2,7 @@
 import pytest
 
 from pedphone_lib import interpret
-from pedphone_lib.io import write_table
+from pedphone_lib.io import read_table, write_table
 
 CUES = ["cues", "none", "texting", "phone_call", "overall"]
 
@@ -352,11 +352,26 @@ def test_landmark_joints_reads_the_difference_and_what_left_zero(tmp_path):
     assert "No other cue set's interval leaves zero" in text
     _joints_table(tmp_path, fusion=(0.53, 0.52, -0.01, -0.05, 0.03), pose_only=(0.5, 0.42, -0.08, -0.12, -0.03))
     text = " ".join(interpret.explain("landmark_joints", tmp_path))
-    assert "cannot tell the two apart" in text and "fusion, pose only -0.080 (worse on BlazePose's joints)" in text
+    assert "cannot tell the two apart" in text and "fusion, pose only -0.080 on BlazePose's joints (worse)" in text
+    assert "hand-centred" not in text and "centred on the hands" not in text
+
+
+def test_landmark_joints_reads_the_hand_centred_windows(tmp_path):
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    _joints_table(tmp_path)
+    _, rows = read_table(tmp_path / "real_landmark_joints_cv.csv")
+    rows += [[lr.JOINT_METHODS[lr.PAPER], lr.HAND_CENTRED, 0.6, 0.6, 0.6, 0.6, 0.58, 0.05, -0.01, 0.1],
+             [lr.JOINT_METHODS["fusion/hand_only"], lr.HAND_CENTRED, 0.3, 0.7, 0.6, 0.4, 0.55, 0.06, 0.006, 0.11]]
+    write_table("real_landmark_joints_cv", rows, lr.JOINTS_COLUMNS, tmp_path)
+    text = " ".join(interpret.explain("landmark_joints", tmp_path))
+    assert "centred on the hands the landmarker found: 0.580 (+0.050" in text
+    assert "fusion, hand only +0.060 with hand-centred windows (better)" in text
 
 
 def test_landmark_joints_without_its_table_says_why(tmp_path):
-    assert "no real-photo table of the paper's method on the landmark joints" in interpret.explain("landmark_joints", tmp_path)[0]
+    text = interpret.explain("landmark_joints", tmp_path)[0]
+    assert "no real-photo table of the paper's method on the landmark joints" in text
 
 
 def test_landmark_cue_met_targets_need_no_limits(tmp_path):

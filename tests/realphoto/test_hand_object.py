@@ -210,3 +210,8 @@ def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(
     (tmp_path / "cv.npz").write_bytes(b"half a file")  # damaged: rebuilt, not used
     cross_validate(pipe, ds, images, joints + 1.0, **kw)
     assert len(fits) == 9
+    # windows placed by other joints: refitted, the pose neighbours' joints kept
+    moved = cross_validate(pipe, ds, images, joints + 1.0, hand_joints=joints + 6.0, **kw)
+    assert len(fits) == 12
+    np.testing.assert_array_equal(moved["cues"].joints, joints + 1.0)
+    assert not np.array_equal(moved["cues"].hand.windows, again["cues"].hand.windows)

@@ -464,6 +464,26 @@ def test_landmark_joints_fill_what_blazepose_missed_from_the_estimates():
         lr.landmark_joints(lm, est[:2])
 
 
+def test_hand_centred_joints_put_eq1_on_the_palm_where_a_hand_was_found():
+    from pedphone_lib.constants import HAND_RATIO_R
+    from pedphone_lib.hands.window import hand_centres
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    pose, vis = _pose(2)
+    lm = L.empty(2)
+    lm.pose, lm.pose_vis = pose.copy(), vis.copy()
+    lm.hands[0, 0] = np.array([70.0, 150.0]) + np.arange(L.N_HAND)[:, None] * 0.0   # a right hand at (70, 150)
+    lm.hand_found[0, 0] = True
+    joints = L.to_paper_joints(pose, vis)[0]
+    out, moved = lr.hand_centred_joints(lm, joints)
+    assert moved.tolist() == [[True, False], [False, False]]
+    np.testing.assert_allclose(hand_centres(out, HAND_RATIO_R)[0, 0], [70.0, 150.0])
+    np.testing.assert_array_equal(out[1], joints[1])                        # no hand: unchanged
+    np.testing.assert_array_equal(np.delete(out[0], J["r_wrist"], 0), np.delete(joints[0], J["r_wrist"], 0))
+    with pytest.raises(lr.LandmarkReportError, match="differ"):
+        lr.hand_centred_joints(lm, joints[:1])
+
+
 def test_joints_rows_compare_each_method_on_both_joints():
     lr, names, y, preds, lm = _report_case()
     other = {k: v.copy() for k, v in preds.items()}
