@@ -14,7 +14,7 @@ from ..classify.fusion import CUE_SETS
 from ..constants import JOINTS, N_CLASSES
 from ..data.schema import PedestrianSet, content_key
 from ..hands import ExemplarSVMEnsemble
-from ..io import read_npz_cache, save_npz
+from ..io import plain, read_npz_cache, save_npz
 from ..keys import array_key, file_digest, images_key, json_key
 from ..data.stanford40 import folds_by_label
 from ..metrics import accuracy_summary, cue_auc
@@ -90,8 +90,13 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     objects = derived_objects(ds, joints)
     result_key = None
     if cache is not None:
-        result_key = _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra,
-                                 hand_joints)
+        result_key = _result_key(pipe, ds, images, joints, folds, {
+            "what": "real-photo cross-validation", "cue_sets": list(cue_sets), "methods": list(methods),
+            "unbalanced": bool(unbalanced),
+            "baseline": None if baseline is None else [type(baseline).__name__, _init_params(baseline)],
+            "hand_joints": None if hand_joints is None else array_key(hand_joints),
+            "extra": {name: [array_key(sc["test"]), {str(f): array_key(v) for f, v in sc["train"].items()}]
+                      for name, sc in (extra or {}).items()}})
         stored = _read_result(cache, result_key)
         if stored is not None:
             pipe.log(f"cross-validation: photos, joints, folds and settings unchanged; reusing {Path(cache).name}")
@@ -156,23 +161,18 @@ _PLAIN = ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_
 _NESTED = ("pred", "terms", "extra_scores")
 
 
-def _result_key(pipe, ds, images, joints, folds, cue_sets, methods, baseline, unbalanced, extra,
-                hand_joints) -> str:
-    """Key of everything a cross-validation's held-out results depend on."""
+def _result_key(pipe, ds, images, joints, folds, call: dict) -> str:
+    """Key of everything held-out results on these photos depend on: the pipeline's settings,
+    its gaze network's file, the ESVM settings, the photos, their pixels, the joints, the
+    folds, and ``call`` (what the caller adds: its own arguments)."""
     fields = {f.name: getattr(pipe, f.name) for f in dataclasses.fields(pipe)
               if f.name not in ("landmark_cache", "device", "log", "timings")}
     gaze = getattr(pipe, "upstream_", {}).get("gaze")
     return json_key({
-        "what": "real-photo cross-validation", "pipeline": fields,
-        "gaze_network": file_digest(gaze).hex() if gaze else None,
+        "pipeline": fields, "gaze_network": file_digest(gaze).hex() if gaze else None,
         "esvm": ExemplarSVMEnsemble.for_profile(pipe.profile, seed=pipe.seed).config(),
         "photos": content_key(ds), "images": images_key(images), "joints": array_key(joints),
-        "shape": list(np.shape(joints)), "hand_joints": None if hand_joints is None else array_key(hand_joints),
-        "folds": np.asarray(folds).tolist(), "cue_sets": list(cue_sets),
-        "methods": list(methods), "unbalanced": bool(unbalanced),
-        "baseline": None if baseline is None else [type(baseline).__name__, _init_params(baseline)],
-        "extra": {name: [array_key(sc["test"]), {str(f): array_key(v) for f, v in sc["train"].items()}]
-                  for name, sc in (extra or {}).items()}})
+        "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), **call})
 
 
 def _init_params(obj) -> dict:
@@ -222,14 +222,24 @@ def keypoint_joints(estimated: np.ndarray, keypoints: np.ndarray, names: Sequenc
 
 
 def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray], joints: np.ndarray,
-                 fold: int = 0, n_folds: int = 5) -> dict:
+                 fold: int = 0, n_folds: int = 5, cache: str | Path | None = None) -> dict:
     """The evidence terms' held-out ROC AUC (:func:`cue_auc`) and the fusion's accuracy on one
     fold of the same stratified split as :func:`cross_validate`, for given ``joints`` -- a
-    cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints)."""
+    cheap way to ask how the cues would do with other joints (e.g. the automatic keypoints).
+
+    ``cache`` (an .npz path): the result is stored there under a key of every input (as
+    :func:`cross_validate`'s) and read back while it is unchanged."""
     y = np.asarray(ds.activity, int)
     strat = ds.class_names if hasattr(ds, "class_names") else y
     folds = folds_by_label(strat, n_folds, pipe.seed)
     tr, te = np.flatnonzero(folds != fold), np.flatnonzero(folds == fold)
+    key = None
+    if cache is not None:
+        key = _result_key(pipe, ds, images, joints, folds, {"what": "one fold's cue AUC", "fold": int(fold)})
+        z = read_npz_cache(cache, key)
+        if z is not None:
+            pipe.log(f"fold cue AUC: photos, joints and settings unchanged; reusing {Path(cache).name}")
+            return {**json.loads(str(z["result"])), "rows": z["rows"]}
     sub = [images[i] for i in np.concatenate([tr, te])]
     boxes = np.asarray(ds.boxes, float)
     cues = pipe.compute_cues(sub, np.concatenate([boxes[tr], boxes[te]]), np.concatenate([joints[tr], joints[te]]),
@@ -237,5 +247,8 @@ def fold_cue_auc(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np
     ctr, cte = cues.subset(np.arange(len(tr))), cues.subset(np.arange(len(tr), len(tr) + len(te)))
     ens, clf = pipe.fit_classifier(boxes[tr], y[tr], derived_objects(ds.subset(tr), joints[tr]), ctr)
     t = pipe.terms(clf, ens, cte, boxes[te])
-    return {"auc": cue_auc({k: t[k] for k in ("gaze", "hand", "prior")}, y[te]),
-            "summary": accuracy_summary(y[te], clf.decide(t)), "rows": te}
+    out = {"auc": cue_auc({k: t[k] for k in ("gaze", "hand", "prior")}, y[te]),
+           "summary": plain(accuracy_summary(y[te], clf.decide(t)))}
+    if key is not None:
+        save_npz(cache, key=np.array(key), result=np.array(json.dumps(out)), rows=te)
+    return {**out, "rows": te}

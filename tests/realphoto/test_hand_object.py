@@ -180,7 +180,7 @@ def test_cross_validation_adds_the_hand_object_fusions(fake):
 def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(fake, tmp_path):
     """A second run with the same inputs reads the held-out results back (the same arrays, no
     fold refitted); another K, other joints or a damaged file recompute them."""
-    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate, read_set_images
+    from pedphone_lib.realphoto import RealPhotoPipeline, cross_validate, fold_cue_auc, read_set_images
 
     ds = fake.subset(np.flatnonzero(fake.class_names != "applauding"))
     images = read_set_images(ds)
@@ -215,3 +215,13 @@ def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(
     assert len(fits) == 12
     np.testing.assert_array_equal(moved["cues"].joints, joints + 1.0)
     assert not np.array_equal(moved["cues"].hand.windows, again["cues"].hand.windows)
+    # one fold's cue AUC: the same result read back, nothing refitted
+    diag = fold_cue_auc(pipe, ds, images, joints, n_folds=3, cache=tmp_path / "auc.npz")
+    n = len(fits)
+    back = fold_cue_auc(pipe, ds, images, joints, n_folds=3, cache=tmp_path / "auc.npz")
+    assert len(fits) == n
+    np.testing.assert_equal(back["auc"], diag["auc"])            # NaN (a class absent) equal to NaN
+    np.testing.assert_equal(back["summary"], diag["summary"])
+    np.testing.assert_array_equal(back["rows"], diag["rows"])
+    fold_cue_auc(pipe, ds, images, joints, fold=1, n_folds=3, cache=tmp_path / "auc.npz")   # another fold
+    assert len(fits) == n + 1
