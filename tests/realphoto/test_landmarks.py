@@ -360,6 +360,56 @@ def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(t
         cross_validate(pipe, ds, images, res["joints"], n_folds=3, train_only=np.zeros(len(ds), bool))
 
 
+def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(tiny_pipeline, tmp_path):
+    """A second run with the same inputs reads the held-out results back (the same arrays, no
+    fold refitted); another K, other joints or a damaged file recompute them."""
+    from pedphone_lib.realphoto import cross_validate, fold_cue_auc, read_set_images
+
+    pipe, ds = tiny_pipeline
+    images = read_set_images(ds)
+    pipe.load_upstream()
+    joints = pipe.pose_synthetic_.predict(images, ds.boxes)["joints"]
+    kw = dict(n_folds=3, methods=("fusion", "map"), cue_sets=("pose_only", "pose_hands_gaze"), landmarks=False,
+              cache=tmp_path / "cv.npz")
+    first = cross_validate(pipe, ds, images, joints, **kw)
+    assert (tmp_path / "cv.npz").is_file()
+    fits = []
+    orig = pipe.fit_classifier
+    pipe.fit_classifier = lambda *a, **k: fits.append(1) or orig(*a, **k)
+    again = cross_validate(pipe, ds, images, joints, **kw)
+    assert fits == []                                  # read back, nothing refitted
+    for group in ("pred", "terms"):
+        assert set(again[group]) == set(first[group])
+        for k in first[group]:
+            np.testing.assert_array_equal(again[group][k], first[group][k])
+    for k in ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_p"):
+        np.testing.assert_array_equal(again[k], first[k])
+    np.testing.assert_array_equal(again["cues"].gaze, first["cues"].gaze)
+    pipe.K = 4                                         # another setting: refitted
+    cross_validate(pipe, ds, images, joints, **kw)
+    assert len(fits) == 3
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)    # other joints: refitted
+    assert len(fits) == 6
+    (tmp_path / "cv.npz").write_bytes(b"half a file")  # damaged: rebuilt, not used
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)
+    assert len(fits) == 9
+    # windows placed by other joints: refitted, the pose neighbours' joints kept
+    moved = cross_validate(pipe, ds, images, joints + 1.0, hand_joints=joints + 6.0, **kw)
+    assert len(fits) == 12
+    np.testing.assert_array_equal(moved["cues"].joints, joints + 1.0)
+    assert not np.array_equal(moved["cues"].hand.windows, again["cues"].hand.windows)
+    # one fold's cue AUC: the same result read back, nothing refitted
+    diag = fold_cue_auc(pipe, ds, images, joints, n_folds=3, cache=tmp_path / "auc.npz")
+    n = len(fits)
+    back = fold_cue_auc(pipe, ds, images, joints, n_folds=3, cache=tmp_path / "auc.npz")
+    assert len(fits) == n
+    np.testing.assert_equal(back["auc"], diag["auc"])            # NaN (a class absent) equal to NaN
+    np.testing.assert_equal(back["summary"], diag["summary"])
+    np.testing.assert_array_equal(back["rows"], diag["rows"])
+    fold_cue_auc(pipe, ds, images, joints, fold=1, n_folds=3, cache=tmp_path / "auc.npz")   # another fold
+    assert len(fits) == n + 1
+
+
 def test_landmark_flag_is_off_by_default():
     from pedphone_lib.realphoto import RealPhotoPipeline
 
