@@ -246,7 +246,7 @@ def landmark_joints(t: SeedTables) -> list[str]:
                    f"{hc['ci high']:+.3f}).")
     where = {lr.LANDMARK_JOINTS: "on BlazePose's joints", lr.HAND_CENTRED: "with hand-centred windows"}
     moved = [(m, where[j], r["difference"], r["ci low"]) for (m, j), r in by.items()
-             if j in where and not (m == fusion) and (r["ci low"] > 0 or r["ci high"] < 0)]
+             if j in where and m != fusion and (r["ci low"] > 0 or r["ci high"] < 0)]
     if moved:
         out.append("Where the interval leaves zero: " + "; ".join(
             f"{m} {d:+.3f} {w} ({'better' if lo_ > 0 else 'worse'})" for m, w, d, lo_ in moved) + ".")

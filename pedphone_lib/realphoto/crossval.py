@@ -175,11 +175,11 @@ def _result_key(pipe, ds, images, joints, folds, call: dict) -> str:
         "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), **call})
 
 
-def _init_params(obj) -> dict:
-    """A dataclass's constructor arguments (a fitted state aside), else its public attributes."""
+def _init_params(obj) -> dict | str:
+    """A dataclass's constructor arguments (its fitted state aside), else its repr."""
     if dataclasses.is_dataclass(obj):
         return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.init}
-    return {k: v for k, v in vars(obj).items() if not k.startswith("_") and not k.endswith("_")}
+    return repr(obj)
 
 
 def _write_result(path, key: str, out: dict) -> None:

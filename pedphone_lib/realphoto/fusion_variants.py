@@ -1,7 +1,8 @@
 """Variants of a fitted classifier's fusion on the same cross-validated training score
 vectors: class-balanced rows (:func:`balance_fusion`), other cue sets or MAP
 (:func:`classifier_variant`), and extra columns from cues beyond the paper
-(:func:`extended_fusion`).  No new neighbours, no new cross-validation."""
+(:func:`extended_fusion`).  No new neighbours, no new cross-validation.  The cross-fitted
+scores of such extra cues are cached with :func:`save_fold_scores` / :func:`read_fold_scores`."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,6 +10,23 @@ from sklearn.base import clone
 
 from ..classify.late_fusion import LateFusionSVM
 from ..constants import N_CLASSES
+from ..io import read_npz_cache, save_npz
+
+
+def save_fold_scores(path, key: str, scores: dict, **more) -> None:
+    """Store an extra cue's cross-fitted ``scores`` ({"test": (N, C), "train": {fold: (N, C)}},
+    as ``nested_scores`` returns them) and ``more`` arrays under ``key``."""
+    save_npz(path, key=np.array(key), test=scores["test"],
+             **{f"train{int(f)}": v for f, v in scores["train"].items()}, **more)
+
+
+def read_fold_scores(path, key: str) -> tuple[dict, dict] | None:
+    """(scores, the file's arrays) of :func:`save_fold_scores` when ``path`` holds ``key``, else None."""
+    z = read_npz_cache(path, key)
+    if z is None:
+        return None
+    train = {int(k[len("train"):]): v for k, v in z.items() if k.startswith("train")}
+    return {"test": z["test"], "train": dict(sorted(train.items()))}, z
 
 
 def balanced_rows(y: np.ndarray) -> np.ndarray:

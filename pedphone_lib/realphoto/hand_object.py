@@ -39,8 +39,8 @@ from ..data.schema import content_key
 from ..data.stanford40 import derive_objects
 from ..hands.hog import hog_features
 from ..hands.window import crop_patches, hand_centres, hand_windows
-from ..io import read_npz_cache, save_npz
 from ..keys import array_key, json_key
+from .fusion_variants import read_fold_scores, save_fold_scores
 
 # Per-hand object labels; index 0 is every hand without one of the listed objects.
 HAND_OBJECT_LABELS = ("other", "phone", "cup", "cigarette", "book", "camera", "umbrella", "leash")
@@ -266,12 +266,11 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
                             "seed": int(seed), "photos": content_key(ds), "joints": array_key(joints),
                             "folds": folds.tolist(), "others": None if others is None else content_key(others),
                             "others_joints": None if others is None else array_key(others_joints)})
-        z = read_npz_cache(cache, key)
-        if z is not None:
+        stored = read_fold_scores(cache, key)
+        if stored is not None:
             log(f"hand-object scores: photos, joints and settings unchanged; reusing {Path(cache).name}")
-            ids = np.unique(folds)
-            return {"test": z["test"], "train": {int(f): z[f"train{int(f)}"] for f in ids},
-                    "n_hands": int(z["n_hands"]), "n_other_hands": int(z["n_other_hands"])}
+            scores, z = stored
+            return {**scores, "n_hands": int(z["n_hands"]), "n_other_hands": int(z["n_other_hands"])}
     feats, valid = set_patch_features(ds, np.asarray(joints, float), st["alpha"], st["patch_size"])
     extra = None
     if others is not None and len(others):
@@ -282,7 +281,6 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
     out["n_hands"] = int(valid.sum())
     out["n_other_hands"] = 0 if extra is None else int(extra[1].sum())
     if cache is not None:
-        save_npz(cache, key=np.array(key), test=out["test"], n_hands=np.array(out["n_hands"]),
-                 n_other_hands=np.array(out["n_other_hands"]),
-                 **{f"train{f}": v for f, v in out["train"].items()})
+        save_fold_scores(cache, key, out, n_hands=np.array(out["n_hands"]),
+                         n_other_hands=np.array(out["n_other_hands"]))
     return out

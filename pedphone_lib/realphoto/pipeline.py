@@ -37,7 +37,7 @@ from ..io import read_npz_cache, save_npz
 from ..keys import array_key, images_key, json_key
 from ..pose import PoseEstimator
 from . import landmark_cues as lc
-from .fusion_variants import balance_fusion, extended_fusion
+from .fusion_variants import balance_fusion, extended_fusion, read_fold_scores, save_fold_scores
 from .landmark_cues import photo_features
 from .landmarks import require
 
@@ -429,13 +429,13 @@ class RealPhotoPipeline:
                         "source": array_key(source), "activity": activity.tolist(), "folds": folds.tolist(),
                         "classifier": st["classifier"], "bins": lc.N_BINS, "seed": int(self.seed),
                         "sklearn": sklearn.__version__})
-        z = None if cache is None else read_npz_cache(cache, key)
-        if z is not None:
+        stored = None if cache is None else read_fold_scores(cache, key)
+        if stored is not None:
             self.log(f"landmark cue scores: features, folds and settings unchanged; reusing {cache.name}")
-            return {"test": z["test"], "train": {int(f): z[f"train{int(f)}"] for f in np.unique(folds)}}
+            return stored[0]
         out = lc.nested_scores(X, source, activity, folds, seed=self.seed, **st["classifier"])
         if cache is not None:
-            save_npz(cache, key=np.array(key), test=out["test"], **{f"train{f}": v for f, v in out["train"].items()})
+            save_fold_scores(cache, key, out)
         return out
 
     def terms(self, clf, ens, cues: Cues, boxes: np.ndarray) -> dict:
