@@ -20,9 +20,10 @@ a user waits):
    ``--detect-every`` frames, the tracks carrying the boxes between), the whole loop of
    ``predict``: decoding the video, detector, association, pose and gaze networks, GPDM
    filters, exemplar SVMs and fusion, drawing and encoding the annotated video; by stage;
-   with the detector in the frame's own step and in a second thread (``--detector-lag``),
-   where the main thread's CPU time per frame bounds the rate on two cores (goal: 30 on 2
-   cores);
+   with the detector in the frame's own step and in a second thread (``--detector-lag``);
+   drawing and encoding run in a helper thread as in ``predict``; on two cores the main
+   thread's CPU time per frame, or half of all threads' time, whichever is more, bounds
+   the rate (goal: 30 on 2 cores);
 3. OpenCV's HOG detectors (INRIA 64 x 128 and Daimler 48 x 96 windows, several scales
    and thresholds): recall (IoU >= 0.5) by true pedestrian height, precision and CPU time
    per frame, on scenes of 4 people (depth 3.5-12 m), 6 people (3.5-22 m, far and small
@@ -142,7 +143,7 @@ def part_frame_rate(a, model, frames) -> None:
 def frame_rate(a, model, video, lag: int) -> None:
     import cv2
 
-    from pedphone_lib.apply.predict import annotate
+    from pedphone_lib.apply.predict import AnnotatedVideoWriter
     from pedphone_lib.apply.tracks import result_records
     from pedphone_lib.data.scene import open_video_writer
 
@@ -153,7 +154,8 @@ def frame_rate(a, model, video, lag: int) -> None:
     setup = time.perf_counter() - t0
     out = paths.work_dir(a.profile, a.seed, "11_apply") / "bench" / "annotated"
     cap = cv2.VideoCapture(str(video))
-    writer, written = open_video_writer(out, 30.0, (640, 480))
+    cv_writer, written = open_video_writer(out, 30.0, (640, 480))
+    writer = AnnotatedVideoWriter(cv_writer)
     wall = {k: 0.0 for k in ("decode", "track", "draw+encode")}
     c0, m0, w0, n, n_res = time.process_time(), time.thread_time(), time.perf_counter(), 0, 0
     while True:
@@ -166,7 +168,7 @@ def frame_rate(a, model, video, lag: int) -> None:
         res = tr.step(n, rgb)
         recs = result_records(res, model)
         t2 = time.perf_counter()
-        writer.write(cv2.cvtColor(annotate(rgb, recs), cv2.COLOR_RGB2BGR))
+        writer.write(rgb, recs)
         t3 = time.perf_counter()
         wall["decode"] += t1 - t
         wall["track"] += t2 - t1
@@ -174,19 +176,20 @@ def frame_rate(a, model, video, lag: int) -> None:
         n += 1
         n_res += len(res)
     tr.close()
+    writer.close()
     cpu, main, dt = time.process_time() - c0, time.thread_time() - m0, time.perf_counter() - w0
     cap.release()
-    writer.release()
     written.unlink(missing_ok=True)
     det = 1e3 * tr.timings["detector_cpu"] / n
     what = "in the frame's own step" if lag == 0 else f"in a second thread, matched {lag} frames later"
     print(f"  detector {what}:")
     print(f"  {n / dt:.1f} frames per second wall ({1e3 * dt / n:.1f} ms/frame); CPU {1e3 * cpu / n:.1f} ms/frame "
           f"(all threads: {n / cpu:.1f} frames per CPU-second), of which the detector {det:.1f}")
-    if lag:
-        print(f"  the main thread's CPU {1e3 * main / n:.1f} ms/frame, the detector thread's {det:.1f}: on two free "
-              f"cores the slower of the two sets the rate, {1e3 / max(1e3 * main / n, det):.1f} frames per second "
-              "(goal >= 30)")
+    main_ms, rest_ms = 1e3 * main / n, 1e3 * (cpu - main) / n
+    bound = 1e3 / max(main_ms, (main_ms + rest_ms) / 2)
+    print(f"  the main thread's CPU {main_ms:.1f} ms/frame, the helper threads' (drawing and encoding"
+          f"{', the detector' if lag else ''}) {rest_ms:.1f}: on two free cores the main thread or half "
+          f"the total, whichever is more, bounds the rate at {bound:.1f} frames per second (goal >= 30)")
     print(f"  {n_res / n:.1f} tracks reported per frame; {tr.counts['detector_runs']} detector runs, "
           f"{tr.counts['local_searches'] / n:.2f} searches around a box, {tr.counts['pose_runs'] / n:.2f} pose runs "
           f"and {tr.counts['esvm_runs'] / n:.2f} exemplar-SVM runs per frame; filter set-up {setup:.2f} s once per "

@@ -46,6 +46,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -97,6 +98,42 @@ def annotate(image: np.ndarray, records: list[dict]) -> np.ndarray:
         cv2.rectangle(img, (x, ty - tht - 3), (x + tw + 2, ty + 2), col, -1)
         cv2.putText(img, label, (x + 1, ty), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return img
+
+
+class AnnotatedVideoWriter:
+    """Draws and encodes the annotated frames in a helper thread while the next frame is
+    processed: OpenCV's drawing and encoding release the interpreter lock, so on two cores
+    the frame loop does not wait for them.  ``write`` keeps at most ``depth`` frames in
+    flight (waiting for the oldest first); an error in the helper is raised by the next
+    ``write`` or by ``close``, which waits for every frame and releases the writer.
+
+    ``cv_writer``: an open ``cv2.VideoWriter``; frames are RGB uint8 (H, W, 3)."""
+
+    def __init__(self, cv_writer, depth: int = 3):
+        self._writer = cv_writer
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="annotated-video")
+        self._pending: list = []
+        self.depth = max(int(depth), 1)
+
+    def _draw(self, rgb: np.ndarray, records: list[dict]) -> None:
+        self._writer.write(cv2.cvtColor(annotate(rgb, records), cv2.COLOR_RGB2BGR))
+
+    def write(self, rgb: np.ndarray, records: list[dict]) -> None:
+        """Queue one frame (frames are written in the order given)."""
+        while len(self._pending) >= self.depth:
+            self._pending.pop(0).result()
+        self._pending.append(self._pool.submit(self._draw, rgb, records))
+
+    def close(self) -> None:
+        """Wait for the queued frames, then release the writer (also after an error)."""
+        try:
+            while self._pending:
+                self._pending.pop(0).result()
+        finally:
+            for f in self._pending:
+                f.cancel()
+            self._pool.shutdown(wait=True)
+            self._writer.release()
 
 
 # ------------------------------------------------------------------------------ output folder
@@ -196,7 +233,8 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
     except InputError:
         cap.release()
         raise
-    writer, written = open_video_writer(out_video.parent / (".partial_" + out_video.stem), fps, (W, H))
+    cv_writer, written = open_video_writer(out_video.parent / (".partial_" + out_video.stem), fps, (W, H))
+    writer = AnnotatedVideoWriter(cv_writer)
     final = out_video.with_suffix(written.suffix)
     tracker = MultiPedestrianTracker(model, detector, **tracker_kw)
     bar = tqdm(total=n or None, desc=path.name, disable=not progress, leave=False)
@@ -208,7 +246,7 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
             given = None if boxes is None else boxes.get(t, np.zeros((0, 4)))
             res = tracker.step(t, rgb, given)
             recs = [{"file": str(path), **r} for r in result_records(res, model)]
-            writer.write(cv2.cvtColor(annotate(rgb, recs), cv2.COLOR_RGB2BGR))
+            writer.write(rgb, recs)
             t += 1
             info["frames_decoded"] = t
             yield recs
@@ -221,7 +259,7 @@ def predict_video(model, path: Path, boxes: dict | None, detector, out_video: Pa
     finally:
         tracker.close()
         cap.release()
-        writer.release()
+        writer.close()
         bar.close()
         if not done and not keep_partial:
             written.unlink(missing_ok=True)

@@ -11,6 +11,7 @@ import pytest
 from pedphone_lib.apply import (ModelBundleError, MultiPedestrianTracker, PedestrianActivityModel, associate,
                                 iou_matrix, nms, recall_by_height, schedule)
 from pedphone_lib.apply.predict import PredictError, read_boxes, run_predict
+from pedphone_lib.constants import ACTIVITIES, JOINTS
 
 
 # ------------------------------------------------------------------ association, scheduling
@@ -322,3 +323,42 @@ def test_a_detector_in_a_second_thread_is_matched_a_fixed_number_of_frames_later
     assert seen[6][0][0] == 2                            # frame 4's run confirms the track at frame 6
     assert seen[6][0][1] > 100 + 3 * 4                   # carried on from where frame 4 saw it
     assert run() == (seen, runs)
+
+
+def _frame_records(k: int) -> list[dict]:
+    joints = {n: [40.0 + 3 * i + k, 30.0 + 12 * i, 0.9] for i, n in enumerate(JOINTS)}
+    return [{"activity": ACTIVITIES[k % 3], "box": [20.0 + k, 15.0, 60.0, 140.0], "joints": joints, "track": 0,
+             "probabilities": {a: 1.0 / 3 for a in ACTIVITIES}}]
+
+
+def test_annotated_frames_written_by_the_helper_thread_match_the_frame_loop(tmp_path):
+    import cv2
+
+    from pedphone_lib.apply.predict import AnnotatedVideoWriter, annotate
+    from pedphone_lib.data.scene import open_video_writer
+
+    rng = np.random.default_rng(3)
+    frames = [rng.integers(0, 255, (176, 144, 3), dtype=np.uint8) for _ in range(7)]
+    inline, inline_path = open_video_writer(tmp_path / "inline", 30.0, (144, 176))
+    for k, f in enumerate(frames):
+        inline.write(cv2.cvtColor(annotate(f, _frame_records(k)), cv2.COLOR_RGB2BGR))
+    inline.release()
+    cv_writer, helper_path = open_video_writer(tmp_path / "helper", 30.0, (144, 176))
+    helper = AnnotatedVideoWriter(cv_writer, depth=2)
+    for k, f in enumerate(frames):
+        helper.write(f, _frame_records(k))
+    helper.close()
+    # the same frames in the same order: the same encoded bytes
+    assert helper_path.read_bytes() == inline_path.read_bytes()
+
+
+def test_an_error_in_the_drawing_thread_reaches_the_frame_loop(tmp_path):
+    from pedphone_lib.apply.predict import AnnotatedVideoWriter
+    from pedphone_lib.data.scene import open_video_writer
+
+    cv_writer, _ = open_video_writer(tmp_path / "bad", 30.0, (64, 48))
+    w = AnnotatedVideoWriter(cv_writer, depth=1)
+    w.write(np.zeros((48, 64, 3), np.uint8), [{"activity": "dancing"}])   # not an activity
+    with pytest.raises(ValueError, match="not in tuple"):
+        w.write(np.zeros((48, 64, 3), np.uint8), [])
+    w.close()
