@@ -256,7 +256,49 @@ def landmark_joints(t: SeedTables) -> list[str]:
     return out
 
 
-TOPICS = {"real_photos": real_photos, "other_classes": other_classes, "landmark_cue": landmark_cue,
-          "landmark_joints": landmark_joints}
+def face_gaze(t: SeedTables) -> list[str]:
+    """The gaze cue from the face points against the gaze network's, both on BlazePose's joints
+    (notebook 10, section 11): the fusion's difference with its interval, and the gaze term's
+    own held-out AUC per class."""
+    try:
+        recs = t.records("real_face_gaze_cv")
+    except MissingTable:
+        return ["This run wrote no real-photo table of the gaze cue from the face points (notebook 10, section 11: "
+                "the landmark models are not installed here, or `landmark_cue = False`)."]
+    by = {(r["method"], r["joints"]): r for r in recs}
+    out = []
+    for key in (lr.PAPER, lr.WITH_CUE):
+        net, face = by.get((lr.JOINT_METHODS[key], lr.LANDMARK_JOINTS)), by.get((lr.JOINT_METHODS[key], lr.FACE_GAZE))
+        if net is None or face is None:
+            continue
+        lo, hi = face["ci low"], face["ci high"]
+        sep = ("the interval holds zero: the photos cannot tell the two gaze cues apart" if lo <= 0 <= hi else
+               "the interval lies above zero" if lo > 0 else "the interval lies below zero")
+        what = "The paper's fusion" if key == lr.PAPER else "With the landmark cue beside it, the fusion"
+        out.append(f"{what} with gaze maps from the face points in place of the gaze network's: balanced accuracy "
+                   f"{f3(face['balanced'])} against {f3(net['balanced'])}, {face['difference']:+.3f} (95 % interval "
+                   f"{lo:+.3f} to {hi:+.3f}; {sep}).")
+    if not out:
+        return ["The face-point gaze table has no fusion row for both gaze cues; nothing to compare."]
+    both = by.get((lr.JOINT_METHODS[lr.WITH_CUE], lr.FACE_GAZE_HANDS))
+    if both is not None:
+        out.append(f"With the hand windows centred on the detected hands as well (and the landmark cue): "
+                   f"{f3(both['balanced'])} ({both['difference']:+.3f} against the network's maps at the wrists, "
+                   f"interval {both['ci low']:+.3f} to {both['ci high']:+.3f}).")
+    try:
+        net_auc = t.row("real_face_gaze_auc", **{"gaze maps": "gaze network (notebook 04)"})
+        face_auc = t.row("real_face_gaze_auc", **{"gaze maps": "face points"})
+    except (MissingTable, KeyError):
+        return out
+    parts = [f"{activity_words(a)} {f3(net_auc[a])} -> {f3(face_auc[a])}" for a in C.ACTIVITIES]
+    gain = [a for a in C.ACTIVITIES if face_auc[a] - net_auc[a] >= SAME_WITHIN]
+    out.append("The gaze term's own held-out ROC AUC for its class, network -> face points: " + ", ".join(parts) + "; "
+               + (f"the face points separate {' and '.join(activity_words(a) for a in gain)} better than the "
+                  "network does." if gain else "the face points separate no class better than the network."))
+    return out
 
-__all__ = ["TOPICS", "landmark_cue", "landmark_joints", "other_classes", "real_photos"]
+
+TOPICS = {"real_photos": real_photos, "other_classes": other_classes, "landmark_cue": landmark_cue,
+          "landmark_joints": landmark_joints, "face_gaze": face_gaze}
+
+__all__ = ["TOPICS", "face_gaze", "landmark_cue", "landmark_joints", "other_classes", "real_photos"]

@@ -19,7 +19,7 @@ from ..keys import array_key, file_digest, images_key, json_key
 from ..data.stanford40 import folds_by_label
 from ..metrics import accuracy_summary, cue_auc
 from .fusion_variants import classifier_variant, extended_fusion
-from .pipeline import RealPhotoPipeline, derived_objects
+from .pipeline import Cues, RealPhotoPipeline, derived_objects
 
 
 def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[np.ndarray],
@@ -27,7 +27,7 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
                    methods: Sequence[str] = ("fusion", "map"), baseline=None, unbalanced: bool = True,
                    progress=None, extra: dict | None = None, train_only: np.ndarray | None = None,
                    landmarks: bool | None = None, cache: str | Path | None = None,
-                   hand_joints: np.ndarray | None = None) -> dict:
+                   hand_joints: np.ndarray | None = None, gaze: tuple | None = None) -> dict:
     """K-fold cross-validated predictions of every cue set and decision method.
 
     Folds are stratified by the Stanford 40 class (so every fold has each "none" class) or
@@ -62,6 +62,9 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     ``hand_joints`` (N, 8, 2) px place the hand windows instead of ``joints`` (which still
     give the pose neighbours, the head crops and the objects' hands).
 
+    ``gaze`` (features (N, 169), valid (N,)) replaces the gaze network's features in every
+    fold (e.g. maps from the face points, :func:`.face_gaze.face_gaze_maps`).
+
     ``cache`` (an .npz path): the held-out results are stored there with a key of every input
     (the photos' content and pixels, the joints, the folds, the pipeline's settings and the
     gaze network's file, the ESVM settings, the baseline's parameters, the extra scores) and
@@ -87,6 +90,12 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
     if landmarks:    # beyond the paper: 3 more fusion columns (see RealPhotoPipeline)
         extra = {**(extra or {}), "landmarks": pipe.landmark_scores_cv(ds, images, folds)}
     cues = pipe.compute_cues(images, boxes, joints, training=True, hand_joints=hand_joints)
+    if gaze is not None:
+        g, v = np.asarray(gaze[0], float), np.asarray(gaze[1], bool)
+        if g.shape != cues.gaze.shape or v.shape != (n,):
+            raise ValueError(f"cross_validate: gaze features {g.shape} / valid {v.shape}, expected "
+                             f"{cues.gaze.shape} / ({n},)")
+        cues = Cues(cues.joints, cues.hand, g, v)
     objects = derived_objects(ds, joints)
     result_key = None
     if cache is not None:
@@ -96,7 +105,9 @@ def cross_validate(pipe: RealPhotoPipeline, ds: PedestrianSet, images: Sequence[
             "baseline": None if baseline is None else [type(baseline).__name__, _init_params(baseline)],
             "hand_joints": None if hand_joints is None else array_key(hand_joints),
             "extra": {name: [array_key(sc["test"]), {str(f): array_key(v) for f, v in sc["train"].items()}]
-                      for name, sc in (extra or {}).items()}})
+                      for name, sc in (extra or {}).items()},
+            # only when given, so that the keys of runs with the network's gaze stay as they were
+            **({} if gaze is None else {"gaze": [array_key(cues.gaze), array_key(cues.gaze_valid)]})})
         stored = _read_result(cache, result_key)
         if stored is not None:
             pipe.log(f"cross-validation: photos, joints, folds and settings unchanged; reusing {Path(cache).name}")

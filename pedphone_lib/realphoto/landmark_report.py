@@ -59,6 +59,8 @@ JOINT_METHODS = {PAPER: "fusion, pose+hands+gaze", "fusion/pose_only": "fusion, 
                  WITH_CUE: "fusion, pose+hands+gaze + landmark cue"}
 CPM_JOINTS, LANDMARK_JOINTS = "CPM (fine-tuned, cross-fitted)", "BlazePose (CPM where missing)"
 HAND_CENTRED = "BlazePose, hand windows at the hand landmarks"
+FACE_GAZE = "BlazePose, gaze maps from the face points"
+FACE_GAZE_HANDS = "BlazePose, face-point gaze and hand-centred windows"
 JOINTS_COLUMNS = ["method", "joints", *ACTIVITIES, "overall", "balanced", "difference", "ci low", "ci high"]
 DETECTION_COLUMNS = ["photos where", "photos", "share of photos", "balanced without the cue",
                      "balanced with the cue", "balanced, cue alone"]
@@ -222,7 +224,8 @@ def resolve(wanted: bool | None) -> tuple[bool, str]:
     return (True, "") if ok else (False, why)
 
 
-__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "CPM_JOINTS", "DETECTION_COLUMNS", "HAND_CENTRED", "JOINTS_COLUMNS",
-           "JOINT_METHODS", "LANDMARK_JOINTS", "LandmarkReportError", "METHODS", "POSE_ROW", "SHARE_COLUMNS",
-           "TARGET_BALANCED", "TARGET_CONFUSER_SHARE", "accuracy_rows", "detection_rows", "hand_centred_joints",
-           "joints_rows", "landmark_joints", "phone_share_rows", "pose_rows", "predictions", "resolve"]
+__all__ = ["ACCURACY_COLUMNS", "CONFUSERS", "CPM_JOINTS", "DETECTION_COLUMNS", "FACE_GAZE", "FACE_GAZE_HANDS",
+           "HAND_CENTRED", "JOINTS_COLUMNS", "JOINT_METHODS", "LANDMARK_JOINTS", "LandmarkReportError", "METHODS",
+           "POSE_ROW", "SHARE_COLUMNS", "TARGET_BALANCED", "TARGET_CONFUSER_SHARE", "accuracy_rows",
+           "detection_rows", "hand_centred_joints", "joints_rows", "landmark_joints", "phone_share_rows",
+           "pose_rows", "predictions", "resolve"]

@@ -396,3 +396,38 @@ def test_landmark_cue_without_a_detection_table_says_so(tmp_path):
     _landmark_tables(tmp_path, detection=False)
     text = " ".join(interpret.explain("landmark_cue", tmp_path))
     assert "not met" in text and "where the cue stops is not measured here" in text
+
+
+def _face_gaze_auc(d, network_texting: float) -> None:
+    """The gaze term's AUC table: the face points' texting 0.71 against the network's given one."""
+    write_table("real_face_gaze_auc", [["gaze network (notebook 04)", 0.55, network_texting, 0.60],
+                                       ["face points", 0.56, 0.71, 0.61]],
+                ["gaze maps", "none", "texting", "phone_call"], d)
+
+
+def test_face_gaze_reads_the_fusion_difference_and_the_gaze_terms_auc(tmp_path):
+    from pedphone_lib.realphoto import landmark_report as lr
+
+    text = interpret.explain("face_gaze", tmp_path)[0]
+    assert "no real-photo table of the gaze cue from the face points" in text
+    nan = float("nan")
+    fusion = lr.JOINT_METHODS[lr.PAPER]
+    rows = [[fusion, lr.LANDMARK_JOINTS, 0.6, 0.5, 0.5, 0.55, 0.57, nan, nan, nan],
+            [fusion, lr.FACE_GAZE, 0.6, 0.6, 0.6, 0.6, 0.60, 0.03, -0.01, 0.07]]
+    write_table("real_face_gaze_cv", rows, lr.JOINTS_COLUMNS, tmp_path)
+    _face_gaze_auc(tmp_path, network_texting=0.52)
+    text = " ".join(interpret.explain("face_gaze", tmp_path))
+    assert "balanced accuracy 0.600 against 0.570, +0.030" in text and "cannot tell the two gaze cues apart" in text
+    assert "texting 0.520 -> 0.710" in text and "the face points separate texting better" in text
+    assert "With the landmark cue beside it" not in text and "centred on the detected hands" not in text
+    cue = lr.JOINT_METHODS[lr.WITH_CUE]
+    write_table("real_face_gaze_cv", rows + [[cue, lr.LANDMARK_JOINTS, 0.6, 0.7, 0.6, 0.6, 0.66, nan, nan, nan],
+                                             [cue, lr.FACE_GAZE_HANDS, 0.6, 0.8, 0.7, 0.7, 0.70, 0.04, 0.01, 0.07]],
+                lr.JOINTS_COLUMNS, tmp_path)
+    text = " ".join(interpret.explain("face_gaze", tmp_path))
+    assert "centred on the detected hands as well (and the landmark cue): 0.700 (+0.040" in text
+    rows[1][-3:] = [-0.05, -0.09, -0.01]
+    write_table("real_face_gaze_cv", rows, lr.JOINTS_COLUMNS, tmp_path)
+    _face_gaze_auc(tmp_path, network_texting=0.72)
+    text = " ".join(interpret.explain("face_gaze", tmp_path))
+    assert "the interval lies below zero" in text and "separate no class better" in text

@@ -398,6 +398,13 @@ def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(
     assert len(fits) == 12
     np.testing.assert_array_equal(moved["cues"].joints, joints + 1.0)
     assert not np.array_equal(moved["cues"].hand.windows, again["cues"].hand.windows)
+    # other gaze maps (e.g. from the face points) replace the network's: refitted, and they are the cue
+    maps = np.eye(169, dtype=np.float32)[:len(ds)]
+    swapped = cross_validate(pipe, ds, images, joints + 1.0, gaze=(maps, np.ones(len(ds), bool)), **kw)
+    assert len(fits) == 15
+    np.testing.assert_array_equal(swapped["cues"].gaze, maps)
+    with pytest.raises(ValueError, match="gaze features"):
+        cross_validate(pipe, ds, images, joints, gaze=(maps[:, :13], np.ones(len(ds), bool)), **kw)
     # one fold's cue AUC: the same result read back, nothing refitted
     diag = fold_cue_auc(pipe, ds, images, joints, n_folds=3, cache=tmp_path / "auc.npz")
     n = len(fits)
