@@ -222,3 +222,34 @@ def test_the_answer_keys_agree_with_the_committed_measurements():
         found, right = exercises.judge(key, ex.predict.answer, tried, default)
         assert right, f"{key}: the key says {ex.predict.answer!r}, the measurement {found!r}"
         assert {o for _, outs in ex.predict.options for o in outs} == set(exercises.OUTCOMES), key
+
+
+def test_separation_needs_three_spreads_and_one_sign_on_every_seed():
+    sep = exercises.separation([0.60, 0.62, 0.61], [0.50, 0.52, 0.49])
+    assert sep["spread"] == pytest.approx(0.03) and sep["effect"] == pytest.approx(-0.1067, abs=1e-4)
+    assert sep["ratio"] == pytest.approx(0.10667 / 0.03, rel=1e-3) and sep["separates"]
+    # the same mean effect, but one seed moves the other way: not separated
+    assert not exercises.separation([0.60, 0.62, 0.61], [0.45, 0.45, 0.63])["separates"]
+    # an effect of 2.5 spreads is not enough; the tried run's spread counts when it is the larger
+    assert not exercises.separation([0.60, 0.61, 0.60], [0.625, 0.635, 0.625])["separates"]
+    assert exercises.separation([0.6, 0.6, 0.6], [0.5, 0.7, 0.6])["spread"] == pytest.approx(0.2)
+    # no spread: any consistent change separates, none does not
+    assert exercises.separation([60, 60, 60], [61, 61, 61])["separates"]
+    assert exercises.separation([60, 60, 60], [60, 60, 60]) == {"spread": 0, "effect": 0.0, "ratio": 0.0,
+                                                                 "separates": False}
+    with pytest.raises(ValueError, match="two or more seeds"):
+        exercises.separation([0.6], [0.5])
+
+
+def test_a_change_inside_the_seeds_spread_is_said_so_after_the_run(tmp_path):
+    ranges = _ranges("05.folds", default=0.73, tried=0.70)
+    _k_sweep(tmp_path, 0.70)
+    assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
+    sep = exercises.separation([0.73, 0.70, 0.75], [0.70, 0.69, 0.74])
+    ranges[1].update(seed_values=json.dumps([0.70, 0.69, 0.74]), spread=sep["spread"], effect=sep["effect"],
+                     effect_over_spread=sep["ratio"], separates="yes" if sep["separates"] else "no")
+    msg = exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
+    assert "Over 3 seeds this change moved the metric by 0.3 times its run-to-run spread (0.050)" in msg
+    assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=5).message
+    ranges[1]["separates"] = "yes"
+    assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message

@@ -34,9 +34,10 @@ from .catalogue import (EXERCISES, MEASURED_PROFILE, OUTCOMES, PREDICTION_MIME, 
                         Prediction, tasks)
 from .predictions import (PredictionVerdict, check_prediction, judge, margin, outcome, predictions_path,
                           read_prediction)
-from .ranges import RANGE_COLUMNS, RANGES_PATH, Verdict, check, expected_range, range_rows, read_ranges, which_run
+from .ranges import (RANGE_COLUMNS, RANGES_PATH, SEPARATION, SPREAD_COLUMNS, Verdict, check, expected_range,
+                     range_rows, read_ranges, separation, which_run)
 
 __all__ = ["EXERCISES", "Exercise", "MEASURED_PROFILE", "Metric", "OUTCOMES", "PREDICTION_MIME", "Prediction",
-           "PredictionVerdict", "RANGES_PATH", "RANGE_COLUMNS", "STRICT_ENV", "THREE_WAY", "Verdict", "check",
-           "check_prediction", "expected_range", "judge", "margin", "outcome", "predictions_path", "range_rows",
-           "read_prediction", "read_ranges", "tasks", "which_run"]
+           "PredictionVerdict", "RANGES_PATH", "RANGE_COLUMNS", "SEPARATION", "SPREAD_COLUMNS", "STRICT_ENV",
+           "THREE_WAY", "Verdict", "check", "check_prediction", "expected_range", "judge", "margin", "outcome",
+           "predictions_path", "range_rows", "read_prediction", "read_ranges", "separation", "tasks", "which_run"]

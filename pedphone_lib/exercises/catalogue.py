@@ -12,6 +12,10 @@ MEASURED_PROFILE = "class"
 # The outcomes a direction prediction is judged on: the tried run's value against the default's.
 OUTCOMES = ("higher", "lower", "about the same")
 THREE_WAY = tuple((o, (o,)) for o in OUTCOMES)
+# Two-way choices for a change whose direction the seeds do not agree on, but that never goes
+# the other way.
+NOT_LOWER = (("lower", ("lower",)), ("not lower", ("higher", "about the same")))
+NOT_HIGHER = (("higher", ("higher",)), ("not higher", ("lower", "about the same")))
 # Output MIME type of a PredictionVerdict: the verdict as JSON, beside its text.
 PREDICTION_MIME = "application/vnd.pedphone.prediction+json"
 # Set to 1 where an autograder scores a cell by whether it raises (nbgrader): a prediction
@@ -125,13 +129,15 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "the test split holds about the same number of phone calls (the mix is fixed, the people are new)",
              predict=Prediction("the number of phone calls in the test split (Fig. 2's activity counts)",
                                 kind="number")),
-    Exercise("01.scales", "01", "Set `test_scales = [0.87, 1.0, 1.13]`: average three framings of each person "
-             "at test time (the networks are reused, only the estimates are redone).",
-             {"test_scales": [0.87, 1.0, 1.13]}, {"test_scales": None},
+    Exercise("01.scales", "01", "Set `test_scales = [0.7]`: at test time, frame each person with 70 % of the "
+             "padding the network was trained with (the networks are reused, only the estimates are redone).",
+             {"test_scales": [0.7]}, {"test_scales": None},
              Metric("table2_pose_pck", {"model": "after_finetuning"}, "r_wrist", tol=0.05),
-             "the wrists move by a few hundredths at most, for three forward passes per person (see the table "
-             "'What testing at several scales adds')",
-             predict=_direction("the fine-tuned network's right-wrist PCK@0.2 (Table II)", "about the same")),
+             "the right wrist's PCK@0.2 falls by about a tenth: in the tighter crop every person is larger than "
+             "any the network was trained on, and a hand held out or swinging away from the body comes close to "
+             "the crop's edge or leaves it (the table 'What testing at several scales adds' shows the gentler "
+             "framings the full profile averages)",
+             predict=_direction("the fine-tuned network's right-wrist PCK@0.2 (Table II)", "lower")),
     Exercise("02.r_wrist", "02", "Set `r = 1.0`: eq. 1 then puts the hand on the wrist itself.",
              {"r": 1.0}, {"r": HAND_RATIO_R},
              Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_test", tol=0.05),
@@ -139,18 +145,21 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "windows are the same): at alpha 0.05 most hands lie outside a window on the wrist",
              predict=_direction("the share of hands inside the hand-centred windows at alpha 0.05 (Table III)",
                                 "lower")),
-    Exercise("02.r_far", "02", "Set `r = 0.7`: the hand further beyond the wrist than the paper's 5/6.",
-             {"r": 0.7}, {"r": HAND_RATIO_R},
+    Exercise("02.r_far", "02", "Set `r = 0.55`: the hand centre far beyond the wrist, where the paper's 5/6 "
+             "puts it just past it.",
+             {"r": 0.55}, {"r": HAND_RATIO_R},
              Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_test", tol=0.05),
-             "the small windows (alpha 0.05) hold fewer hands than with r = 5/6: the centre overshoots the hand",
+             "the small windows (alpha 0.05) hold far fewer hands than with r = 5/6: the centre overshoots the "
+             "hand by most of a forearm",
              predict=_direction("the share of hands inside the hand-centred windows at alpha 0.05 (Table III)",
                                 "lower")),
     Exercise("03.rounds", "03", "Set `rounds = 0`: no hard-negative mining after the first SVM fit.",
              {"rounds": 0}, {"rounds": None},
              Metric("table_esvm_objects", {"object": "cellphone"}, "f1", tol=0.06),
-             "the phone exemplars' F1 moves by a few hundredths at most: most of the hard negatives are found "
-             "in the first round",
-             predict=_direction("the phone exemplars' F1 (the object table)", "about the same")),
+             "the phone exemplars' F1 does not fall without mining (on some seeds it even rises): on the class "
+             "profile's few hundred windows the first fit already meets the hard negatives that matter, and the "
+             "seeds move F1 by more than the mining does",
+             predict=Prediction("the phone exemplars' F1 (the object table)", "not lower", options=NOT_LOWER)),
     Exercise("04.views", "04", "Set `views = 1`: train the gaze network only on crops from the exact annotated "
              "joints.", {"views": 1}, {"views": None},
              Metric("gaze_quality", {"data": "gaze corpus, held out", "method": "gaze pathway"}, "within1",
@@ -183,11 +192,13 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "small arrays leave little for more threads to share, and on a machine whose cores are busy with "
              "other work more threads make it slower",
              predict=_direction("the time per pedestrian (the timing table)", "about the same")),
-    Exercise("07.particles", "07", "Set `n_particles = 25`: a quarter of the particles.",
-             {"n_particles": 25}, {"n_particles": None},
+    Exercise("07.particles", "07", "Set `n_particles = 2`: two particles per filter (the class profile runs "
+             "100, the full profile 200).",
+             {"n_particles": 2}, {"n_particles": None},
              Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
-             "mean PCK at 5 Hz stays within about a hundredth: with the belief-map refinement few particles suffice",
-             predict=_direction("mean PCK of the tracked poses at 5 Hz (Table V)", "about the same")),
+             "mean PCK at 5 Hz does not fall (on some seeds it rises): the belief-map refinement at each "
+             "measurement does most of the work, so even two particles carry the pose between measurements",
+             predict=Prediction("mean PCK of the tracked poses at 5 Hz (Table V)", "not lower", options=NOT_LOWER)),
     Exercise("07.noise", "07", "Set `process_noise = 0.0`: no extra latent noise in the particles' dynamics.",
              {"process_noise": 0.0}, {"process_noise": 0.5},
              Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
@@ -197,10 +208,12 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("08.esvm_every", "08", "Set `esvm_every = 300`: run the exemplar SVMs only once per sequence.",
              {"esvm_every": 300}, {"esvm_every": 50},
              Metric("sequence_accuracy", {"sequence": "all"}, "tracked, ESVM every ", tol=0.06, numbered=True),
-             "compare the sequential column (now 'ESVM every 300') with 'ESVM every frame' and with the default "
-             "run's, and the cost table's ESVM share of frames; the reading under section 3 says how much of the "
-             "gap to per-frame classification is stale hand evidence; look at Fig. 9 just after an activity change",
-             predict=_direction("sequential accuracy over all sequences (its 'ESVM every' column)", "about the same")),
+             "sequential accuracy does not rise, and on some seeds falls by a tenth: compare the sequential column "
+             "(now 'ESVM every 300') with 'ESVM every frame' and with the default run's, and the cost table's ESVM "
+             "share of frames; the reading under section 3 says how much of the gap to per-frame classification "
+             "is stale hand evidence; look at Fig. 9 just after an activity change",
+             predict=Prediction("sequential accuracy over all sequences (its 'ESVM every' column)", "not higher",
+                                options=NOT_HIGHER)),
     Exercise("08.K25", "08", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
              {"K": 25}, {"K": 100},
              Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),
@@ -223,9 +236,10 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
     Exercise("10.K25", "10", "Set `K = 25`: a quarter of the pose neighbours of the full profile.",
              {"K": 25}, {"K": None},
              Metric("real_vs_baseline", {"method": "multi-cue fusion (pose+hands+gaze)"}, "balanced", tol=0.08),
-             "the fusion's balanced accuracy moves within the noise of so few photos: on real photos the "
-             "neighbourhood size is not what limits the method (notebook 10's diagnosis says what does)",
-             predict=_direction("the fusion's balanced accuracy on the real photos", "about the same")),
+             "the fusion's balanced accuracy does not fall, and on some seeds rises by a tenth: with so few photos "
+             "per fold a hundred neighbours reach into the other classes, and the seeds move the number by as much "
+             "(notebook 10's diagnosis says what limits the method on real photos)",
+             predict=Prediction("the fusion's balanced accuracy on the real photos", "not lower", options=NOT_LOWER)),
     Exercise("11.budget1", "11", "Set `budget = 1`: one pose-network run per frame for all the scene's tracks.",
              {"budget": 1}, {"budget": 3},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "accuracy where found", tol=0.08),
@@ -233,7 +247,7 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "between measurements (on the class profile's short scene it moves by up to a tenth between runs, "
              "either way; the benchmark measures the same for up to 32 people)",
              predict=Prediction("the per-frame accuracy of the pedestrians found", "not lower",
-                                options=(("lower", ("lower",)), ("not lower", ("higher", "about the same"))))),
+                                options=NOT_LOWER)),
     Exercise("11.detect30", "11", "Set `detect_every = 30`: the whole-frame detector a third as often.",
              {"detect_every": 30}, {"detect_every": 10},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),

@@ -74,6 +74,31 @@ def expected_range(key: str, profile: str, run: str,
     return None
 
 
+def seed_spread(key: str, profile: str, ranges: list[dict] | None = None) -> dict | None:
+    """The tried run's spread columns (:data:`SPREAD_COLUMNS`) of exercise ``key``, as numbers
+    (``separates`` a bool), or None where it was measured on one seed only."""
+    for r in read_ranges() if ranges is None else ranges:
+        if (r["exercise"] == key and r["profile"] == profile and r["run"] == "tried"
+                and r.get("separates") in ("yes", "no")):
+            return {"seed_values": json.loads(r["seed_values"]), "spread": float(r["spread"]),
+                    "effect": float(r["effect"]), "ratio": float(r["effect_over_spread"]),
+                    "separates": r["separates"] == "yes"}
+    return None
+
+
+def spread_sentence(key: str, profile: str, ranges: list[dict] | None = None) -> str:
+    """What the seeds say about exercise ``key``: "" where its change clears its run-to-run
+    spread :data:`SEPARATION` times over or where it was measured on one seed only, else a
+    sentence that another seed may show another outcome."""
+    sp = seed_spread(key, profile, ranges)
+    if sp is None or sp["separates"]:
+        return ""
+    n = len(sp["seed_values"])
+    return (f" Over {n} seeds this change moved the metric by {sp['ratio']:.1f} times its run-to-run spread "
+            f"({sp['spread']:.3f}), under the {SEPARATION:g} times that would make it plain: on another seed it may "
+            "come out the other way.")
+
+
 def exercise_for(key: str, params: dict) -> Exercise:
     if key not in EXERCISES:
         raise KeyError(f"unknown exercise {key!r}: expected one of {sorted(EXERCISES)}")
@@ -122,7 +147,41 @@ def check(key: str, profile: str, tables_dir: Path | str, value: float | None = 
                           (f" (rerun notebook(s) {', '.join(ex.also_rerun)} first)" if ex.also_rerun else "") + ".")
     return Verdict(key, run, value, low, high, ok,
                    f"{head}{what} = {value:.3f}, {verdict} [{low:.3f}, {high:.3f}] (measured {measured:.3f})."
-                   f"{tail}" + (f" Expect: {ex.expect}." if run == "tried" and reveal else ""))
+                   f"{tail}" + (f" Expect: {ex.expect}." if run == "tried" and reveal else "")
+                   + (spread_sentence(key, profile, ranges) if run == "tried" else ""))
+
+
+# Columns beside RANGE_COLUMNS when the exercises are measured over several seeds: the run's
+# value per seed (JSON list), their spread (largest minus smallest), and on the tried row the
+# effect (mean over seeds of tried minus default), its ratio to the larger of the two runs'
+# spreads and whether the exercise separates (SEPARATION times the spread, the same sign on
+# every seed).
+SPREAD_COLUMNS = ("seed_values", "spread", "effect", "effect_over_spread", "separates")
+SEPARATION = 3.0
+
+
+def separation(default_values, tried_values, factor: float = SEPARATION) -> dict:
+    """How clearly an exercise's change moves its metric over seeds.
+
+    Args:
+        default_values, tried_values: the metric of the default and the tried run, one per
+            seed, in the same seed order (at least two seeds).
+    Returns dict: ``spread`` the larger of the two runs' ranges over the seeds (largest minus
+    smallest value); ``effect`` the mean over seeds of tried minus default; ``ratio``
+    |effect| / spread (inf for a nonzero effect with no spread, 0 for no effect);
+    ``separates`` True when the ratio reaches ``factor`` and every seed's difference has the
+    effect's sign.
+    """
+    d = [float(v) for v in default_values]
+    t = [float(v) for v in tried_values]
+    if len(d) != len(t) or len(d) < 2:
+        raise ValueError(f"separation: need the same two or more seeds for both runs, got {len(d)} and {len(t)}")
+    spread = max(max(d) - min(d), max(t) - min(t))
+    diffs = [b - a for a, b in zip(d, t)]
+    effect = sum(diffs) / len(diffs)
+    ratio = abs(effect) / spread if spread > 0 else (math.inf if effect != 0 else 0.0)
+    same_sign = all(x > 0 for x in diffs) or all(x < 0 for x in diffs)
+    return {"spread": spread, "effect": effect, "ratio": ratio, "separates": bool(ratio >= factor and same_sign)}
 
 
 def range_rows(key: str, profile: str, run: str, params: dict, value: float) -> list:
@@ -131,5 +190,6 @@ def range_rows(key: str, profile: str, run: str, params: dict, value: float) -> 
     return [key, profile, run, json.dumps(params, sort_keys=True), value, low, high]
 
 
-__all__ = ["RANGES_PATH", "RANGE_COLUMNS", "Verdict", "check", "exercise_for", "expected_range", "range_rows",
-           "read_ranges", "tried_setting", "which_run"]
+__all__ = ["RANGES_PATH", "RANGE_COLUMNS", "SEPARATION", "SPREAD_COLUMNS", "Verdict", "check", "exercise_for",
+           "expected_range", "range_rows", "read_ranges", "seed_spread", "separation", "spread_sentence",
+           "tried_setting", "which_run"]
