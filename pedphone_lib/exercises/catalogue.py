@@ -140,11 +140,12 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              predict=_direction("the fine-tuned network's right-wrist PCK@0.2 (Table II)", "lower")),
     Exercise("02.r_wrist", "02", "Set `r = 1.0`: eq. 1 then puts the hand on the wrist itself.",
              {"r": 1.0}, {"r": HAND_RATIO_R},
-             Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_test", tol=0.05),
-             "the hand-centred column of Table III falls to the wrist-centred one at every alpha (the two "
-             "windows are the same): at alpha 0.05 most hands lie outside a window on the wrist",
-             predict=_direction("the share of hands inside the hand-centred windows at alpha 0.05 (Table III)",
-                                "lower")),
+             Metric("table3_hand_windows", {"alpha": 0.05}, "hand_centred_gt_joints", tol=0.05),
+             "the hand-centred columns of Table III fall to the wrist-centred ones at every alpha (the two "
+             "windows are the same): at alpha 0.05, placed by the annotated joints, nine hands in ten lie inside "
+             "the paper's window and about one in five inside a window on the wrist",
+             predict=_direction("the share of hands inside the hand-centred windows placed by the annotated joints "
+                                "at alpha 0.05 (Table III, column hand_centred_gt_joints)", "lower")),
     Exercise("02.r_far", "02", "Set `r = 0.55`: the hand centre far beyond the wrist, where the paper's 5/6 "
              "puts it just past it.",
              {"r": 0.55}, {"r": HAND_RATIO_R},

@@ -225,7 +225,7 @@ def test_grade_reads_the_predictions_and_answers_of_an_executed_copy(tmp_path, c
     assert by_id["answer-1"].earned is None and by_id["test-f"].detail.startswith("AssertionError")
     assert (g.auto_earned, g.auto_points, g.hand_points, g.written) == (1, 6, 2, (1, 2))
     table = grading.score_table([g])
-    assert "| prediction-02-r_wrist | 02.r_wrist | right | \"lower\" | 0.170 / 0.320 | 1 / 1 |" in table
+    assert "| prediction-02-r_wrist | 02.r_wrist | right | \"lower\" | 0.170 / 0.913 | 1 / 1 |" in table
     assert "| answer-1 | written answer | written |  |  | by hand / 1 |" in table
     assert "checked: 1 of 6 points; written answers: 1 of 2 written (2 points, graded by hand)" in table
     # the command: a folder of notebooks, a JSON copy of the scores; bad input exits 2, naming it
