@@ -14,11 +14,11 @@ with :math:`s` the head's size, the larger of the ear-to-ear distance and twice 
 from the eyes' midpoint to the mouth's (the first shrinks when the head turns side-on, the
 second when it bows; their larger stays near the head's size).  :func:`face_gaze_maps` turns
 (u, v) into a map of the gaze network's shape: a Gaussian blob of ``sigma`` cells around the
-point ``reach`` box heights from the ears' midpoint along (u, v), clamped into the frame, as
-the network's training targets are.  It then replaces the network's features in eq. 7 (the
-cosine similarity of two people's maps is that of their head directions), so the fusion
-reads the same kind of term, from the face points instead of a network trained on synthetic
-heads.
+point ``reach`` box heights from the ears' midpoint along (u, v), clamped into the frame and
+drawn by :func:`~pedphone_lib.gaze.heads.target_maps`, as the network's training targets
+are.  It then replaces the network's features in eq. 7 (the cosine similarity of two people's
+maps is that of their head directions), so the fusion reads the same kind of term, from the
+face points instead of a network trained on synthetic heads.
 
 No mediapipe is needed here: the module reads :class:`~.landmarks.Landmarks` arrays.
 """
@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..gaze.heads import gaze_frames, to_frame_uv
-from ..gaze.network import GRID, N_CELLS
+from ..gaze.heads import gaze_frames, target_maps, to_frame_uv
+from ..gaze.network import N_CELLS
 from .landmarks import N_POSE, P
 
 # Box heights from the head to the blob's centre per unit of (u, v); with v about 0.3 to 0.5
@@ -88,15 +88,10 @@ def face_gaze_maps(pose: np.ndarray, boxes: np.ndarray, frame_scale: float = 1.0
     uv, centre = head_orientation(pose)
     target = centre + reach * boxes[:, 3:4] * uv
     valid = np.isfinite(target).all(1)
-    cells = np.clip(to_frame_uv(np.where(valid[:, None], target, 0.0), gaze_frames(boxes, frame_scale)),
-                    0.0, 1.0) * GRID                                   # (N, 2) in cells, clamped into the frame
-    grid = np.arange(GRID) + 0.5
-    gx = np.exp(-0.5 * ((grid[None] - cells[:, :1]) / sigma) ** 2)        # (N, 13) over columns
-    gy = np.exp(-0.5 * ((grid[None] - cells[:, 1:]) / sigma) ** 2)        # (N, 13) over rows
-    maps = (gy[:, :, None] * gx[:, None, :]).reshape(len(pose), N_CELLS)
-    maps /= maps.sum(1, keepdims=True)
-    maps[~valid] = 1.0 / N_CELLS
-    return maps.astype(np.float32), valid
+    maps = np.full((len(pose), N_CELLS), 1.0 / N_CELLS, np.float32)
+    if valid.any():   # drawn as the gaze network's training targets are
+        maps[valid] = target_maps(to_frame_uv(target[valid], gaze_frames(boxes[valid], frame_scale)), sigma)
+    return maps, valid
 
 
 __all__ = ["REACH", "SIGMA", "FaceGazeError", "head_orientation", "face_gaze_maps"]
