@@ -387,17 +387,23 @@ CLAIMS: tuple[Claim, ...] = (
 )
 
 COLUMNS = ["claim", "paper", "ours", "ours_mean", "ours_sd", "seeds", "effect", "ci_low", "ci_high", "bound",
-           "test", "ceiling_effect", "verdict"]
+           "test", "ceiling_effect", "verdict", "level"]
+LEVEL = 0.95      # the claims' intervals: 95 % unless a reader asks for another level
+INTERVAL_COLUMNS = ["level", "claims", "with_interval", "mean_width", "holds", "in_direction", "fails", "not_measured"]
 
 
-def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...] = CLAIMS) -> list[dict]:
-    """Judge every claim on the tables of each seed: one dict per claim (keys ``COLUMNS`` and ``key``).
+def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...] = CLAIMS,
+                 level: float = LEVEL) -> list[dict]:
+    """Judge every claim on the tables of each seed: one dict per claim (keys ``COLUMNS`` and ``key``),
+    its interval at confidence ``level`` (a fraction in (0, 1)).
 
     A claim whose table is missing in every seed is "not measured"; a seed that lacks it is
     left out of that claim (``seeds`` lists the ones used).
     """
     if not tables_by_seed:
         raise ValueError("judge_claims: no seeds' tables given")
+    if not 0.0 < float(level) < 1.0:
+        raise ValueError(f"judge_claims: level must lie strictly between 0 and 1, got {level!r}")
     seeds = {int(s): SeedTables(d) for s, d in sorted(tables_by_seed.items())}
     out = []
     for cl in claims:
@@ -410,7 +416,7 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
             if np.isfinite(m.effect):  # e.g. a class absent from a tiny test split: that seed did not measure it
                 got[s] = m
         row = {"key": cl.key, "claim": cl.claim, "paper": cl.paper, "ours": cl.ours, "bound": cl.bound,
-               "seeds": " ".join(map(str, got)), "test": cl.test}
+               "seeds": " ".join(map(str, got)), "test": cl.test, "level": float(level)}
         if not got:
             row.update(ours_mean=float("nan"), ours_sd=float("nan"), effect=float("nan"), ci_low=float("nan"),
                        ci_high=float("nan"), ceiling_effect=float("nan"), verdict=NOT_MEASURED)
@@ -419,7 +425,7 @@ def judge_claims(tables_by_seed: dict[int, Path | str], claims: tuple[Claim, ...
         effects = [g.effect for g in got.values()]
         variances = [g.variance for g in got.values()]
         use_var = all(v is not None and np.isfinite(v) for v in variances)
-        p = pool(effects, variances if use_var else None)
+        p = pool(effects, variances if use_var else None, level=level)
         if not use_var:
             row["test"] = TEST_T
         values = np.array([g.value for g in got.values()], float)
@@ -452,11 +458,13 @@ def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = No
     """Write ``claims.csv`` (every column, full precision) and ``claims.md`` (a compact view:
     claim, paper, ours as mean +- sd, effect with its interval, ceiling, verdict)."""
     tables_dir = Path(tables_dir)
-    csv_path, md_path = write_table("claims", [[r[c] for c in COLUMNS] for r in rows], COLUMNS, tables_dir, digits=3)
+    body = [[r.get(c, LEVEL) if c == "level" else r[c] for c in COLUMNS] for r in rows]   # rows without a level: 95 %
+    csv_path, md_path = write_table("claims", body, COLUMNS, tables_dir, digits=3)
     n_seeds = max((len(str(r["seeds"]).split()) for r in rows), default=0)
     over = f"over {n_seeds} seeds" if n_seeds > 1 else "on one run (no spread over seeds)"
+    pct = _percent(rows[0].get("level", LEVEL)) if rows else _percent(LEVEL)
     md = [f"**The paper's claims, judged {over}**", "",
-          "| claim | paper | ours (mean +- sd over seeds) | effect [95 % interval] (bound) | "
+          f"| claim | paper | ours (mean +- sd over seeds) | effect [{pct} interval] (bound) | "
           "with annotated joints | verdict |", "|---|---|---|---|---|---|"]
     for r in rows:
         spread = f" +- {r['ours_sd']:.3f}" if np.isfinite(r["ours_sd"]) else ""
@@ -477,7 +485,7 @@ def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = No
 def read_claims(csv_path: Path | str) -> list[dict]:
     """The rows of a ``claims.csv`` as dicts (numbers as floats), for :func:`claim_sentences`."""
     columns, body = read_table(csv_path)
-    missing = [c for c in COLUMNS if c not in columns]
+    missing = [c for c in COLUMNS if c not in columns and c != "level"]    # older tables: 95 %
     if missing:
         raise ValueError(f"{csv_path}: not a claims table (missing columns {missing})")
     out = []
@@ -485,6 +493,7 @@ def read_claims(csv_path: Path | str) -> list[dict]:
         rec = dict(zip(columns, r))
         for c in ("ours_mean", "ours_sd", "effect", "ci_low", "ci_high", "bound", "ceiling_effect"):
             rec[c] = float(rec[c]) if rec[c] not in ("", None) else float("nan")
+        rec["level"] = float(rec["level"]) if rec.get("level") not in ("", None) else LEVEL
         out.append(rec)
     return out
 
@@ -497,7 +506,8 @@ def claim_sentences(rows: list[dict]) -> list[str]:
             out.append(f"{_upper_first(r['claim'])}: not measured in these runs.")
             continue
         n = len(str(r["seeds"]).split())
-        ci = (f" (95 % interval {r['ci_low']:+.3f} to {r['ci_high']:+.3f}, bound {r['bound']:+g})"
+        ci = (f" ({_percent(r.get('level', LEVEL))} interval {r['ci_low']:+.3f} to {r['ci_high']:+.3f}, "
+              f"bound {r['bound']:+g})"
               if np.isfinite(r["ci_low"]) else " (one seed: no interval)")
         ceiling = (f"; with the annotated joints the effect is {r['ceiling_effect']:+.3f}"
                    if np.isfinite(r["ceiling_effect"]) else "")
@@ -506,6 +516,23 @@ def claim_sentences(rows: list[dict]) -> list[str]:
                    f"seed{'s' if n != 1 else ''}; {r['ours']} {r['ours_mean']:.3f}{spread} (paper: {r['paper']})"
                    f"{ceiling}.")
     return out
+
+
+def _percent(level) -> str:
+    level = float(level) if level not in ("", None) else LEVEL
+    return f"{100 * level:g} %"
+
+
+def interval_summary(rows: list[dict]) -> list:
+    """One row of :data:`INTERVAL_COLUMNS` for judged claims ``rows``: their level, how many
+    there are, how many have an interval, the mean interval width (high minus low, in each
+    claim's own units) and how many hold, hold in direction only, fail, were not measured."""
+    widths = [r["ci_high"] - r["ci_low"] for r in rows if np.isfinite(r["ci_low"]) and np.isfinite(r["ci_high"])]
+    verdicts = [str(r["verdict"]) for r in rows]
+    level = float(rows[0].get("level", LEVEL)) if rows else LEVEL
+    return [level, len(rows), len(widths), float(np.mean(widths)) if widths else float("nan"),
+            sum(v == HOLDS for v in verdicts), sum(v == DIRECTION_ONLY for v in verdicts),
+            sum(v.startswith(FAILS) for v in verdicts), sum(v == NOT_MEASURED for v in verdicts)]
 
 
 def _upper_first(text: str) -> str:
@@ -523,8 +550,9 @@ def seed_tables(seeds_root: Path | str) -> dict[int, Path]:
     return found
 
 
-def claims_for_report(profile: str = "full", seed: int = 0) -> tuple[list[dict], str]:
-    """Judge the claims for the report and write ``<tables>/claims.csv|md``.
+def claims_for_report(profile: str = "full", seed: int = 0, level: float = LEVEL) -> tuple[list[dict], str]:
+    """Judge the claims for the report at confidence ``level`` and write ``<tables>/claims.csv|md``
+    and ``claims_intervals.csv|md`` (:func:`interval_summary`).
 
     Over the seeds of a seeds run when ``<reports>/seeds/s<N>/tables`` exist, else over this
     run's own tables alone (one draw: intervals only where a table gives a within-seed
@@ -538,6 +566,9 @@ def claims_for_report(profile: str = "full", seed: int = 0) -> tuple[list[dict],
         found = {int(seed): paths.tables_dir(profile)}
         source = (f"Judged on this run alone (seed {seed}): one draw, so claims without a within-seed "
                   f"variance get no interval; `make seeds` judges them over several synthetic worlds.")
-    rows = judge_claims(found)
+    rows = judge_claims(found, level=level)
     write_claims(rows, paths.tables_dir(profile), note=source)
+    write_table("claims_intervals", [interval_summary(rows)], INTERVAL_COLUMNS, paths.tables_dir(profile), digits=4,
+                title="The claims' intervals and verdicts at one confidence level",
+                note="mean_width: the mean over the claims with an interval of its width (high minus low).")
     return rows, source

@@ -198,10 +198,12 @@ def _claims_section(tdir: Path, fdir: Path) -> list[str]:
     if not csv.is_file():
         return lines + ["_Not produced in this run (run `notebooks/09_report.ipynb`; `make seeds` judges the "
                         "claims over several seeds)._", ""]
-    fig = claims_forest_plot(read_claims(csv))
+    rows = read_claims(csv)
+    fig = claims_forest_plot(rows)
     save_figure(fig, fdir / CLAIMS_FIGURE)
     plt.close(fig)
-    lines += [f"![The paper's claims at a glance: effects, 95 % intervals and bounds](figures/{CLAIMS_FIGURE})", ""]
+    pct = f"{100 * rows[0]['level']:g} %" if rows else "95 %"
+    lines += [f"![The paper's claims at a glance: effects, {pct} intervals and bounds](figures/{CLAIMS_FIGURE})", ""]
     md = csv.with_suffix(".md")
     lines += [md.read_text().strip() if md.is_file() else _md_table(*read_table(csv)), ""]
     return lines

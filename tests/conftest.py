@@ -48,3 +48,38 @@ def bundle(tmp_path_factory):
     finally:
         mp.undo()
     return {"model": model, "path": root / "M", "data": data / "singles", "root": root}
+
+
+@pytest.fixture
+def mechanics_exercises(monkeypatch):
+    """Hand-made exercises for the tests of the checks' and predictions' mechanics (a direction
+    with a three-way choice, a timing with a relative band, a sequence parameter with a number
+    prediction, a two-way choice, a seed), put in the catalogue for the test only: those tests
+    do not change when the notebooks' exercises are redesigned."""
+    from pedphone_lib import exercises
+    from pedphone_lib.exercises.catalogue import NOT_LOWER, Exercise, Metric, Prediction
+
+    made = (
+        Exercise("00.seed", "00", "Set `seed = 1`.", {"seed": 1}, {"seed": 0},
+                 Metric("fig2_activity_counts", {"split": "test"}, "phone_call", tol=8), "the same counts",
+                 predict=Prediction("the number of phone calls in the test split", kind="number")),
+        Exercise("05.folds", "05", "Set `n_folds = 2`.", {"n_folds": 2}, {"n_folds": 5},
+                 Metric("k_sweep", {"K": 100, "method": "fusion"}, "overall", tol=0.05),
+                 "fusion at K = 100 stays within a few hundredths",
+                 predict=Prediction("fusion's overall accuracy at K = 100", "about the same")),
+        Exercise("05.K_wide", "05", "Set `K_values = (25, 400)`.", {"K_values": [25, 400]},
+                 {"K_values": [25, 50, 100, 200]}, Metric("k_sweep", {"method": "map"}, "overall", tol=0.05, last=True),
+                 "MAP at K = 400 lands on the share of 'none'",
+                 predict=Prediction("MAP's overall accuracy at K = 400", kind="number")),
+        Exercise("06.threads", "06", "Set `threads = None`.", {"threads": None}, {"threads": 1},
+                 Metric("timing_ms_per_pedestrian", {"part": "total"}, "single_ms", rel=2.5),
+                 "the time per pedestrian changes by well under the factor of two",
+                 predict=Prediction("the time per pedestrian", "about the same")),
+        Exercise("11.twoway", "11", "Set `budget = 1`.", {"budget": 1}, {"budget": 3},
+                 Metric("apply_scene_tracks", {"pedestrian": "all"}, "accuracy where found", tol=0.08),
+                 "the per-frame accuracy of the found pedestrians does not fall",
+                 predict=Prediction("the per-frame accuracy of the pedestrians found", "not lower", options=NOT_LOWER)),
+    )
+    for ex in made:
+        monkeypatch.setitem(exercises.EXERCISES, ex.key, ex)
+    return made

@@ -156,6 +156,39 @@ def test_claims_for_report_uses_this_run_without_seeds(tmp_path, monkeypatch):
     assert (tmp_path / "tables" / "claims.md").is_file()
 
 
+
+def test_a_lower_level_narrows_every_interval_by_the_normal_quantiles(three_seeds, tmp_path):
+    """The claims' intervals at level 0.5 are 0.674 / 1.960 of their 95 % width (DerSimonian-Laird
+    pooling uses the normal quantile); the summary counts them; older tables read as 95 %."""
+    from scipy import stats
+
+    found = claims.seed_tables(three_seeds)
+    wide, narrow = claims.judge_claims(found), claims.judge_claims(found, level=0.5)
+    ratio = stats.norm.ppf(0.75) / stats.norm.ppf(0.975)
+    pooled = [(w, n) for w, n in zip(wide, narrow) if w["test"] != claims.TEST_T and np.isfinite(w["ci_low"])]
+    assert pooled
+    for w, n in pooled:
+        assert n["level"] == 0.5 and n["effect"] == pytest.approx(w["effect"])
+        assert n["ci_high"] - n["ci_low"] == pytest.approx(ratio * (w["ci_high"] - w["ci_low"]))
+    summary = dict(zip(claims.INTERVAL_COLUMNS, claims.interval_summary(narrow)))
+    assert summary["level"] == 0.5 and summary["claims"] == len(claims.CLAIMS)
+    assert summary["holds"] + summary["in_direction"] + summary["fails"] + summary["not_measured"] == len(narrow)
+    assert summary["holds"] >= dict(zip(claims.INTERVAL_COLUMNS, claims.interval_summary(wide)))["holds"]
+    widths = [r["ci_high"] - r["ci_low"] for r in narrow if np.isfinite(r["ci_low"])]
+    assert summary["with_interval"] == len(widths) and summary["mean_width"] == pytest.approx(np.mean(widths))
+    csv, md = claims.write_claims(narrow, tmp_path)
+    assert "[50 % interval]" in md.read_text()
+    assert any("(50 % interval" in t for t in claims.claim_sentences(claims.read_claims(csv)))
+    old = tmp_path / "old"
+    old.mkdir()
+    lines = csv.read_text().splitlines()
+    (old / "claims.csv").write_text("\n".join(",".join(l.split(",")[:-1]) if i == 0 else l.rsplit(",", 1)[0]
+                                              for i, l in enumerate(lines)) + "\n")
+    assert all(r["level"] == claims.LEVEL for r in claims.read_claims(old / "claims.csv"))
+    for bad in (0.0, 1.0, 95):
+        with pytest.raises(ValueError, match="level must lie strictly between 0 and 1"):
+            claims.judge_claims(found, level=bad)
+
 @pytest.mark.parametrize("every", [50, 300])
 def test_sequential_claim_reads_the_runs_esvm_interval(tmp_path, every):
     """The sequential-mode column is named after the run's ESVM interval; the claim reads

@@ -25,6 +25,7 @@ def _k_sweep(d, fusion100):
                 ["K", "method", "none", "texting", "phone_call", "overall"], d)
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_check_tells_default_from_tried_and_judges_the_range(tmp_path):
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
     _k_sweep(tmp_path, 0.72)
@@ -40,6 +41,7 @@ def test_check_tells_default_from_tried_and_judges_the_range(tmp_path):
     assert exercises.check("05.folds", "full", tmp_path, ranges=ranges, n_folds=2).ok is None
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_check_reads_a_value_given_and_rejects_foreign_parameters(tmp_path):
     ranges = _ranges("06.threads", default=5.0, tried=6.0)
     # timings: a relative band (x / 2.5 to x * 2.5)
@@ -53,8 +55,9 @@ def test_check_reads_a_value_given_and_rejects_foreign_parameters(tmp_path):
     assert v.ok is False and "cannot check" in v.message
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_which_run_compares_sequences_and_none():
-    ex = exercises.EXERCISES["05.K_large"]
+    ex = exercises.EXERCISES["05.K_wide"]
     assert exercises.which_run(ex, {"K_values": (25, 400)}) == "tried"
     assert exercises.which_run(ex, {"K_values": (25, 50, 100, 200)}) == "default"   # as notebook 05 resolves None
     assert exercises.which_run(ex, {"K_values": (25, 50)}) is None
@@ -75,11 +78,12 @@ def test_the_committed_ranges_cover_every_exercise_on_the_class_profile():
     assert all(r["low"] <= r["value"] <= r["high"] for r in rows)
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_metric_can_read_the_last_matching_row(tmp_path):
     write_table("k_sweep", [[25, "map", 0.8, 0.5, 0.5, 0.71], [200, "map", 0.8, 0.5, 0.5, 0.62],
                             [200, "fusion", 0.8, 0.5, 0.5, 0.7]],
                 ["K", "method", "none", "texting", "phone_call", "overall"], tmp_path)
-    assert exercises.EXERCISES["05.K_large"].metric.read(tmp_path) == 0.62
+    assert exercises.EXERCISES["05.K_wide"].metric.read(tmp_path) == 0.62
     with pytest.raises(KeyError, match="no row"):          # fusion at K = 100: not in this table
         exercises.EXERCISES["05.folds"].metric.read(tmp_path)
 
@@ -114,6 +118,7 @@ def test_each_notebook_states_its_exercises_as_exercises_py_does_and_checks_them
 # --- predictions -------------------------------------------------------------------------
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_check_leaves_the_expectation_out_when_asked(tmp_path):
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
     _k_sweep(tmp_path, 0.72)
@@ -121,6 +126,7 @@ def test_check_leaves_the_expectation_out_when_asked(tmp_path):
     assert v.ok and "Expect:" not in v.message and exercises.EXERCISES["05.folds"].expect not in v.message
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_direction_prediction_is_judged_against_the_default_run(tmp_path):
     tables = tmp_path / "tables"
     ranges = _ranges("05.folds", default=0.73, tried=0.70)            # about the same: within 0.05 of 0.73
@@ -140,13 +146,14 @@ def test_a_direction_prediction_is_judged_against_the_default_run(tmp_path):
     assert bundle["text/plain"] == right.message and bundle[exercises.PREDICTION_MIME]["status"] == "right"
     json.dumps(bundle)
     # a two-way choice covers two outcomes
-    ranges = _ranges("11.budget1", default=0.49, tried=0.58)
-    assert exercises.check_prediction("11.budget1", "not lower", "class", tables, value=0.58, ranges=ranges,
+    ranges = _ranges("11.twoway", default=0.49, tried=0.58)
+    assert exercises.check_prediction("11.twoway", "not lower", "class", tables, value=0.58, ranges=ranges,
                                       record=False, budget=1).right
-    assert not exercises.check_prediction("11.budget1", "lower", "class", tables, value=0.58, ranges=ranges,
+    assert not exercises.check_prediction("11.twoway", "lower", "class", tables, value=0.58, ranges=ranges,
                                           record=False, budget=1).right
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_judged_prediction_is_shown_again_on_the_default_run(tmp_path):
     tables = tmp_path / "tables"
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
@@ -165,6 +172,7 @@ def test_a_judged_prediction_is_shown_again_on_the_default_run(tmp_path):
     assert exercises.check_prediction("05.folds", "higher", "class", tables, ranges=ranges, n_folds=5).right is None
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_prediction_missing_unjudged_or_of_the_wrong_kind(tmp_path, monkeypatch):
     tables = tmp_path / "tables"
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
@@ -184,10 +192,10 @@ def test_a_prediction_missing_unjudged_or_of_the_wrong_kind(tmp_path, monkeypatc
         exercises.check_prediction("05.folds", True, "class", tables, n_folds=2)
     with pytest.raises(ValueError, match="'up' is not one of"):
         exercises.check_prediction("05.folds", "up", "class", tables, n_folds=2)
-    with pytest.raises(TypeError, match="05.K_large: the prediction is a number"):
-        exercises.check_prediction("05.K_large", "higher", "class", tables)
+    with pytest.raises(TypeError, match="05.K_wide: the prediction is a number"):
+        exercises.check_prediction("05.K_wide", "higher", "class", tables)
     with pytest.raises(ValueError, match="finite"):
-        exercises.check_prediction("05.K_large", float("nan"), "class", tables)
+        exercises.check_prediction("05.K_wide", float("nan"), "class", tables)
     with pytest.raises(TypeError, match="not its own"):
         exercises.check_prediction("05.folds", "lower", "class", tables, K=25)
     # where an autograder scores by exceptions, anything but a right prediction raises
@@ -198,11 +206,12 @@ def test_a_prediction_missing_unjudged_or_of_the_wrong_kind(tmp_path, monkeypatc
                                       record=False, n_folds=2).right
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_number_prediction_is_right_within_the_metric_band(tmp_path):
-    ranges = _ranges("05.K_large", default=0.59, tried=0.60)
-    near = exercises.check_prediction("05.K_large", 0.63, "class", tmp_path, value=0.60, ranges=ranges,
+    ranges = _ranges("05.K_wide", default=0.59, tried=0.60)
+    near = exercises.check_prediction("05.K_wide", 0.63, "class", tmp_path, value=0.60, ranges=ranges,
                                       record=False, K_values=(25, 400))
-    far = exercises.check_prediction("05.K_large", 0.70, "class", tmp_path, value=0.60, ranges=ranges,
+    far = exercises.check_prediction("05.K_wide", 0.70, "class", tmp_path, value=0.60, ranges=ranges,
                                      record=False, K_values=(25, 400))
     assert near.right and not far.right and "within 0.05" in far.message
     # judged on the measured profile only, like a direction
@@ -241,6 +250,7 @@ def test_separation_needs_three_spreads_and_one_sign_on_every_seed():
         exercises.separation([0.6], [0.5])
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_a_change_inside_the_seeds_spread_is_said_so_after_the_run(tmp_path):
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
     _k_sweep(tmp_path, 0.70)
@@ -253,3 +263,17 @@ def test_a_change_inside_the_seeds_spread_is_said_so_after_the_run(tmp_path):
     assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=5).message
     ranges[1]["separates"] = "yes"
     assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
+
+
+def test_every_exercise_clears_three_spreads_over_three_seeds_and_every_notebook_has_one():
+    """The lab keeps only exercises whose change is plain against the seeds' spread: the committed
+    measurement of each, recomputed from its per-seed values, separates (exercises.separation)."""
+    rows = {(r["exercise"], r["run"]): r for r in exercises.read_ranges() if r["profile"] == exercises.MEASURED_PROFILE}
+    for key in exercises.EXERCISES:
+        default, tried = (json.loads(rows[(key, run)]["seed_values"]) for run in ("default", "tried"))
+        assert len(default) == len(tried) >= 3, key
+        sep = exercises.separation(default, tried)
+        assert sep["separates"] and rows[(key, "tried")]["separates"] == "yes", (key, sep)
+        assert exercises.ranges.spread_sentence(key, exercises.MEASURED_PROFILE) == "", key
+    assert len(exercises.EXERCISES) >= 14
+    assert {ex.notebook for ex in exercises.EXERCISES.values()} == {p.name[:2] for p in runner.notebooks()}

@@ -99,7 +99,9 @@ def main(argv=None) -> int:
     keys = args.only or list(exercises.EXERCISES)
     seeds = args.seeds or [args.seed]
     tables = {s: paths.seeds_dir(PROFILE) / f"s{s}" / "tables" for s in seeds} if args.seeds else {args.seed: None}
-    kept = [r for r in exercises.read_ranges() if args.only and r["exercise"] not in keys]
+    # with --only, the other exercises' rows stay (those of exercises no longer in the catalogue go)
+    kept = [r for r in exercises.read_ranges()
+            if args.only and r["exercise"] not in keys and r["exercise"] in exercises.EXERCISES]
     source = f"commit {runner.commit_id()}, seed{'s' if len(seeds) > 1 else ''} " \
              f"{' '.join(map(str, seeds))}, {time.strftime('%Y-%m-%d')}"
     rows = [[r["exercise"], r["profile"], r["run"], json.dumps(r["params"], sort_keys=True), r["value"],

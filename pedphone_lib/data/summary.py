@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import metrics
 from ..constants import ACTIVITIES, HAND_ARM, HAND_RATIO_R, OBJECTS
 from .cmu import upper_body_positions, walk_files
 from .gait import gait_statistics, walk_upper_body
@@ -28,6 +29,25 @@ def activity_table(ds: PedestrianSet) -> list[list]:
         m = np.ones(len(ds), bool) if sp == "all" else ds.split == sp
         c = np.bincount(ds.activity[m], minlength=len(ACTIVITIES))
         rows.append([sp, *map(int, c), int(m.sum())])
+    return rows
+
+
+CONSTANT_ANSWER_COLUMNS = ["split", "answer", "accuracy", "balanced_accuracy", *[f"recall_{a}" for a in ACTIVITIES]]
+
+
+def constant_answer_table(ds: PedestrianSet, answer: str = "none") -> list[list]:
+    """Rows of :data:`CONSTANT_ANSWER_COLUMNS`, one per split: how a classifier that answers
+    ``answer`` (one of ``ACTIVITIES``) for every pedestrian scores: its accuracy, its balanced
+    accuracy (the mean of the per-activity recalls) and each activity's recall."""
+    if answer not in ACTIVITIES:
+        raise ValueError(f"constant_answer_table: answer must be one of {list(ACTIVITIES)}, got {answer!r}")
+    k = ACTIVITIES.index(answer)
+    rows = []
+    for sp in [s for s in ("train", "val", "test") if (ds.split == s).any()]:
+        y = ds.activity[ds.split == sp]
+        pred = np.full(len(y), k)
+        rows.append([sp, answer, metrics.overall_accuracy(y, pred), metrics.balanced_accuracy(y, pred),
+                     *metrics.per_class_accuracy(y, pred).tolist()])
     return rows
 
 

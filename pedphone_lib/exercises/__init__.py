@@ -6,11 +6,13 @@ writes) and what the student should see.  The expected ranges are not written by
 measurement (``tools/measure_exercises.py``) runs every exercise's tried values, and the
 notebook's defaults, on the ``class`` profile and writes the value each gave to
 :data:`RANGES_PATH`; the range is that value plus or minus the metric's tolerance (the spread
-one expects between machines and nearby settings, see :class:`Metric`).
+one expects between machines and nearby settings, see :class:`Metric`).  Measured on three
+seeds, every exercise kept moves its metric by at least :data:`SEPARATION` times the seeds'
+spread (:func:`separation`), so that what a student sees is the change, not the draw.
 
 In a notebook, the check cell at the end calls::
 
-    exercises.check("05.folds", profile, tables, n_folds=n_folds)
+    exercises.check("08.overlap", profile, tables, refresh_overlap=refresh_overlap)
 
 with the notebook's current parameter values.  It says whether the run was the default or
 the exercise's tried values, reads the metric from this run's tables and tells the student
@@ -19,7 +21,7 @@ whether it lies in the range measured for those values (:class:`Verdict`).
 Before the run the student writes a prediction (:class:`Prediction`: a direction against the
 default run, or the number itself) in a cell of its own, and after the run::
 
-    exercises.check_prediction("05.folds", prediction, profile, tables, n_folds=n_folds)
+    exercises.check_prediction("08.overlap", prediction, profile, tables, refresh_overlap=refresh_overlap)
 
 says whether it was right, showing this run's value against the default's measured value
 (:class:`PredictionVerdict`; its output carries the verdict as JSON that

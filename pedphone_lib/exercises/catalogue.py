@@ -124,11 +124,15 @@ def _ablation(cues: str, column: str = "overall") -> Metric:
 
 
 EXERCISES: dict[str, Exercise] = {e.key: e for e in (
-    Exercise("00.seed", "00", "Set `seed = 1`: another synthetic world with the same statistics.",
-             {"seed": 1}, {"seed": 0}, Metric("fig2_activity_counts", {"split": "test"}, "phone_call", tol=8),
-             "the test split holds about the same number of phone calls (the mix is fixed, the people are new)",
-             predict=Prediction("the number of phone calls in the test split (Fig. 2's activity counts)",
-                                kind="number")),
+    Exercise("00.constant", "00", "Set `constant_answer = \"phone_call\"`: the classifier that calls every pedestrian "
+             "a phone call, whatever the picture shows.",
+             {"constant_answer": "phone_call"}, {"constant_answer": "none"},
+             Metric("fig2_constant_answer", {"split": "test"}, "accuracy", tol=0.02),
+             "its accuracy on the test split is the phone calls' share of it, a fifth, where answering 'none' "
+             "scores 0.60; its balanced accuracy stays at one third, as for every answer given to everyone: one "
+             "activity found always, the two others never",
+             predict=Prediction("the accuracy on the test split of answering 'phone_call' for everyone, between 0 "
+                                "and 1 (the table 'A classifier that answers ... for everyone')", kind="number")),
     Exercise("01.scales", "01", "Set `test_scales = [0.7]`: at test time, frame each person with 70 % of the "
              "padding the network was trained with (the networks are reused, only the estimates are redone).",
              {"test_scales": [0.7]}, {"test_scales": None},
@@ -154,101 +158,103 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "hand by most of a forearm",
              predict=_direction("the share of hands inside the hand-centred windows at alpha 0.05 (Table III)",
                                 "lower")),
-    Exercise("03.rounds", "03", "Set `rounds = 0`: no hard-negative mining after the first SVM fit.",
+    Exercise("03.rounds", "03", "Set `rounds = 0`: no hard-negative mining; each exemplar keeps the SVM fitted on "
+             "the negatives its first template found hardest.",
              {"rounds": 0}, {"rounds": None},
-             Metric("table_esvm_objects", {"object": "cellphone"}, "f1", tol=0.06),
-             "the phone exemplars' F1 does not fall without mining (on some seeds it even rises): on the class "
-             "profile's few hundred windows the first fit already meets the hard negatives that matter, and the "
-             "seeds move F1 by more than the mining does",
-             predict=Prediction("the phone exemplars' F1 (the object table)", "not lower", options=NOT_LOWER)),
-    Exercise("04.views", "04", "Set `views = 1`: train the gaze network only on crops from the exact annotated "
-             "joints.", {"views": 1}, {"views": None},
-             Metric("gaze_quality", {"data": "gaze corpus, held out", "method": "gaze pathway"}, "within1",
-                    tol=0.06),
-             "held-out gaze accuracy (within one cell) falls well below the default run's: the crops from "
-             "jittered joints also teach the network heads cut slightly off-centre, which is how every crop "
-             "from estimated joints is cut",
-             predict=_direction("held-out gaze accuracy within one cell (the gaze quality table)",
-                                "lower", same_within=0.03)),
-    Exercise("05.folds", "05", "Set `n_folds = 2`: the training score vectors come from two folds instead of five.",
-             {"n_folds": 2}, {"n_folds": 5}, _k_sweep("fusion", 100),
-             "fusion at K = 100 stays within a few hundredths: the SVM sees noisier score vectors but the same "
-             "kind of them",
-             predict=_direction("fusion's overall accuracy at K = 100 (the K sweep)", "about the same")),
-    Exercise("05.K_large", "05", "Set `K_values = (25, 400)`: a much larger neighbourhood than the paper's.",
-             {"K_values": [25, 400]}, {"K_values": list(K_VALUES)},
-             Metric("k_sweep", {"method": "map"}, "overall", tol=0.05, last=True),
-             "MAP at the largest K (400) lands on the share of 'none' pedestrians in the test split: the prior "
-             "of eq. 9 approaches the class frequencies and outvotes the hand and gaze terms, so nearly everyone "
-             "is called 'none' (read the texting and phone-call columns of the K sweep)",
-             predict=Prediction("MAP's overall accuracy at K = 400, between 0 and 1 (the K sweep)", kind="number")),
+             Metric("esvm_mining", {"step": "final SVMs"}, "violators_per_exemplar", rel=1.5),
+             "the final SVMs leave about thirty times as many margin violators in the negative pool (windows of "
+             "other objects and of the background scoring above -1): the cache of the first round holds the negatives "
+             "that were hard for the plain template, not for the SVM; each mining round rescans the whole pool "
+             "with the current SVMs and caches what they still get wrong (compare the object table: on the class "
+             "profile's windows the accuracy moves far less than the violators do)",
+             predict=_direction("the final SVMs' margin violators in the negative pool per exemplar (the mining "
+                                "table's last row)", "higher")),
+    Exercise("04.frame", "04", "Set `frame_scale = 2.0`: the gaze frame twice as wide as the person box, so the head "
+             "covers a quarter of the pixels it had in the network's input.",
+             {"frame_scale": 2.0}, {"frame_scale": None},
+             Metric("gaze_quality", {"data": "pedestrians, test (estimated joints)",
+                                     "method": "mean target map (train pedestrians)"}, "mean_cell_dist", tol=0.4),
+             "the mean target map, a baseline that never looks at the picture, lands about twice as close to the "
+             "true gaze cell: every cell of the 13 x 13 grid now covers twice the width, so the same miss in pixels "
+             "spans half as many cells (and more of them fall within one cell); a distance in cells compares two "
+             "runs only at one frame scale. The network's own rows move the same way for the same reason, while "
+             "its features tell the activities apart less well on some seeds (the nearest-centroid table)",
+             predict=_direction("the mean cell distance of the mean target map on the test pedestrians (the gaze "
+                                "quality table)", "lower")),
+    Exercise("05.K_large", "05", "Set `K_values = [25, 800]`: a neighbourhood of 800 of the 900 training "
+             "pedestrians, against the paper's largest K of 200.",
+             {"K_values": [25, 800]}, {"K_values": list(K_VALUES)},
+             Metric("k_sweep", {"method": "map"}, "none", tol=0.03, last=True),
+             "MAP calls every test pedestrian 'none' at K = 800: the prior of eq. 9 becomes the class shares of "
+             "almost the whole training split and outvotes the hand and gaze terms; at K = 200 a few texters and "
+             "callers are still found (read the texting and phone-call columns of the K sweep)",
+             predict=_direction("the share of 'none' pedestrians MAP calls 'none' at the largest K (the K sweep's "
+                                "last MAP row), against the default run's at K = 200", "higher", same_within=0.02)),
     Exercise("06.K25", "06", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
-             {"K": 25}, {"K": 100}, _ablation("pose_hands_gaze"),
-             "all cues stay about as accurate as at K = 100; compare the ablation's order of cue sets",
-             predict=_direction("the overall accuracy of all cues together (Table IV)", "about the same")),
-    Exercise("06.threads", "06", "Set `threads = None` (the default thread pools) and compare the timing.",
-             {"threads": None}, {"threads": 1},
-             Metric("timing_ms_per_pedestrian", {"part": "total"}, "single_ms", rel=2.5),
-             "the time per pedestrian changes by well under the factor of two either way: one pedestrian's "
-             "small arrays leave little for more threads to share, and on a machine whose cores are busy with "
-             "other work more threads make it slower",
-             predict=_direction("the time per pedestrian (the timing table)", "about the same")),
-    Exercise("07.particles", "07", "Set `n_particles = 2`: two particles per filter (the class profile runs "
-             "100, the full profile 200).",
-             {"n_particles": 2}, {"n_particles": None},
-             Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
-             "mean PCK at 5 Hz does not fall (on some seeds it rises): the belief-map refinement at each "
-             "measurement does most of the work, so even two particles carry the pose between measurements",
-             predict=Prediction("mean PCK of the tracked poses at 5 Hz (Table V)", "not lower", options=NOT_LOWER)),
-    Exercise("07.noise", "07", "Set `process_noise = 0.0`: no extra latent noise in the particles' dynamics.",
-             {"process_noise": 0.0}, {"process_noise": 0.5},
-             Metric("table5_tracking_pck", {"measurement": "5Hz", "source": "ours"}, "mean", tol=0.03),
-             "mean PCK at 5 Hz stays within about a hundredth: the belief-map refinement at each measurement "
-             "corrects most of what the dynamics alone lose between measurements (set 2.0 to see the other side)",
-             predict=_direction("mean PCK of the tracked poses at 5 Hz (Table V)", "about the same")),
-    Exercise("08.esvm_every", "08", "Set `esvm_every = 300`: run the exemplar SVMs only once per sequence.",
-             {"esvm_every": 300}, {"esvm_every": 50},
-             Metric("sequence_accuracy", {"sequence": "all"}, "tracked, ESVM every ", tol=0.06, numbered=True),
-             "sequential accuracy does not rise, and on some seeds falls by a tenth: compare the sequential column "
-             "(now 'ESVM every 300') with 'ESVM every frame' and with the default run's, and the cost table's ESVM "
-             "share of frames; the reading under section 3 says how much of the gap to per-frame classification "
-             "is stale hand evidence; look at Fig. 9 just after an activity change",
-             predict=Prediction("sequential accuracy over all sequences (its 'ESVM every' column)", "not higher",
-                                options=NOT_HIGHER)),
-    Exercise("08.K25", "08", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
              {"K": 25}, {"K": 100},
-             Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "ratio_to_single_frame", rel=2.0),
-             "the cost ratio of sequential to single-frame mode stays small (read each mode's milliseconds in the cost "
-             "table: fewer neighbours mean fewer exemplar SVMs per frame)",
-             predict=_direction("the cost of sequential mode against single-frame mode", "about the same")),
-    Exercise("10.no_pretrain", "10", "Set `real_pretrain = False`: fine-tune the synthetic-trained network on the "
-             "photos directly, without first pre-training it on the real people of the other classes.",
-             {"real_pretrain": False}, {"real_pretrain": True},
-             Metric("real_pose_pck", {"network": "fine-tuned on the other half (after)", "threshold": 0.2},
-                    "r_wrist", tol=0.08),
-             "after fine-tuning, the held-out right wrist (PCK@0.2 against the automatic keypoints) hardly "
-             "moves on the class profile, whose pre-training is one epoch on 400 people, although that epoch "
-             "alone lifts the network well above the synthetic-trained one (the 'pre-trained on real people, "
-             "not fine-tuned' row of the default run); on the full profile eight epochs on 3,200 people raised "
-             "the fine-tuned right wrist by about 0.07 when they were chosen (with an earlier, narrower pose "
-             "network: pedphone_lib.realphoto.pretrain)",
-             predict=_direction("the fine-tuned network's held-out right-wrist PCK@0.2 on the real photos",
-                                "about the same")),
-    Exercise("10.K25", "10", "Set `K = 25`: a quarter of the pose neighbours of the full profile.",
-             {"K": 25}, {"K": None},
-             Metric("real_vs_baseline", {"method": "multi-cue fusion (pose+hands+gaze)"}, "balanced", tol=0.08),
-             "the fusion's balanced accuracy does not fall, and on some seeds rises by a tenth: with so few photos "
-             "per fold a hundred neighbours reach into the other classes, and the seeds move the number by as much "
-             "(notebook 10's diagnosis says what limits the method on real photos)",
-             predict=Prediction("the fusion's balanced accuracy on the real photos", "not lower", options=NOT_LOWER)),
+             Metric("timing_ms_per_pedestrian", {"part": "classify_plain_loop"}, "single_ms", rel=1.5),
+             "the plain loop's time per pedestrian falls to about a quarter: it runs each of the K neighbours' "
+             "exemplars on both hands one by one, so its cost grows with K; the batched path runs them as one "
+             "matrix product and hardly notices",
+             predict=_direction("the plain loop's time per pedestrian (the timing table's classify_plain_loop row)",
+                                "lower")),
+    Exercise("07.noise", "07", "Set `cmu_noise = 0.09`: the CMU check's simulated detector three times as noisy "
+             "(Gaussian errors of 9 % of the box height per joint instead of 3 %, and the same gross errors).",
+             {"cmu_noise": 0.09}, {"cmu_noise": 0.03},
+             Metric("table5b_cmu_tracking_pck", {"measurement (viewpoint)": "tracked 30 Hz (all viewpoints)"},
+                    "mean PCK@0.05", tol=0.05),
+             "the strict PCK@0.05 of the tracked walks falls from nearly all joints to under half, while their "
+             "PCK@0.2, the paper's measure, stays at 1.00: the filter keeps every joint near its person but "
+             "cannot place it more precisely than its measurements allow (its mean error triples with the noise); "
+             "a threshold of a fifth of the box hides a threefold loss of precision",
+             predict=_direction("the strict mean PCK@0.05 of the tracked CMU walks (all viewpoints)", "lower")),
+    Exercise("08.esvm_every", "08", "Set `esvm_every = 300`: the exemplar SVMs run once per sequence, at its first "
+             "frame, instead of every 50 frames.",
+             {"esvm_every": 300}, {"esvm_every": 50},
+             Metric("sequence_cost_ms", {"mode": "tracked_speedup"}, "esvm_frame_share", tol=0.004),
+             "the share of frames with an exemplar-SVM run falls to one per sequence (three in about 240 "
+             "frames) from one in fifty; the ESVM milliseconds per frame fall with it, and the activity is then "
+             "read from hand evidence up to 300 frames old (compare the sequential accuracy columns)",
+             predict=Prediction("the share of frames on which sequential mode runs the exemplar SVMs, between 0 "
+                                "and 1 (the cost table's esvm_frame_share, tracked_speedup row)", kind="number")),
+    Exercise("08.overlap", "08", "Set `refresh_overlap = 0.95`: the adaptive mode reruns the exemplar SVMs whenever "
+             "under 95 % of the pose neighbours are the same as at the last run.",
+             {"refresh_overlap": 0.95}, {"refresh_overlap": 0.5},
+             Metric("sequence_cost_ms", {"mode": "tracked_adaptive"}, "esvm_frame_share", tol=0.05),
+             "the adaptive mode runs the exemplar SVMs on about half of the frames instead of about one in ten: "
+             "from frame to frame the tracked pose moves enough to swap a few of the K neighbours, so a strict "
+             "overlap asks for nearly as many runs as the ESVM-every-frame mode (compare the cost table's ESVM "
+             "milliseconds and the accuracy of the adaptive column)",
+             predict=_direction("the share of frames on which the adaptive mode runs the exemplar SVMs (the cost "
+                                "table's esvm_frame_share)", "higher")),
+    Exercise("09.level", "09", "Set `level = 0.5`: judge the claims with 50 % intervals instead of 95 %.",
+             {"level": 0.5}, {"level": 0.95},
+             Metric("claims_intervals", {}, "mean_width", tol=0.01),
+             "the intervals shrink to about a third of their width (the normal quantile 0.674 against 1.960) and "
+             "more claims 'hold': nothing was measured again, only the risk of calling chance an effect was "
+             "raised, from one claim in twenty to one in two",
+             predict=Prediction("the mean width of the claims' intervals at level 0.5 (the table of the claims' "
+                                "intervals)", kind="number")),
+    Exercise("10.epochs", "10", "Set `finetune_epochs = 40`: ten times the class profile's four epochs of "
+             "fine-tuning the pose network on each half of the photos.",
+             {"finetune_epochs": 40}, {"finetune_epochs": None},
+             Metric("real_pose_pck", {"network": "fine-tuned, on the half it trained on", "threshold": 0.2}, "mean",
+                    tol=0.03),
+             "the network follows the automatic keypoints of the photos it was fine-tuned on far more closely "
+             "(mean PCK@0.2 up by about a tenth) and those of the other half by about half as much: four epochs "
+             "left it short of what these photos can teach, and the widening gap between the two halves is what "
+             "it learns about these particular people rather than about people (compare the table's 'after' and "
+             "'on the half it trained on' rows, at both thresholds)",
+             predict=_direction("the fine-tuned network's mean PCK@0.2 on the half of the photos it trained on (the "
+                                "real-photo pose table)", "higher")),
     Exercise("11.budget1", "11", "Set `budget = 1`: one pose-network run per frame for all the scene's tracks.",
              {"budget": 1}, {"budget": 3},
-             Metric("apply_scene_tracks", {"pedestrian": "all"}, "accuracy where found", tol=0.08),
-             "the per-frame accuracy of the found pedestrians does not fall: the GPDM filters carry the poses "
-             "between measurements (on the class profile's short scene it moves by up to a tenth between runs, "
-             "either way; the benchmark measures the same for up to 32 people)",
-             predict=Prediction("the per-frame accuracy of the pedestrians found", "not lower",
-                                options=NOT_LOWER)),
+             Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),
+             "a few percent fewer person-frames are found: the search around a track's box, which keeps it on "
+             "its person between whole-frame detector runs, runs only for the tracks the budget measures in that "
+             "frame, so with one run per frame the other tracks' boxes coast on their velocity for longer (the "
+             "per-frame activity of the tracks found moves too, but by as much between seeds)",
+             predict=_direction("the share of person-frames found (IoU >= 0.5)", "lower", same_within=0.02)),
     Exercise("11.detect30", "11", "Set `detect_every = 30`: the whole-frame detector a third as often.",
              {"detect_every": 30}, {"detect_every": 10},
              Metric("apply_scene_tracks", {"pedestrian": "all"}, "found (IoU >= 0.5)", tol=0.08),

@@ -125,3 +125,21 @@ def reliability_bins(p: np.ndarray, hit: np.ndarray, n_bins: int = 10, min_count
             freq.append(hit[m].mean())
             cnt.append(int(m.sum()))
     return centres, freq, cnt
+
+
+ESVM_MINING_COLUMNS = ["step", "new_negatives_per_exemplar", "exemplars_with_new", "violators_per_exemplar",
+                       "objective"]
+
+
+def esvm_mining_rows(log: list[dict]) -> list[list]:
+    """Rows of :data:`ESVM_MINING_COLUMNS` from an ensemble's ``mining_log_``: one per mining
+    round (its violators: pool windows scoring above -1 with the templates it starts from,
+    per live exemplar) and a last row "final SVMs" (the violators the last fit leaves)."""
+    if not log:
+        raise ValueError("esvm_mining_rows: the mining log is empty (fit the ensemble first)")
+    rows = [[f"round {r['round']}", r["mean_new_negatives"], r["exemplars_with_new"], r["mean_violators_in_pool"],
+             r["mean_objective"]] for r in log]
+    after = log[-1].get("mean_violators_after")
+    if after is None:
+        raise ValueError("esvm_mining_rows: the mining log has no final violators (an ensemble fitted by older code)")
+    return rows + [["final SVMs", float("nan"), float("nan"), after, log[-1]["mean_objective"]]]

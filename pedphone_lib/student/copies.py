@@ -126,7 +126,7 @@ def nbgrader_meta(grade_id: str, grade: bool, solution: bool, locked: bool, poin
 
 
 def grade_id(key: str, prefix: str) -> str:
-    """An nbgrader grade id from an exercise key: ``prediction-05-folds``."""
+    """An nbgrader grade id from an exercise key: ``prediction-08-overlap``."""
     return f"{prefix}-" + re.sub(r"[^A-Za-z0-9_-]", "-", key)
 
 

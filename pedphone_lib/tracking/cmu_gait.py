@@ -61,13 +61,24 @@ def split_subjects(files, seed: int = 0, test_fraction: float = 1 / 3):
     return train, test, sorted(test_s)
 
 
-def run_check(files, profile: str = "full", seed: int = 0, log=print) -> dict:
+def run_check(files, profile: str = "full", seed: int = 0, log=print, n_particles: int | None = None,
+              filter_kw: dict | None = None, measurement: dict | None = None) -> dict:
     """Fit one GPDM per viewpoint on the train subjects, track the test subjects' walks at
-    30 Hz from simulated heatmaps.  Returns per-viewpoint arrays for the table:
+    30 Hz from simulated heatmaps.  ``n_particles`` (None: the profile's) and ``filter_kw``
+    (:class:`GPDMParticleFilter`'s keywords: process_noise, reseed_fraction, refine, ...) set
+    the filter, as for the synthetic sequences; ``measurement`` overrides keys of
+    :data:`MEASUREMENT` (the simulated detector's noise and gross errors, in box heights).
+    Returns per-viewpoint arrays for the table:
     {"viewpoints", "test_subjects", "train_files", "test_files", "models",
-     "per_view": {vp: {"pred_untracked", "pred_tracked", "true", "boxes"}}, "fit_s", "track_ms"}.
+     "per_view": {vp: {"pred_untracked", "pred_tracked", "true", "boxes"}}, "fit_s", "track_ms" (the
+    filter's wall-clock ms per tracked frame), "frames", "n_particles"}.
     """
-    st = {**SETTINGS[profile]["cmu_walks"], "n_particles": SETTINGS[profile]["n_particles"]}
+    unknown = set(measurement or {}) - set(MEASUREMENT)
+    if unknown:
+        raise ValueError(f"run_check: measurement keys {sorted(unknown)} are not among {sorted(MEASUREMENT)}")
+    detector = {**MEASUREMENT, **(measurement or {})}
+    st = {**SETTINGS[profile]["cmu_walks"],
+          "n_particles": SETTINGS[profile]["n_particles"] if n_particles is None else int(n_particles)}
     train, test, test_subjects = split_subjects(files, seed)
     test = test[: st["max_test_walks"]]
     vps = tuple(float(v) for v in st["viewpoints"])
@@ -93,8 +104,9 @@ def run_check(files, profile: str = "full", seed: int = 0, log=print) -> dict:
         P, U, T, B = [], [], [], []
         for k, tv in enumerate(test_views):
             j, b = tv[vp]
-            meas = simulate_measurements(j, b, rng, **MEASUREMENT)
-            pf = GPDMParticleFilter(list(bank.values()), n_particles=st["n_particles"], seed=seed + k)
+            meas = simulate_measurements(j, b, rng, **detector)
+            pf = GPDMParticleFilter(list(bank.values()), n_particles=st["n_particles"], seed=seed + k,
+                                    **(filter_kw or {}))
             t0 = time.perf_counter()
             P.append(track_sequence(pf, meas["heatmaps"], meas["crop_affine"], b, 1))
             ms += time.perf_counter() - t0
@@ -106,7 +118,8 @@ def run_check(files, profile: str = "full", seed: int = 0, log=print) -> dict:
                         "true": np.concatenate(T), "boxes": np.concatenate(B)}
     return {"viewpoints": vps, "test_subjects": test_subjects, "train_files": [f.name for f in train],
             "test_files": [f.name for f in test], "models": bank, "per_view": per_view,
-            "fit_s": t_fit, "track_ms": 1e3 * ms / max(frames, 1)}
+            "fit_s": t_fit, "track_ms": 1e3 * ms / max(frames, 1), "frames": frames,
+            "n_particles": st["n_particles"]}
 
 
 def table_rows(result: dict, view_names=None, thr: float = 0.2):

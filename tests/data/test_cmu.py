@@ -52,3 +52,20 @@ def test_bad_file_names_the_line(tmp_path):
                  "MOTION\nFrames: 2\nFrame Time: 0.01\n1.0\n")
     with pytest.raises(cmu.BVHError, match="2 frames but only 1"):
         cmu.load_bvh(p)
+
+
+@needs_cmu
+def test_the_cmu_check_tracks_with_the_filter_it_is_given():
+    """The real-gait check uses the particles and filter keywords it is passed (as notebook 07's
+    parameters), and says how many it tracked, on how many frames, in how long."""
+    from pedphone_lib.tracking import cmu_gait
+
+    quiet = dict(log=lambda *a: None)
+    refined = cmu_gait.run_check(FILES, "smoke", 0, n_particles=3, **quiet)
+    plain = cmu_gait.run_check(FILES, "smoke", 0, n_particles=3, filter_kw={"refine": False}, **quiet)
+    assert refined["n_particles"] == plain["n_particles"] == 3 and refined["frames"] == plain["frames"] > 0
+    assert refined["track_ms"] > 0
+    vp = next(iter(refined["per_view"]))
+    assert refined["per_view"][vp]["pred_tracked"].shape == refined["per_view"][vp]["true"].shape
+    assert not np.allclose(refined["per_view"][vp]["pred_tracked"], plain["per_view"][vp]["pred_tracked"])
+    np.testing.assert_array_equal(refined["per_view"][vp]["pred_untracked"], plain["per_view"][vp]["pred_untracked"])

@@ -200,6 +200,23 @@ def test_confuser_weights_follow_their_observed_shares():
     assert rows["phone_side + phone_front"][2] == pytest.approx(0.30)
 
 
+def test_a_constant_answer_scores_its_share_and_a_third_balanced():
+    """Answering one activity for everyone: accuracy = that activity's share of the split,
+    balanced accuracy = 1/3 whatever the answer, recall 1 for it and 0 for the others."""
+    from types import SimpleNamespace
+
+    from pedphone_lib.data import summary
+
+    ds = SimpleNamespace(split=np.array(["train"] * 4 + ["test"] * 5), activity=np.array([0, 0, 1, 2, 0, 0, 0, 1, 2]))
+    rows = {r[0]: r for r in summary.constant_answer_table(ds, "phone_call")}
+    assert list(rows) == ["train", "test"]
+    assert rows["test"][1:] == ["phone_call", pytest.approx(0.2), pytest.approx(1 / 3), 0.0, 0.0, 1.0]
+    assert rows["train"][2] == pytest.approx(0.25)
+    assert summary.constant_answer_table(ds, "none")[1][2] == pytest.approx(0.6)
+    assert len(summary.CONSTANT_ANSWER_COLUMNS) == len(rows["test"])
+    with pytest.raises(ValueError, match="answer must be one of"):
+        summary.constant_answer_table(ds, "walking")
+
 def test_front_and_back_differ_in_the_cues_real_people_show():
     """A person seen from the front shows skin under the chin (neckline or face), from
     behind hair and no face; straps of a backpack cross the chest only in front."""

@@ -270,3 +270,24 @@ def test_features_do_not_depend_on_how_pedestrians_are_grouped(trained, monkeypa
     for name in ("cand", "cand_valid", "windows"):
         np.testing.assert_array_equal(np.concatenate([getattr(s, name) for s in singles]), getattr(whole, name),
                                       err_msg=name)
+
+
+def test_mining_rounds_leave_fewer_margin_violators_in_the_pool(trained):
+    """The final SVMs' violators (pool windows above -1) are recorded; without mining rounds they
+    are those of the first fit, which round 1 of a mined ensemble starts from, and more."""
+    from pedphone_lib.hands.stage import ESVM_MINING_COLUMNS, esvm_mining_rows
+
+    ens, (imgs, J, B, O) = trained
+    log = ens.mining_log_
+    plain = ExemplarSVMEnsemble(cache_size=40, new_per_round=20, rounds=0, n_background=3, device="cpu")
+    plain.fit(imgs, J, B, O)
+    left = plain.mining_log_[-1]["mean_violators_after"]
+    assert len(plain.mining_log_) == 1 and left == pytest.approx(log[1]["mean_violators_in_pool"])
+    assert left > log[-1]["mean_violators_after"]
+    rows = esvm_mining_rows(log)
+    assert [r[0] for r in rows] == [f"round {k}" for k in range(len(log))] + ["final SVMs"]
+    assert rows[-1][3] == log[-1]["mean_violators_after"] and len(rows[0]) == len(ESVM_MINING_COLUMNS)
+    with pytest.raises(ValueError, match="empty"):
+        esvm_mining_rows([])
+    with pytest.raises(ValueError, match="older code"):
+        esvm_mining_rows([{k: v for k, v in log[-1].items() if k != "mean_violators_after"}])

@@ -60,6 +60,7 @@ def test_solution_regions_are_cleared_as_nbgrader_clears_them():
             copies.clear_solution(bad, "code", "nb, cell 3")
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_prepare_adds_the_prediction_cells_and_nbgrader_metadata_once():
     teacher = _teacher()
     prepared = copies.prepare_teacher_notebook(teacher, "t.ipynb")
@@ -81,6 +82,7 @@ def test_prepare_adds_the_prediction_cells_and_nbgrader_metadata_once():
         copies.prepare_teacher_notebook(_nb([_md(copies.task_text("05.folds")), _md("text")]), "t.ipynb")
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_the_student_copy_has_the_lab_profile_and_no_answers():
     teacher = _teacher()
     student = copies.student_notebook(teacher, "t.ipynb")
@@ -153,6 +155,7 @@ def test_make_student_writes_a_handout_of_every_notebook(tmp_path):
     assert n_answers >= 5 * 10, "every notebook's questionnaire carries its answers as solution cells"
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_make_student_keeps_a_students_work_unless_told(tmp_path):
     teacher = tmp_path / "05_t.ipynb"
     teacher.write_text(json.dumps(_teacher()))
@@ -212,6 +215,7 @@ def _filled_in():
     return _nb(cells)
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_grade_reads_the_predictions_and_answers_of_an_executed_copy(tmp_path, capsys):
     g = grading.grade_notebook(_filled_in(), "02_filled.ipynb")
     by_id = {c.grade_id: c for c in g.cells}
@@ -243,6 +247,7 @@ def test_grade_reads_the_predictions_and_answers_of_an_executed_copy(tmp_path, c
     assert main(["grade", str(tmp_path / "missing")]) == 2
 
 
+@pytest.mark.usefixtures("mechanics_exercises")
 def test_grade_refuses_invalid_nbgrader_metadata():
     nb = _filled_in()
     nb["cells"][1]["metadata"]["nbgrader"]["grade_id"] = "prediction-02-r_wrist"

@@ -133,4 +133,13 @@ def mine_templates(ens, feats: HandFeatures, objects, is_cal, reason: np.ndarray
         })
         if rnd > 0 and not (n_new[live] > 0).any():
             break
+    # what the mining leaves: pool windows the final SVMs still score above the margin
+    n_after = np.zeros(E, dtype=np.int64)
+    for s in range(0, E, ens.chunk):
+        es = np.arange(s, min(s + ens.chunk, E))
+        sc = (torch.from_numpy(W[es].astype(np.float32)).to(dev) @ Pt.T
+              + torch.from_numpy(bias[es]).to(dev)[:, None].float())
+        n_after[es] = (torch.where(admissible(es), sc, ninf) > -1).sum(1).cpu().numpy()
+    live = reason == 0
+    mining_log[-1]["mean_violators_after"] = float(n_after[live].mean()) if live.any() else 0.0
     return W.astype(np.float32), bias, cache, mining_log, len(pool)
