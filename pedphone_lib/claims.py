@@ -462,7 +462,7 @@ def write_claims(rows: list[dict], tables_dir: Path | str, note: str | None = No
     csv_path, md_path = write_table("claims", body, COLUMNS, tables_dir, digits=3)
     n_seeds = max((len(str(r["seeds"]).split()) for r in rows), default=0)
     over = f"over {n_seeds} seeds" if n_seeds > 1 else "on one run (no spread over seeds)"
-    pct = _percent(rows[0].get("level", LEVEL)) if rows else _percent(LEVEL)
+    pct = level_label(rows[0].get("level") if rows else None)
     md = [f"**The paper's claims, judged {over}**", "",
           f"| claim | paper | ours (mean +- sd over seeds) | effect [{pct} interval] (bound) | "
           "with annotated joints | verdict |", "|---|---|---|---|---|---|"]
@@ -506,7 +506,7 @@ def claim_sentences(rows: list[dict]) -> list[str]:
             out.append(f"{_upper_first(r['claim'])}: not measured in these runs.")
             continue
         n = len(str(r["seeds"]).split())
-        ci = (f" ({_percent(r.get('level', LEVEL))} interval {r['ci_low']:+.3f} to {r['ci_high']:+.3f}, "
+        ci = (f" ({level_label(r.get('level', LEVEL))} interval {r['ci_low']:+.3f} to {r['ci_high']:+.3f}, "
               f"bound {r['bound']:+g})"
               if np.isfinite(r["ci_low"]) else " (one seed: no interval)")
         ceiling = (f"; with the annotated joints the effect is {r['ceiling_effect']:+.3f}"
@@ -518,7 +518,8 @@ def claim_sentences(rows: list[dict]) -> list[str]:
     return out
 
 
-def _percent(level) -> str:
+def level_label(level) -> str:
+    """A confidence level as the text says it: 0.95 -> "95 %" (empty or None: :data:`LEVEL`)."""
     level = float(level) if level not in ("", None) else LEVEL
     return f"{100 * level:g} %"
 

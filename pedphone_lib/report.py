@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from . import constants as C, paths
-from .claims import FAILS, read_claims
+from .claims import FAILS, level_label, read_claims
 from .io import read_table, save_figure, write_text
 
 
@@ -202,7 +202,7 @@ def _claims_section(tdir: Path, fdir: Path) -> list[str]:
     fig = claims_forest_plot(rows)
     save_figure(fig, fdir / CLAIMS_FIGURE)
     plt.close(fig)
-    pct = f"{100 * rows[0]['level']:g} %" if rows else "95 %"
+    pct = level_label(rows[0]["level"] if rows else None)
     lines += [f"![The paper's claims at a glance: effects, {pct} intervals and bounds](figures/{CLAIMS_FIGURE})", ""]
     md = csv.with_suffix(".md")
     lines += [md.read_text().strip() if md.is_file() else _md_table(*read_table(csv)), ""]

@@ -255,13 +255,13 @@ def test_a_change_inside_the_seeds_spread_is_said_so_after_the_run(tmp_path):
     ranges = _ranges("05.folds", default=0.73, tried=0.70)
     _k_sweep(tmp_path, 0.70)
     assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
-    sep = exercises.separation([0.73, 0.70, 0.75], [0.70, 0.69, 0.74])
-    ranges[1].update(seed_values=json.dumps([0.70, 0.69, 0.74]), spread=sep["spread"], effect=sep["effect"],
-                     effect_over_spread=sep["ratio"], separates="yes" if sep["separates"] else "no")
+    # the larger spread, the default run's 0.05 (the tried run's is 0.02), is the one named
+    ranges[0]["seed_values"] = json.dumps([0.73, 0.70, 0.75])
+    ranges[1]["seed_values"] = json.dumps([0.70, 0.69, 0.71])
     msg = exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
-    assert "Over 3 seeds this change moved the metric by 0.3 times its run-to-run spread (0.050)" in msg
+    assert "Over 3 seeds this change moved the metric by 0.5 times its run-to-run spread (0.050)" in msg
     assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=5).message
-    ranges[1]["separates"] = "yes"
+    ranges[1]["seed_values"] = json.dumps([0.50, 0.49, 0.51])      # 0.23 below on every seed: plain
     assert "seeds" not in exercises.check("05.folds", "class", tmp_path, ranges=ranges, n_folds=2).message
 
 

@@ -90,8 +90,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=None,
                     help="measure on each seed of a class seeds run and write the spread over them")
     ap.add_argument("--memo", default=None,
-                    help="a JSON file of tried values already measured (exercise, seed, commit): reused, and "
-                         "each new measurement added, so that an interrupted run goes on where it stopped")
+                    help="a JSON file of tried values already measured (keyed by exercise, seed, tried values "
+                         "and metric): reused, and each new measurement added, so that an interrupted run goes on "
+                         "where it stopped; delete it when the code changes")
     ap.add_argument("--threads", type=int, default=None,
                     help="torch threads of the notebooks that take them (1 on a loaded machine)")
     args = ap.parse_args(argv)
@@ -113,7 +114,7 @@ def main(argv=None) -> int:
             try:
                 default = [ex.metric.read(paths.tables_dir(PROFILE) if tables[s] is None else tables[s])
                            for s in seeds]
-                tried = [remembered(args.memo, f"{key} seed {s} {json.dumps(ex.tried, sort_keys=True)}",
+                tried = [remembered(args.memo, memo_key(ex, s),
                                     lambda s=s, ex=ex: measure_tried(ex, s, Path(tmp), args.threads, tables[s]))
                          for s in seeds]
             except runner.NotebookFailed as err:      # the others are still measured and written
@@ -132,6 +133,13 @@ def main(argv=None) -> int:
             write_ranges(rows)       # after every exercise: an interrupted run keeps what it measured
     print(f"wrote {exercises.RANGES_PATH}")
     return 0
+
+
+def memo_key(ex: exercises.Exercise, seed: int) -> str:
+    """What a remembered measurement is filed under: a redesigned metric is measured again."""
+    m = ex.metric
+    return (f"{ex.key} seed {seed} {json.dumps(ex.tried, sort_keys=True)} "
+            f"{m.table}:{json.dumps(m.match, sort_keys=True)}:{m.column}")
 
 
 def remembered(memo: str | None, key: str, measure) -> float:

@@ -189,13 +189,13 @@ EXERCISES: dict[str, Exercise] = {e.key: e for e in (
              "almost the whole training split and outvotes the hand and gaze terms; at K = 200 a few texters and "
              "callers are still found (read the texting and phone-call columns of the K sweep)",
              predict=_direction("the share of 'none' pedestrians MAP calls 'none' at the largest K (the K sweep's "
-                                "last MAP row), against the default run's at K = 200", "higher", same_within=0.02)),
+                                "last MAP row; the default run's largest K is 200)", "higher", same_within=0.02)),
     Exercise("06.K25", "06", "Set `K = 25` (notebook 05 saved a classifier for every K of its sweep).",
              {"K": 25}, {"K": 100},
              Metric("timing_ms_per_pedestrian", {"part": "classify_plain_loop"}, "single_ms", rel=1.5),
              "the plain loop's time per pedestrian falls to about a quarter: it runs each of the K neighbours' "
-             "exemplars on both hands one by one, so its cost grows with K; the batched path runs them as one "
-             "matrix product and hardly notices",
+             "exemplars on both hands one by one, so its cost grows with K; the batched path, which scores them "
+             "in one matrix product, stays under a millisecond at either K",
              predict=_direction("the plain loop's time per pedestrian (the timing table's classify_plain_loop row)",
                                 "lower")),
     Exercise("07.noise", "07", "Set `cmu_noise = 0.09`: the CMU check's simulated detector three times as noisy "

@@ -75,15 +75,15 @@ def expected_range(key: str, profile: str, run: str,
 
 
 def seed_spread(key: str, profile: str, ranges: list[dict] | None = None) -> dict | None:
-    """The tried run's spread columns (:data:`SPREAD_COLUMNS`) of exercise ``key``, as numbers
-    (``separates`` a bool), or None where it was measured on one seed only."""
-    for r in read_ranges() if ranges is None else ranges:
-        if (r["exercise"] == key and r["profile"] == profile and r["run"] == "tried"
-                and r.get("separates") in ("yes", "no")):
-            return {"seed_values": json.loads(r["seed_values"]), "spread": float(r["spread"]),
-                    "effect": float(r["effect"]), "ratio": float(r["effect_over_spread"]),
-                    "separates": r["separates"] == "yes"}
-    return None
+    """:func:`separation` of exercise ``key`` from the per-seed values of its default and tried
+    rows (``seed_values``), with the tried run's values as ``seed_values``; None where it was
+    measured on one seed only."""
+    found = {r["run"]: r for r in (read_ranges() if ranges is None else ranges)
+             if r["exercise"] == key and r["profile"] == profile and r.get("seed_values")}
+    if set(found) != {"default", "tried"}:
+        return None
+    default, tried = (json.loads(found[run]["seed_values"]) for run in ("default", "tried"))
+    return {"seed_values": tried, **separation(default, tried)}
 
 
 def spread_sentence(key: str, profile: str, ranges: list[dict] | None = None) -> str:

@@ -239,6 +239,38 @@ def prepare_teacher_notebook(nb: dict, name: str = "notebook") -> dict:
     return out
 
 
+IMPORT_LINE = "from pedphone_lib import exercises, paths\n"     # the first check cell's
+
+
+def sync_exercises(nb: dict, prefix: str, name: str = "notebook") -> dict:
+    """A copy of teacher's notebook ``nb`` whose exercise blocks are those of the catalogue for
+    notebook ``prefix`` (its two digits, :func:`pedphone_lib.exercises.tasks`), in catalogue
+    order after the cell tagged ``exercises-intro``: each block's task text from
+    :func:`task_text`, its check cell kept where it already checks that exercise, the other
+    cells as :func:`prepare_teacher_notebook` writes them.  Blocks of exercises no longer in the
+    catalogue go.  Running it again changes nothing; run it after editing the catalogue."""
+    cells = [c for c in copy.deepcopy(nb.get("cells", [])) if not exercise_of(c)]
+    old_checks = {exercise_of(c): _text(c) for c in nb.get("cells", []) if has_tag(c, CHECK_TAG)}
+    tasks = exercises.tasks(prefix)
+    if not tasks:
+        return prepare_teacher_notebook({**nb, "cells": cells}, name)
+    intro = [i for i, c in enumerate(cells) if has_tag(c, INTRO_TAG)]
+    if len(intro) != 1:
+        raise NotebookFormatError(f"{name}: needs one cell tagged {INTRO_TAG!r} ('## Things to try') for its "
+                                  f"exercises, found {len(intro)}")
+    block = []
+    for k, ex in enumerate(tasks):
+        check = old_checks.get(ex.key, "")
+        if f'exercises.check("{ex.key}"' not in check:
+            params = ", ".join(f"{p}={p}" for p in ex.defaults)
+            check = f'print(exercises.check("{ex.key}", profile, paths.tables_dir(profile), {params}))'
+        check = check.replace(IMPORT_LINE, "")
+        block += [{"cell_type": "markdown", "metadata": {}, "source": _lines(task_text(ex.key))},
+                  _code((IMPORT_LINE if k == 0 else "") + check, {})]
+    cells[intro[0] + 1:intro[0] + 1] = block
+    return prepare_teacher_notebook({**nb, "cells": cells}, name)
+
+
 # --- the student copy --------------------------------------------------------------------
 
 

@@ -1,5 +1,6 @@
 """Student copies and grading: the lab profile, no solution text, empty predictions, valid nbgrader
 metadata, and a score table read from a filled-in, executed copy."""
+import copy
 import json
 
 import nbformat
@@ -271,3 +272,30 @@ def test_a_handout_of_another_profile_tells_the_students_to_unpack_the_lab_pack(
     nb = copies.student_notebook(teacher[0][1], teacher[0][0], profile="full")
     params = [c for c in nb["cells"] if "parameters" in copies._tags(c)]
     assert 'profile = "full"' in _src(params[0])
+
+
+def test_sync_exercises_writes_the_catalogues_blocks_and_drops_stale_ones():
+    """The committed notebooks agree with the catalogue (syncing changes nothing); a notebook whose
+    block was removed gets it back, the same cells, and a block of a dropped exercise goes."""
+    for path in runner.notebooks():
+        nb = json.loads(path.read_text())
+        assert copies.sync_exercises(nb, path.name[:2], path.name) == nb, f"{path.name}: run tools/sync_exercises.py"
+    path = next(p for p in runner.notebooks() if p.name.startswith("05"))
+    nb = json.loads(path.read_text())
+    edited = copy.deepcopy(nb)
+    edited["cells"] = [c for c in edited["cells"] if copies.exercise_of(c) != "05.K_large"]
+    intro = next(i for i, c in enumerate(edited["cells"]) if copies.has_tag(c, copies.INTRO_TAG))
+    stale = _md("### Exercise 05.gone\n\nSet something.", [copies.EXERCISE_TAG])
+    stale["metadata"]["pedphone"] = {"exercise": "05.gone"}
+    edited["cells"].insert(intro + 1, stale)
+    synced = copies.sync_exercises(edited, "05", path.name)
+    assert not any(copies.exercise_of(c) == "05.gone" for c in synced["cells"])
+    keys = [copies.exercise_of(c) for c in synced["cells"] if copies.has_tag(c, copies.EXERCISE_TAG)]
+    assert keys == [e.key for e in exercises.tasks("05")]
+    body = [c for c in synced["cells"] if copies.exercise_of(c) == "05.K_large"]
+    assert [copies._text(c) for c in (body[0], body[2])] == [copies.task_text("05.K_large"),
+                                                  copies.IMPORT_LINE + 'print(exercises.check("05.K_large", profile, '
+                                                  'paths.tables_dir(profile), K_values=K_values))']
+    no_intro = {**nb, "cells": [c for c in nb["cells"] if not copies.has_tag(c, copies.INTRO_TAG)]}
+    with pytest.raises(copies.NotebookFormatError, match="exercises-intro"):
+        copies.sync_exercises(no_intro, "05", "x.ipynb")

@@ -66,6 +66,13 @@ def mine_templates(ens, feats: HandFeatures, objects, is_cal, reason: np.ndarray
         p = torch.from_numpy(ens.exemplar_ped_[es]).to(dev)[:, None]
         return (~hand_t[None]) | ((lab_t[None] != o) & (own_t[None] != p))
 
+    ninf = torch.tensor(-np.inf, device=dev)
+
+    def pool_scores(es, Wr, br):
+        """(len(es), Npool) scores of templates ``Wr``, ``br`` on the pool; -inf where inadmissible."""
+        sc = torch.from_numpy(Wr[es]).to(dev) @ Pt.T + torch.from_numpy(br[es]).to(dev)[:, None].float()
+        return torch.where(admissible(es), sc, ninf)
+
     n_adm = np.zeros(E, dtype=np.int64)
     for s in range(0, E, ens.chunk):
         es = np.arange(s, min(s + ens.chunk, E))
@@ -85,11 +92,9 @@ def mine_templates(ens, feats: HandFeatures, objects, is_cal, reason: np.ndarray
         new_cache = np.full_like(cache, -1)
         n_viol = np.zeros(E, dtype=np.int64)
         n_new = np.zeros(E, dtype=np.int64)
-        ninf = torch.tensor(-np.inf, device=dev)
         for s in range(0, E, ens.chunk):
             es = np.arange(s, min(s + ens.chunk, E))
-            sc = torch.from_numpy(Wr[es]).to(dev) @ Pt.T + torch.from_numpy(br[es]).to(dev)[:, None].float()
-            sc = torch.where(admissible(es), sc, ninf)
+            sc = pool_scores(es, Wr, br)
             n_viol[es] = (sc > -1).sum(1).cpu().numpy()
             old = torch.from_numpy(cache[es]).to(dev)
             old_sc = torch.where(old >= 0, torch.gather(sc, 1, old.clamp(min=0)), ninf)
@@ -137,9 +142,7 @@ def mine_templates(ens, feats: HandFeatures, objects, is_cal, reason: np.ndarray
     n_after = np.zeros(E, dtype=np.int64)
     for s in range(0, E, ens.chunk):
         es = np.arange(s, min(s + ens.chunk, E))
-        sc = (torch.from_numpy(W[es].astype(np.float32)).to(dev) @ Pt.T
-              + torch.from_numpy(bias[es]).to(dev)[:, None].float())
-        n_after[es] = (torch.where(admissible(es), sc, ninf) > -1).sum(1).cpu().numpy()
+        n_after[es] = (pool_scores(es, W, bias) > -1).sum(1).cpu().numpy()
     live = reason == 0
     mining_log[-1]["mean_violators_after"] = float(n_after[live].mean()) if live.any() else 0.0
     return W.astype(np.float32), bias, cache, mining_log, len(pool)
