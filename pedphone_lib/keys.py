@@ -5,12 +5,14 @@ reader can tell whether its inputs are still the same (one recipe per kind of in
 - :func:`array_key` -- numeric arrays (NaN-aware);
 - :func:`dataset_key` -- the pedestrians of a dataset: ids, chosen fields and the image files;
 - :func:`images_key` -- decoded images, when only the arrays are at hand;
-- :func:`photo_key` -- one photo, given as a file or as an array.
+- :func:`photo_key` -- one photo, given as a file or as an array;
+- :func:`code_key` -- the source of the workbook's modules that compute a cached result.
 
 Keys are hex strings, 16 characters unless ``length`` says otherwise.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from pathlib import Path
@@ -106,3 +108,32 @@ def photo_key(image: np.ndarray | str | Path, length: int = 16) -> str:
         a = np.ascontiguousarray(image)
         h.update(f"array{a.shape}{a.dtype}\0".encode() + a.tobytes())
     return h.hexdigest()[:length]
+
+
+PACKAGE_ROOT = Path(__file__).resolve().parent
+
+
+def source_key(root: str | Path, parts: Sequence[str], length: int = 16) -> str:
+    """Key of the Python source under ``root`` named by ``parts`` (dotted names relative to
+    ``root``: a folder, every ``.py`` file below it, or a module without its ``.py``): each
+    file's relative path and its text with line endings made ``\\n``, so that a checkout
+    on Windows keys as one on Linux.  Raises ``ValueError`` for a name that is neither."""
+    root = Path(root)
+    h = hashlib.sha256()
+    for part in sorted(set(parts)):
+        base = root.joinpath(*part.split("."))
+        files = sorted(base.rglob("*.py")) if base.is_dir() else [base.with_suffix(".py")]
+        if not files or not files[0].is_file():
+            raise ValueError(f"code key: {part!r} is neither a module nor a folder of modules under {root}")
+        for f in files:
+            h.update(f.relative_to(root).as_posix().encode() + b"\0")
+            h.update(f.read_bytes().replace(b"\r\n", b"\n") + b"\0")
+    return h.hexdigest()[:length]
+
+
+@functools.lru_cache(maxsize=None)
+def code_key(*parts: str) -> str:
+    """:func:`source_key` of the workbook's own modules (``"hands"``, ``"realphoto.landmark_cues"``,
+    ...), read once per process.  A cache keyed by it is recomputed after an edit of the code
+    that computed it, not only after a change of its inputs."""
+    return source_key(PACKAGE_ROOT, parts)

@@ -52,3 +52,32 @@ def test_photo_and_images_keys(tmp_path):
     assert keys.photo_key(f) == keys.photo_key(str(f)) != keys.photo_key(img)
     with pytest.raises(FileNotFoundError, match="missing.jpg does not exist"):
         keys.photo_key(tmp_path / "missing.jpg")
+
+
+def test_source_key_follows_the_code_not_its_line_endings(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "sub" / "a.py").write_bytes(b"x = 1\ny = 2\n")
+    (pkg / "b.py").write_bytes(b"z = 3\n")
+    (pkg / "sub" / "notes.txt").write_text("not code")
+    k = keys.source_key(pkg, ["sub", "b"])
+    assert k == keys.source_key(pkg, ["b", "sub", "b"]) and len(k) == 16      # order and repeats aside
+    (pkg / "sub" / "a.py").write_bytes(b"x = 1\r\ny = 2\r\n")                   # a Windows checkout
+    assert keys.source_key(pkg, ["sub", "b"]) == k
+    (pkg / "sub" / "notes.txt").write_text("edited")                           # not a module
+    assert keys.source_key(pkg, ["sub", "b"]) == k
+    (pkg / "sub" / "a.py").write_bytes(b"x = 1\ny = 3\n")                       # an edit
+    assert keys.source_key(pkg, ["sub", "b"]) != k
+    (pkg / "sub" / "c.py").write_bytes(b"")                                     # a new module
+    assert keys.source_key(pkg, ["sub"]) != keys.source_key(pkg, ["sub.a"])
+    assert keys.source_key(pkg, ["b"]) != keys.source_key(pkg, ["sub"])
+    with pytest.raises(ValueError, match="'nothing'"):
+        keys.source_key(pkg, ["nothing"])
+
+
+def test_code_key_reads_the_workbooks_own_modules():
+    k = keys.code_key("hands", "baseline")
+    assert k == keys.source_key(keys.PACKAGE_ROOT, ["hands", "baseline"])
+    assert k != keys.code_key("hands") != keys.code_key("realphoto.landmark_cues")
+    with pytest.raises(ValueError, match="not_a_module"):
+        keys.code_key("not_a_module")

@@ -73,10 +73,13 @@ RESULTS, META = "predictions.jsonl", "predictions.meta.json"
 
 # ------------------------------------------------------------------------------ drawing
 def annotate(image: np.ndarray, records: list[dict]) -> np.ndarray:
-    """A copy of an RGB image with each person's box, skeleton, label and confidence."""
+    """A copy of an RGB image with each person's box, skeleton, label and confidence.  The
+    labels are drawn last, each where it overlaps no label placed before it (:func:`place_labels`)."""
     img = np.ascontiguousarray(image).copy()
-    H = img.shape[0]
+    H, W = img.shape[:2]
     th = max(1, int(round(H / 320)))
+    scale = 0.4 * th
+    labels, sizes, boxes = [], [], []
     for r in records:
         a = ACTIVITIES.index(r["activity"])
         col = COLOURS[a]
@@ -91,13 +94,38 @@ def annotate(image: np.ndarray, records: list[dict]) -> np.ndarray:
             for p in j:
                 cv2.circle(img, (int(p[0]), int(p[1])), th + 1, (255, 255, 0), -1, cv2.LINE_AA)
         conf = r["probabilities"][r["activity"]]
-        label = (f"#{r['track']} " if r.get("track") is not None else "") + f"{SHORT[a]} {conf:.2f}"
-        scale = 0.4 * th
-        (tw, tht), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-        ty = max(y - 3, tht + 3)
-        cv2.rectangle(img, (x, ty - tht - 3), (x + tw + 2, ty + 2), col, -1)
-        cv2.putText(img, label, (x + 1, ty), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+        labels.append(((f"#{r['track']} " if r.get("track") is not None else "") + f"{SHORT[a]} {conf:.2f}", col))
+        (tw, tht), _ = cv2.getTextSize(labels[-1][0], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        sizes.append((tw + 2, tht + 5))
+        boxes.append((x, y, w, h))
+    for (label, col), (x0, y0, x1, y1) in zip(labels, place_labels(boxes, sizes, (W, H))):
+        cv2.rectangle(img, (x0, y0), (x1, y1), col, -1)
+        cv2.putText(img, label, (x0 + 1, y1 - 2), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return img
+
+
+def place_labels(boxes, sizes, image_size) -> list[tuple[int, int, int, int]]:
+    """Where each box's label goes, ``(x0, y0, x1, y1)`` px, in the order given: just above
+    its box ``(x, y, w, h)``, else just inside its top, else just under its bottom, else
+    stepped down from above the box until it overlaps no label placed before it (the last
+    try is kept if none is free); every label kept inside the image ``(W, H)``.  ``sizes``:
+    each label's ``(width, height)`` px."""
+    W, H = image_size
+    placed: list[tuple[int, int, int, int]] = []
+
+    def free(r) -> bool:
+        return all(r[2] <= q[0] or q[2] <= r[0] or r[3] <= q[1] or q[3] <= r[1] for q in placed)
+
+    for (x, y, _, h), (lw, lh) in zip(boxes, sizes):
+        x0 = int(min(max(x, 0), max(W - lw, 0)))
+        tops = [y - lh, y, y + h + 1] + [y - lh + k * lh for k in range(1, 2 * len(boxes) + 2)]
+        for top in tops:
+            t = int(min(max(top, 0), max(H - lh, 0)))
+            rect = (x0, t, x0 + lw, t + lh)
+            if free(rect):
+                break
+        placed.append(rect)
+    return placed
 
 
 class AnnotatedVideoWriter:

@@ -48,7 +48,7 @@ class GazeFeatureExtractor:
         return cls(net_from_checkpoint(ck, device), HeadGeometry.from_dict(ck["geometry"]), device)
 
     # ---------------------------------------------------------------- core
-    @torch.no_grad()
+    @torch.inference_mode()
     def _forward(self, crops: np.ndarray, cells: np.ndarray) -> np.ndarray:
         out = []
         for s in range(0, len(crops), self.batch_size):

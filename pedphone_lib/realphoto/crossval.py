@@ -15,7 +15,7 @@ from ..constants import JOINTS, N_CLASSES
 from ..data.schema import PedestrianSet, content_key
 from ..hands import ExemplarSVMEnsemble
 from ..io import plain, read_npz_cache, save_npz
-from ..keys import array_key, file_digest, images_key, json_key
+from ..keys import array_key, code_key, file_digest, images_key, json_key
 from ..data.stanford40 import folds_by_label
 from ..metrics import accuracy_summary, cue_auc
 from .fusion_variants import classifier_variant, extended_fusion
@@ -172,10 +172,16 @@ _PLAIN = ("folds", "proba", "idx", "best_exemplar", "best_exemplar_hand", "best_
 _NESTED = ("pred", "terms", "extra_scores")
 
 
+# The modules whose code computes a cross-validation's held-out results: the cues, the
+# exemplar SVMs, the gaze features, the fusion and the scores.  An edit of any of them
+# makes the stored results stale.
+CV_CODE = ("realphoto", "hands", "classify", "gaze", "baseline", "metrics")
+
+
 def _result_key(pipe, ds, images, joints, folds, call: dict) -> str:
     """Key of everything held-out results on these photos depend on: the pipeline's settings,
     its gaze network's file, the ESVM settings, the photos, their pixels, the joints, the
-    folds, and ``call`` (what the caller adds: its own arguments)."""
+    folds, the code of :data:`CV_CODE`, and ``call`` (what the caller adds: its own arguments)."""
     fields = {f.name: getattr(pipe, f.name) for f in dataclasses.fields(pipe)
               if f.name not in ("landmark_cache", "device", "log", "timings")}
     gaze = getattr(pipe, "upstream_", {}).get("gaze")
@@ -183,7 +189,7 @@ def _result_key(pipe, ds, images, joints, folds, call: dict) -> str:
         "pipeline": fields, "gaze_network": file_digest(gaze).hex() if gaze else None,
         "esvm": ExemplarSVMEnsemble.for_profile(pipe.profile, seed=pipe.seed).config(),
         "photos": content_key(ds), "images": images_key(images), "joints": array_key(joints),
-        "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), **call})
+        "shape": list(np.shape(joints)), "folds": np.asarray(folds).tolist(), "code": code_key(*CV_CODE), **call})
 
 
 def _init_params(obj) -> dict | str:

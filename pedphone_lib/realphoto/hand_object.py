@@ -39,7 +39,7 @@ from ..data.schema import content_key
 from ..data.stanford40 import derive_objects
 from ..hands.hog import hog_features
 from ..hands.window import crop_patches, hand_centres, hand_windows
-from ..keys import array_key, json_key
+from ..keys import array_key, code_key, json_key
 from .fusion_variants import read_fold_scores, save_fold_scores
 
 # Per-hand object labels; index 0 is every hand without one of the listed objects.
@@ -254,8 +254,8 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
     on ``folds`` with the profile's :data:`SETTINGS`.
 
     ``cache``: an .npz path; its key hashes both sets (ids, boxes, keypoints, image bytes),
-    the joints, the folds, the settings and the seed, so a re-run with nothing changed reads
-    the scores instead of recomputing them.  Returns :func:`nested_scores`' dict plus
+    the joints, the folds, the settings, the seed and this module's and the hands' code, so a
+    re-run with nothing changed reads the scores instead of recomputing them.  Returns :func:`nested_scores`' dict plus
     ``n_hands`` (evaluated windows) and ``n_other_hands``.
     """
     st = SETTINGS[profile]
@@ -265,7 +265,8 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
         key = json_key({"what": "hand-object scores", "labels": HAND_OBJECT_LABELS, "settings": st,
                             "seed": int(seed), "photos": content_key(ds), "joints": array_key(joints),
                             "folds": folds.tolist(), "others": None if others is None else content_key(others),
-                            "others_joints": None if others is None else array_key(others_joints)})
+                            "others_joints": None if others is None else array_key(others_joints),
+                            "code": code_key("realphoto.hand_object", "hands")})
         stored = read_fold_scores(cache, key)
         if stored is not None:
             log(f"hand-object scores: photos, joints and settings unchanged; reusing {Path(cache).name}")

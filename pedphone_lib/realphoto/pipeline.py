@@ -34,8 +34,9 @@ from ..data.stanford40 import concat_sets, derive_objects, folds_by_label
 from ..gaze import GazeFeatureExtractor
 from ..hands import ExemplarSVMEnsemble
 from ..io import read_npz_cache, save_npz
-from ..keys import array_key, images_key, json_key
+from ..keys import array_key, code_key, images_key, json_key
 from ..pose import PoseEstimator
+from ..pose.train import TRAIN_VERSION
 from . import landmark_cues as lc
 from .fusion_variants import balance_fusion, extended_fusion, read_fold_scores, save_fold_scores
 from .landmark_cues import photo_features
@@ -269,6 +270,7 @@ class RealPhotoPipeline:
                                 "targets": np.nan_to_num(targets, nan=-1).round(2).tolist(),
                                 "epochs": self.finetune_epochs, "lr": self.lr, "trim": self.trim,
                                 "crossfit": self.crossfit, "outputs": 2,     # 2: with joints_seen
+                                "train_version": TRAIN_VERSION,
                                 "max": self.max_finetune, "seed": self.seed, "upper": self.pose_upper,
                                 "finetune": self.finetune_pose, "init": self.pose_synthetic_.key,
                                 "pretrained": getattr(getattr(self, "pose_pretrained_", None), "key", None),
@@ -428,7 +430,7 @@ class RealPhotoPipeline:
         key = json_key({"what": "landmark cue scores", "shape": list(X.shape), "X": array_key(X),
                         "source": array_key(source), "activity": activity.tolist(), "folds": folds.tolist(),
                         "classifier": st["classifier"], "bins": lc.N_BINS, "seed": int(self.seed),
-                        "sklearn": sklearn.__version__})
+                        "sklearn": sklearn.__version__, "code": code_key("realphoto.landmark_cues")})
         stored = None if cache is None else read_fold_scores(cache, key)
         if stored is not None:
             self.log(f"landmark cue scores: features, folds and settings unchanged; reusing {cache.name}")

@@ -352,6 +352,26 @@ def test_annotated_frames_written_by_the_helper_thread_match_the_frame_loop(tmp_
     assert helper_path.read_bytes() == inline_path.read_bytes()
 
 
+def test_labels_of_overlapping_people_do_not_cover_each_other_and_stay_in_the_image():
+    from pedphone_lib.apply.predict import annotate, place_labels
+
+    def overlap(a, b):
+        return not (a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1])
+
+    # three people side by side, one at the right edge, one at the top
+    boxes = [(100, 60, 40, 120), (110, 62, 40, 118), (125, 58, 45, 125), (300, 40, 30, 90), (50, 0, 30, 80)]
+    sizes = [(80, 14)] * len(boxes)
+    rects = place_labels(boxes, sizes, (320, 240))
+    assert rects[0] == (100, 46, 180, 60)                   # the first: just above its box
+    for i, a in enumerate(rects):
+        assert 0 <= a[0] and a[2] <= 320 and 0 <= a[1] and a[3] <= 240 and (a[2] - a[0], a[3] - a[1]) == (80, 14)
+        assert not any(overlap(a, b) for b in rects[:i])
+    assert rects[3][2] == 320 and rects[4][1] == 0            # moved inside the image
+    recs = [dict(_frame_records(0)[0], box=[float(v) for v in b]) for b in boxes[:3]]
+    img = annotate(np.zeros((240, 320, 3), np.uint8), recs)
+    assert img.shape == (240, 320, 3) and img.any()
+
+
 def test_an_error_in_the_drawing_thread_reaches_the_frame_loop(tmp_path):
     from pedphone_lib.apply.predict import AnnotatedVideoWriter
     from pedphone_lib.data.scene import open_video_writer

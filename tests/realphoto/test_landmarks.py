@@ -360,9 +360,10 @@ def test_landmark_flag_adds_fusion_columns_in_fit_predict_and_cross_validation(t
         cross_validate(pipe, ds, images, res["joints"], n_folds=3, train_only=np.zeros(len(ds), bool))
 
 
-def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(tiny_pipeline, tmp_path):
+def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(tiny_pipeline, tmp_path,
+                                                                               monkeypatch):
     """A second run with the same inputs reads the held-out results back (the same arrays, no
-    fold refitted); another K, other joints or a damaged file recompute them."""
+    fold refitted); another K, other joints, other code or a damaged file recompute them."""
     from pedphone_lib.realphoto import cross_validate, fold_cue_auc, read_set_images
 
     pipe, ds = tiny_pipeline
@@ -393,15 +394,22 @@ def test_cross_validation_cache_returns_the_same_results_and_follows_its_inputs(
     (tmp_path / "cv.npz").write_bytes(b"half a file")  # damaged: rebuilt, not used
     cross_validate(pipe, ds, images, joints + 1.0, **kw)
     assert len(fits) == 9
+    import pedphone_lib.realphoto.crossval as crossval   # an edit of the code that computed them: refitted
+    monkeypatch.setattr(crossval, "code_key", lambda *parts: "edited")
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)
+    assert len(fits) == 12
+    monkeypatch.undo()
+    cross_validate(pipe, ds, images, joints + 1.0, **kw)   # the file now holds the edited code's results
+    assert len(fits) == 15
     # windows placed by other joints: refitted, the pose neighbours' joints kept
     moved = cross_validate(pipe, ds, images, joints + 1.0, hand_joints=joints + 6.0, **kw)
-    assert len(fits) == 12
+    assert len(fits) == 18
     np.testing.assert_array_equal(moved["cues"].joints, joints + 1.0)
     assert not np.array_equal(moved["cues"].hand.windows, again["cues"].hand.windows)
     # other gaze maps (e.g. from the face points) replace the network's: refitted, and they are the cue
     maps = np.eye(169, dtype=np.float32)[:len(ds)]
     swapped = cross_validate(pipe, ds, images, joints + 1.0, gaze=(maps, np.ones(len(ds), bool)), **kw)
-    assert len(fits) == 15
+    assert len(fits) == 21
     np.testing.assert_array_equal(swapped["cues"].gaze, maps)
     with pytest.raises(ValueError, match="gaze features"):
         cross_validate(pipe, ds, images, joints, gaze=(maps[:, :13], np.ones(len(ds), bool)), **kw)
