@@ -9,6 +9,7 @@ stops the run with a message naming it and the failing cell.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import subprocess
 import time
@@ -138,9 +139,15 @@ def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, thr
     nbs = notebooks(only)
     if not nbs:
         raise FileNotFoundError(f"no numbered notebooks found in {NOTEBOOK_DIR}")
-    record = {"commit": commit_id(), "profile": profile, "seed": int(seed),
+    commit = commit_id()
+    record = {"commit": commit, "profile": profile, "seed": int(seed),
               "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "notebooks": {}}
     run_json = rdir / ("run.json" if not only else "run_partial.json")
+    if only:
+        # a partial run adds to the record of earlier partial runs of this profile and seed: the
+        # notebooks it does not run keep their entries (each with the commit that ran it)
+        record["notebooks"] = {k: v for k, v in _earlier_partial(run_json, profile, seed).items()
+                               if k not in {nb.stem for nb in nbs}}
     total = time.perf_counter()
     try:
         for nb in nbs:
@@ -149,10 +156,10 @@ def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, thr
                 extra = {"threads": int(threads)} if threads and _has_parameter(nb, "threads") else None
                 dt = run_notebook(nb, profile, seed, out_dir, kernel=kernel, extra=extra)
             except NotebookFailed as e:
-                record["notebooks"][nb.stem] = {"status": "failed"}
+                record["notebooks"][nb.stem] = {"status": "failed", "commit": commit}
                 record["failed"] = str(e)
                 raise
-            record["notebooks"][nb.stem] = {"status": "ok", "seconds": round(dt, 1)}
+            record["notebooks"][nb.stem] = {"status": "ok", "seconds": round(dt, 1), "commit": commit}
             print(f"[{profile}] {nb.name} done in {dt:.1f} s", flush=True)
             # the record so far, for the report notebook (run last) to read
             record["total_seconds"] = round(time.perf_counter() - total, 1)
@@ -161,6 +168,22 @@ def _reproduce(profile: str, seed: int, only: list[str] | None, kernel: str, thr
         record["total_seconds"] = round(time.perf_counter() - total, 1)
         write_json(run_json, record)
     return record
+
+
+def _earlier_partial(run_json: Path, profile: str, seed: int) -> dict:
+    """The notebooks' entries of an earlier ``run_partial.json`` of the same profile and seed
+    ({} when there is none, or it is damaged or of another run); entries of older records,
+    which name no commit, get the record's."""
+    try:
+        old = json.loads(Path(run_json).read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(old, dict) or old.get("profile") != profile or old.get("seed") != int(seed):
+        return {}
+    nbs = old.get("notebooks")
+    if not isinstance(nbs, dict):
+        return {}
+    return {k: {**v, "commit": v.get("commit", old.get("commit"))} for k, v in nbs.items() if isinstance(v, dict)}
 
 
 # The paper's claims are judged on the synthetic world: a seeds run needs the notebooks that

@@ -122,3 +122,32 @@ def test_a_seeds_run_writes_the_committed_seeds_folder(monkeypatch, isolated_dir
     assert seen == [(str(paths.REPO_ROOT / "reports" / "seeds" / "s3"), "1")]
     assert paths.WRITE_REPORTS_ENV not in os.environ and "PEDPHONE_REPORTS" not in os.environ
     assert "interactive" in str(paths.seeds_dir("full"))     # a run by hand is unmarked again
+
+
+def test_partial_runs_add_to_one_record(tmp_path, monkeypatch, isolated_dirs):
+    """A run of some notebooks keeps the entries of the others from earlier partial runs of the
+    same profile and seed, each with the commit that ran it; another seed's record is not merged."""
+    from pedphone_lib import paths
+
+    nbdir = tmp_path / "notebooks"
+    nbdir.mkdir()
+    for name in ("00_a", "01_b", "02_c"):
+        _nb(nbdir / f"{name}.ipynb", "x = 1")
+    monkeypatch.setattr(runner, "NOTEBOOK_DIR", nbdir)
+    path = paths.reports_dir("smoke") / "run_partial.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"commit": "old1234", "profile": "smoke", "seed": 2,
+                                "notebooks": {"00_a": {"status": "ok", "seconds": 9.0}}}))
+    runner.reproduce(profile="smoke", seed=2, only=["01"], kernel="pedphone")
+    rec = json.loads(path.read_text())
+    assert list(rec["notebooks"]) == ["00_a", "01_b"]
+    assert rec["notebooks"]["00_a"] == {"status": "ok", "seconds": 9.0, "commit": "old1234"}
+    assert rec["notebooks"]["01_b"]["commit"] == rec["commit"]
+    runner.reproduce(profile="smoke", seed=2, only=["00", "02"], kernel="pedphone")     # 00 run again
+    rec = json.loads(path.read_text())
+    assert set(rec["notebooks"]) == {"00_a", "01_b", "02_c"} and rec["notebooks"]["00_a"]["seconds"] != 9.0
+    runner.reproduce(profile="smoke", seed=3, only=["02"], kernel="pedphone")           # another seed
+    assert list(json.loads(path.read_text())["notebooks"]) == ["02_c"]
+    path.write_text("{half")                                                             # damaged: a fresh record
+    runner.reproduce(profile="smoke", seed=3, only=["01"], kernel="pedphone")
+    assert list(json.loads(path.read_text())["notebooks"]) == ["01_b"]

@@ -118,7 +118,7 @@ def place_labels(boxes, sizes, image_size) -> list[tuple[int, int, int, int]]:
 
     for (x, y, _, h), (lw, lh) in zip(boxes, sizes):
         x0 = int(min(max(x, 0), max(W - lw, 0)))
-        tops = [y - lh, y, y + h + 1] + [y - lh + k * lh for k in range(1, 2 * len(boxes) + 2)]
+        tops = [y - lh, y, y + h + 1] + [y + k * lh for k in range(1, 2 * len(boxes) + 1)]
         for top in tops:
             t = int(min(max(top, 0), max(H - lh, 0)))
             rect = (x0, t, x0 + lw, t + lh)
