@@ -19,7 +19,7 @@ import numpy as np
 
 from pedphone_lib import constants
 from pedphone_lib.classify.stage import classifier_from_stages, load_stage_models
-from pedphone_lib.classify.timing import time_after_pose
+from pedphone_lib.classify.timing import kernel_floor, time_after_pose
 from pedphone_lib.data import read_image
 
 
@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--K", type=int, default=100)
     ap.add_argument("--n", type=int, default=100, help="test pedestrians timed")
-    ap.add_argument("--loop", type=int, default=10, help="test pedestrians timed with the plain loop")
+    ap.add_argument("--loop", type=int, default=10, help="test pedestrians timed with the plain loop (0: skip it)")
     ap.add_argument("--threads", type=int, default=1, help="BLAS and torch threads (0 = leave the default pools)")
     a = ap.parse_args(argv)
 
@@ -59,13 +59,18 @@ def main(argv=None) -> int:
     for part in ("hand_features", "gaze_features", "classify", "total"):
         print(f"{part:28s}{r[part + '_batched']:10.3f}{r[part + '_single']:10.3f}"
               f"{r['cpu_' + part + '_batched']:13.3f}{r['cpu_' + part + '_single']:12.3f}")
-    print(f"{'classify, plain loop':28s}{'':>10s}{r['classify_loop']:10.3f}{'':>13s}{r['cpu_classify_loop']:12.3f}")
+    has_loop = "classify_loop" in r          # --loop 0 skips the plain-loop baseline
+    if has_loop:
+        print(f"{'classify, plain loop':28s}{'':>10s}{r['classify_loop']:10.3f}{'':>13s}"
+              f"{r['cpu_classify_loop']:12.3f}")
     print(f"paper: {constants.PAPER_MS_PER_PEDESTRIAN} ms per pedestrian (K = 100, pose excluded, 6th-gen i7)")
-    print(f"ratio plain loop / batched: {r['loop_vs_batched']:.1f}x   plain loop / one at a time: "
-          f"{r['loop_vs_single']:.1f}x   same predictions: {r['agree']}")
+    if has_loop:
+        print(f"ratio plain loop / batched: {r['loop_vs_batched']:.1f}x   plain loop / one at a time: "
+              f"{r['loop_vs_single']:.1f}x   same predictions: {r['agree']}")
     ok = {"classify batched <= 0.5 ms": r["classify_batched"] <= 0.5,
-          "classify single <= 2 ms": r["classify_single"] <= 2.0,
-          "loop / batched >= 10x": r["loop_vs_batched"] >= 10}
+          "classify single <= 2 ms": r["classify_single"] <= 2.0}
+    if has_loop:
+        ok["loop / batched >= 10x"] = r["loop_vs_batched"] >= 10
     for k, v in ok.items():
         print(f"target {k} (wall clock): {'met' if v else 'NOT met'}")
     # the after-pose targets as ratios measured / target (<= 1 is met)
@@ -74,6 +79,10 @@ def main(argv=None) -> int:
                                  ("hand features, batched", r["hand_features_batched"], 0.3)):
         print(f"target {label} <= {target} ms: {value:.3f} ms, ratio {value / target:.2f} "
               f"({'met' if value <= target else 'NOT met'})")
+    fl = kernel_floor(clf, images, cues["joints"][sel], cues["boxes"][sel], threads=a.threads or None)
+    print("floor, one at a time (the arithmetic alone, ms per pedestrian): "
+          + ", ".join(f"{k.replace('_', ' ')} {fl[k]:.3f}" for k in ("resample", "hog", "templates", "gaze_network"))
+          + f"; sum {fl['floor']:.3f} ms, ratio {fl['floor'] / 0.8:.2f} to the 0.8 ms target")
     print(f"(CPU time of this process: classify batched {r['cpu_classify_batched']:.3f} ms, "
           f"single {r['cpu_classify_single']:.3f} ms; load average {_load()})")
     return 0

@@ -14,12 +14,17 @@ per-exemplar scorer, and the evidence is accumulated neighbour by neighbour.
 """
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
+from ..gaze.heads import crop_heads, head_cells
+from ..gaze.network import N_CELLS, crops_to_tensor
+from ..hands.esvm.windows import candidate_windows
+from ..hands.window import crop_patches
 from . import evidence as ev
 from .features import pose_features
 from .pipeline import ActivityClassifier, ensemble_hand_scores
@@ -73,18 +78,27 @@ def time_after_pose(clf: ActivityClassifier, images, joints, boxes, n_single: in
     gain from threads, and on a shared machine waiting threads spin; on a loaded 2-core
     box a one-image torch forward pass took ~30x longer with 2 threads than with 1).
     None leaves both pools as they are.  The pools are restored afterwards."""
-    if threads is None:
-        return _time_after_pose(clf, images, joints, boxes, n_single, n_loop, repeats)
+    with limited_threads(threads):
+        out = _time_after_pose(clf, images, joints, boxes, n_single, n_loop, repeats)
+    if threads is not None:
+        out["threads"] = int(threads)
+    return out
 
+
+@contextlib.contextmanager
+def limited_threads(threads: int | None):
+    """BLAS and torch thread pools limited to ``threads`` inside (None: left as they are);
+    both are restored on the way out."""
+    if threads is None:
+        yield
+        return
     before = torch.get_num_threads()
     torch.set_num_threads(int(threads))
     try:
         with threadpool_limits(limits=int(threads), user_api="blas"):
-            out = _time_after_pose(clf, images, joints, boxes, n_single, n_loop, repeats)
+            yield
     finally:
         torch.set_num_threads(before)
-    out["threads"] = int(threads)
-    return out
 
 
 def _time_after_pose(clf: ActivityClassifier, images, joints, boxes, n_single: int | None = None,
@@ -155,4 +169,61 @@ def _time_after_pose(clf: ActivityClassifier, images, joints, boxes, n_single: i
         out["loop_vs_batched"] = out["classify_loop"] / out["classify_batched"]
         out["loop_vs_single"] = out["classify_loop"] / out["classify_single"]
     out.update({f"cpu_{k}": v for k, v in CPU_TIMES.items()})
+    return out
+
+
+def kernel_floor(clf: ActivityClassifier, images, joints, boxes, repeats: int = 3, threads: int | None = 1) -> dict:
+    """Milliseconds per pedestrian, one at a time, of the arithmetic alone that identical
+    predictions need: the floor under :func:`time_after_pose`'s ``total_single``.
+
+    Each part is called directly on one pedestrian's inputs, with every check, window
+    placement and bookkeeping around it left out:
+
+    * ``resample``: cutting and resampling the 2 x C candidate windows (OpenCV, one call
+      per window, as the features do);
+    * ``hog``: the compiled HOG of those patches;
+    * ``templates``: the K neighbours' exemplar templates of each hand times its C
+      candidates' descriptors (two float32 matrix products);
+    * ``gaze_network``: the gaze network's forward pass on one head crop.
+
+    Returns those four, their sum ``floor``, and ``n``.  ``threads`` as in
+    :func:`time_after_pose`.
+    """
+    with limited_threads(threads):
+        return _kernel_floor(clf, images, joints, boxes, repeats)
+
+
+def _kernel_floor(clf: ActivityClassifier, images, joints, boxes, repeats: int) -> dict:
+    joints, boxes = np.asarray(joints, float), np.asarray(boxes, float)
+    ens, gx = clf.ensemble, clf.gaze_extractor
+    n = len(boxes)
+    hf = ens.features(images, joints, boxes)
+    cand = candidate_windows(hf.windows, ens.offsets)                      # (n, 2, C, 4)
+    S = int(ens.patch_size)
+    patches = [crop_patches(images[i], cand[i].reshape(-1, 4), S) for i in range(n)]
+    _, idx = clf.evidence_.neighbours(pose_features(joints, boxes), clf.K_)
+    ex = np.maximum(clf.exemplars_.ped_exemplar[idx], 0)                   # (n, K, 2)
+    W = np.asarray(ens.weights_, dtype=np.float32)
+    templates = [[np.ascontiguousarray(W[ex[i, :, h]]) for h in range(2)] for i in range(n)]
+    crops, _ = crop_heads(images, joints, boxes, gx.geometry)
+    cells = head_cells(joints, boxes, gx.geometry.frame_scale)
+    x = crops_to_tensor(crops).to(gx.device)
+    onehot = torch.nn.functional.one_hot(torch.as_tensor(cells), N_CELLS).float().to(gx.device)
+
+    def gaze():
+        with torch.inference_mode():
+            for i in range(n):
+                gx.net(x[i:i + 1], onehot[i:i + 1])
+
+    parts = {
+        "resample": lambda: [crop_patches(images[i], cand[i].reshape(-1, 4), S) for i in range(n)],
+        "hog": lambda: [ens._hog(p) for p in patches],
+        "templates": lambda: [[templates[i][h] @ hf.cand[i, h].T for h in range(2)] for i in range(n)],
+        "gaze_network": gaze,
+    }
+    out: dict = {"n": n}
+    for name, fn in parts.items():
+        fn()                                  # warm-up
+        out[name] = _ms_per(fn, n, repeats)
+    out["floor"] = sum(out[k] for k in parts)
     return out
