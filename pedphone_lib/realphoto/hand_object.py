@@ -22,12 +22,14 @@ SVM that reads them is trained on scores as noisy as the held-out ones.
 """
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Sequence
 
 import cv2
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import roc_auc_score
 from sklearn.pipeline import make_pipeline
@@ -151,10 +153,15 @@ class HandObjectClassifier(BaseEstimator, ClassifierMixin):
 
         # one BLAS thread: lbfgs's small matrix products only spin against each other on a
         # busy machine (measured: a fit 5 times slower with the default threads on 2 cores)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with threadpool_limits(limits=1, user_api="blas"), warnings.catch_warnings():
+            # the iteration cap is a setting of the profile (it bounds the time); a fit that
+            # reaches it is flagged in ``capped_`` and counted by nested_scores, not warned of
+            # once per fit
+            warnings.simplefilter("ignore", ConvergenceWarning)
             self.model_ = make_pipeline(StandardScaler(), LogisticRegression(
                 C=self.C, max_iter=self.max_iter, class_weight="balanced", random_state=self.seed)).fit(X, y)
         self.classes_ = self.model_.classes_
+        self.capped_ = bool(np.max(self.model_[-1].n_iter_) >= self.max_iter)
         return self
 
     def predict_proba(self, X) -> np.ndarray:
@@ -199,26 +206,30 @@ def nested_scores(feats: np.ndarray, valid: np.ndarray, labels: np.ndarray, fold
             added to every training set.
     Returns dict: ``test`` (N, L), each photo scored by the classifier trained without its
     fold; ``train`` {fold f: (N, L)}, for the photos outside fold f, scores from classifiers
-    trained without fold f and without the photo's own fold (rows of fold f: NaN).
+    trained without fold f and without the photo's own fold (rows of fold f: NaN); ``fits``
+    and ``capped``: how many classifiers were fitted, and how many of them stopped at
+    ``max_iter``.
     """
     feats, valid, labels, folds = np.asarray(feats), np.asarray(valid, bool), np.asarray(labels), np.asarray(folds)
     params = {"C": C, "max_iter": max_iter, "seed": seed}
     ids = np.unique(folds)
     test = np.zeros((len(feats), len(HAND_OBJECT_LABELS)))
     train = {int(f): np.full_like(test, np.nan) for f in ids}
+    fitted = []
     for f in ids:
         te = np.flatnonzero(folds == f)
-        test[te] = _fit_on(feats, valid, labels, np.flatnonzero(folds != f), extra, params).photo_scores(
-            feats[te], valid[te])
+        fitted.append(_fit_on(feats, valid, labels, np.flatnonzero(folds != f), extra, params))
+        test[te] = fitted[-1].photo_scores(feats[te], valid[te])
     # the classifier without folds f and g scores fold g for outer fold f and fold f for
     # outer fold g: one fit per pair
     for a, f in enumerate(ids):
         for g in ids[a + 1:]:
             clf = _fit_on(feats, valid, labels, np.flatnonzero((folds != f) & (folds != g)), extra, params)
+            fitted.append(clf)
             sf, sg = np.flatnonzero(folds == f), np.flatnonzero(folds == g)
             train[int(f)][sg] = clf.photo_scores(feats[sg], valid[sg])
             train[int(g)][sf] = clf.photo_scores(feats[sf], valid[sf])
-    return {"test": test, "train": train}
+    return {"test": test, "train": train, "fits": len(fitted), "capped": sum(c.capped_ for c in fitted)}
 
 
 def fusion_columns(scores: dict, labels: Sequence[str] = FUSION_LABELS) -> dict:
@@ -271,7 +282,8 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
         if stored is not None:
             log(f"hand-object scores: photos, joints and settings unchanged; reusing {Path(cache).name}")
             scores, z = stored
-            return {**scores, "n_hands": int(z["n_hands"]), "n_other_hands": int(z["n_other_hands"])}
+            return {**scores, "n_hands": int(z["n_hands"]), "n_other_hands": int(z["n_other_hands"]),
+                    "fits": int(z["fits"]), "capped": int(z["capped"])}
     feats, valid = set_patch_features(ds, np.asarray(joints, float), st["alpha"], st["patch_size"])
     extra = None
     if others is not None and len(others):
@@ -281,7 +293,11 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
                         max_iter=st["max_iter"], seed=seed)
     out["n_hands"] = int(valid.sum())
     out["n_other_hands"] = 0 if extra is None else int(extra[1].sum())
+    if out["capped"]:
+        log(f"hand-object classifier: {out['capped']} of {out['fits']} fits stopped at the profile's cap of "
+            f"{st['max_iter']} solver iterations (hand_object.SETTINGS)")
     if cache is not None:
         save_fold_scores(cache, key, out, n_hands=np.array(out["n_hands"]),
-                         n_other_hands=np.array(out["n_other_hands"]))
+                         n_other_hands=np.array(out["n_other_hands"]), fits=np.array(out["fits"]),
+                         capped=np.array(out["capped"]))
     return out

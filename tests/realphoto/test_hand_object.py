@@ -175,3 +175,22 @@ def test_cross_validation_adds_the_hand_object_fusions(fake):
     for k, p in without["pred"].items():
         np.testing.assert_array_equal(p, with_extra["pred"][k])
 
+
+
+def test_a_fit_at_the_iteration_cap_is_counted_not_warned():
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+
+    rng = np.random.default_rng(0)
+    F = rng.normal(size=(40, 2, 12))
+    V = np.ones((40, 2), bool)
+    lab = np.tile(np.arange(2), (40, 1)) * (rng.random((40, 2)) < 0.5)
+    folds = np.repeat(np.arange(4), 10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConvergenceWarning)   # a per-fit warning would fail here
+        capped = ho.nested_scores(F, V, lab, folds, C=10.0, max_iter=1)
+    assert capped["fits"] == 4 + 6 and capped["capped"] == capped["fits"]
+    free = ho.nested_scores(F, V, lab, folds, C=0.05, max_iter=1000)
+    assert free["fits"] == 10 and free["capped"] == 0
+    assert ho.HandObjectClassifier(C=10.0, max_iter=1).fit(F[:, 1], lab[:, 1]).capped_
