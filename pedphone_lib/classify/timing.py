@@ -24,6 +24,7 @@ from threadpoolctl import threadpool_limits
 from ..gaze.heads import crop_heads, head_cells
 from ..gaze.network import N_CELLS, crops_to_tensor
 from ..hands.esvm.windows import candidate_windows
+from ..hands.hog import hog_features
 from ..hands.window import crop_patches
 from . import evidence as ev
 from .features import pose_features
@@ -217,7 +218,7 @@ def _kernel_floor(clf: ActivityClassifier, images, joints, boxes, repeats: int) 
 
     parts = {
         "resample": lambda: [crop_patches(images[i], cand[i].reshape(-1, 4), S) for i in range(n)],
-        "hog": lambda: [ens._hog(p) for p in patches],
+        "hog": lambda: [hog_features(p, ens.pixels_per_cell, ens.cells_per_block, ens.orientations) for p in patches],
         "templates": lambda: [[templates[i][h] @ hf.cand[i, h].T for h in range(2)] for i in range(n)],
         "gaze_network": gaze,
     }

@@ -215,21 +215,22 @@ def nested_scores(feats: np.ndarray, valid: np.ndarray, labels: np.ndarray, fold
     ids = np.unique(folds)
     test = np.zeros((len(feats), len(HAND_OBJECT_LABELS)))
     train = {int(f): np.full_like(test, np.nan) for f in ids}
-    fitted = []
+    fits = capped = 0
     for f in ids:
         te = np.flatnonzero(folds == f)
-        fitted.append(_fit_on(feats, valid, labels, np.flatnonzero(folds != f), extra, params))
-        test[te] = fitted[-1].photo_scores(feats[te], valid[te])
+        clf = _fit_on(feats, valid, labels, np.flatnonzero(folds != f), extra, params)
+        fits, capped = fits + 1, capped + clf.capped_
+        test[te] = clf.photo_scores(feats[te], valid[te])
     # the classifier without folds f and g scores fold g for outer fold f and fold f for
     # outer fold g: one fit per pair
     for a, f in enumerate(ids):
         for g in ids[a + 1:]:
             clf = _fit_on(feats, valid, labels, np.flatnonzero((folds != f) & (folds != g)), extra, params)
-            fitted.append(clf)
+            fits, capped = fits + 1, capped + clf.capped_
             sf, sg = np.flatnonzero(folds == f), np.flatnonzero(folds == g)
             train[int(f)][sg] = clf.photo_scores(feats[sg], valid[sg])
             train[int(g)][sf] = clf.photo_scores(feats[sf], valid[sf])
-    return {"test": test, "train": train, "fits": len(fitted), "capped": sum(c.capped_ for c in fitted)}
+    return {"test": test, "train": train, "fits": fits, "capped": int(capped)}
 
 
 def fusion_columns(scores: dict, labels: Sequence[str] = FUSION_LABELS) -> dict:
@@ -266,8 +267,8 @@ def photo_scores_cv(ds, joints: np.ndarray, folds: np.ndarray, others=None, othe
 
     ``cache``: an .npz path; its key hashes both sets (ids, boxes, keypoints, image bytes),
     the joints, the folds, the settings, the seed and this module's and the hands' code, so a
-    re-run with nothing changed reads the scores instead of recomputing them.  Returns :func:`nested_scores`' dict plus
-    ``n_hands`` (evaluated windows) and ``n_other_hands``.
+    re-run with nothing changed reads the scores instead of recomputing them.  Returns
+    :func:`nested_scores`' dict plus ``n_hands`` (evaluated windows) and ``n_other_hands``.
     """
     st = SETTINGS[profile]
     folds = np.asarray(folds)

@@ -176,7 +176,6 @@ def test_cross_validation_adds_the_hand_object_fusions(fake):
         np.testing.assert_array_equal(p, with_extra["pred"][k])
 
 
-
 def test_a_fit_at_the_iteration_cap_is_counted_not_warned():
     import warnings
 
